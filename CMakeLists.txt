@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.25)
+project(vbl VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "video based lighting: HDR light probe video to lit, composited renders")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Every executable lands in one folder so that `vbl <stage>` finds `vbl-<stage>` beside itself.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+option(VBL_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(VBL_BUILD_BENCH "Build the benchmark programs in bench/" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(VblDependencies)
+include(VblHelpers)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(core)
+add_subdirectory(capture)
+add_subdirectory(calibrate)
+add_subdirectory(preprocess)
+add_subdirectory(render)
+add_subdirectory(fixtures)
+if(VBL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(VBL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

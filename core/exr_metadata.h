@@ -1,0 +1,53 @@
+// What a vbl stage records in each EXR it writes: the standard OpenEXR attributes where they exist
+// (ImfStandardAttributes.h) and vbl's own provenance attributes:
+//   vbl:stage   the tool that wrote the file ("preprocess")
+//   vbl:version the vbl version
+//   vbl:params  JSON of the options that shaped the pixels (sorted keys: byte-stable)
+//   vbl:inputs  JSON {path: content hash} of the inputs
+// vbl:params and vbl:inputs are what the up-to-date check compares (core/up_to_date.h).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <OpenEXR/ImfForward.h>
+
+namespace vbl {
+
+struct Metadata {
+  // OpenEXR envmap attribute: "latlong" or "cube"; absent for plain images.
+  std::optional<std::string> envmap;
+  // Scene-linear Rec.709/sRGB primaries, D65 white (PIPELINE.md). False for camera-native data,
+  // which then says so in `extra` ("vbl:colorspace": "camera-native").
+  bool rec709_chromaticities = true;
+  std::optional<double> frames_per_second;
+  // Frame number for the SMPTE timeCode attribute (needs frames_per_second).
+  std::optional<int> timecode_frame;
+  std::optional<std::string> capture_date;  // "YYYY:MM:DD hh:mm:ss", as OpenEXR's capDate
+  std::optional<float> exposure_time_s;
+  std::optional<std::string> camera_serial_number;
+  std::string stage;
+  nlohmann::json params = nlohmann::json::object();
+  nlohmann::json inputs = nlohmann::json::object();
+  std::map<std::string, std::string> extra;  // further string attributes ("vbl:sensor", ...)
+};
+
+// Adds every attribute of `meta` to `header` (vbl:version is filled in here).
+void AddMetadata(const Metadata& meta, Imf::Header& header);
+
+// One attribute of a header as text, for `vbl info`.
+struct AttributeText {
+  std::string name;
+  std::string type;
+  std::string value;
+};
+std::vector<AttributeText> DescribeAttributes(const Imf::Header& header);
+
+// The string attribute `name` of header, if present.
+std::optional<std::string> FindStringAttribute(const Imf::Header& header, const std::string& name);
+
+}  // namespace vbl

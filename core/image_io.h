@@ -1,0 +1,31 @@
+// Reading any image a user hands a stage: EXR through OpenEXR (core/exr_read.h), everything else
+// (Radiance .hdr, PNG, TIFF, JPEG, ...) through OpenImageIO, as linear float. Writing PNG previews.
+#pragma once
+
+#include <string>
+
+#include "core/exr_read.h"
+#include "core/image.h"
+
+namespace vbl {
+
+struct LoadedImage {
+  ImageF pixels;  // float, 1/3/4 channels as stored
+  std::vector<std::string> channels;
+  std::string format;  // "openexr", "hdr", "png", ...
+  std::int64_t nan_count = 0;
+  std::int64_t inf_count = 0;
+};
+
+// True for OpenEXR files (by magic number; by extension when the file does not exist yet).
+bool IsExrPath(const std::string& path);
+
+// EXR -> ReadExr (sanitised); others -> OpenImageIO, sanitised too. UINT EXR data comes back as
+// float here; use ReadExr for exact integers.
+LoadedImage LoadImage(const std::string& path);
+
+// An 8-bit sRGB PNG (or any format OpenImageIO writes by extension) of a float image, values
+// scaled by `exposure` and encoded with the sRGB transfer function; written atomically.
+void WritePreview(const std::string& path, ImageView<const float> image, float exposure = 1.0f);
+
+}  // namespace vbl

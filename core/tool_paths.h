@@ -1,0 +1,30 @@
+// Where the vbl executables are: all in one folder (build/bin, or the install prefix's bin), found
+// from the running executable's own path, so `vbl <stage>` works wherever the toolkit sits.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vbl {
+
+struct StageInfo {
+  std::string name;     // "capture": the executable is vbl-capture
+  std::string summary;  // one line for `vbl help`
+};
+
+// The stages in pipeline order.
+const std::vector<StageInfo>& KnownStages();
+
+// Remembers argv[0] as a fallback where /proc/self/exe is unavailable.
+void SetSelfPath(const char* argv0);
+// The folder holding the running executable.
+std::filesystem::path ToolFolder();
+// vbl-<stage> beside the running executable, if it exists and is executable.
+std::optional<std::filesystem::path> StageExecutable(const std::string& stage);
+
+// Runs a program with arguments, waits, returns its exit code (128 + signal if killed).
+int RunProcess(const std::filesystem::path& program, const std::vector<std::string>& args);
+
+}  // namespace vbl

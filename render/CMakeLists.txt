@@ -1,0 +1,1 @@
+# Stage library and tools: see the stage's issue. Nothing is built here yet.

@@ -1,0 +1,45 @@
+# Command-line tests: the executables run as a user runs them, through CTest.
+set(VBL_BIN ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
+set(SHARED ${PROJECT_SOURCE_DIR}/../shared/data)
+
+function(vbl_cli_test name)
+  cmake_parse_arguments(ARG "WILL_FAIL" "PASS;FAIL_REGEX" "COMMAND" ${ARGN})
+  add_test(NAME ${name} COMMAND ${ARG_COMMAND})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 60)
+  if(ARG_PASS)
+    set_tests_properties(${name} PROPERTIES PASS_REGULAR_EXPRESSION "${ARG_PASS}")
+  endif()
+  if(ARG_WILL_FAIL)
+    set_tests_properties(${name} PROPERTIES WILL_FAIL TRUE)
+  endif()
+endfunction()
+
+vbl_cli_test(cli.vbl_help COMMAND ${VBL_BIN}/vbl help PASS "info.*demo")
+vbl_cli_test(cli.vbl_version COMMAND ${VBL_BIN}/vbl --version PASS "vbl [0-9]+\\.[0-9]+")
+vbl_cli_test(cli.info_help COMMAND ${VBL_BIN}/vbl info --help PASS "Examples:")
+# Failures: the exit code, and one line on stderr naming the file or value at fault.
+set(EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
+vbl_cli_test(cli.unknown_command COMMAND ${EXPECT} 2 "unknown command 'frobnicate'" -- ${VBL_BIN}/vbl frobnicate)
+vbl_cli_test(cli.info_missing_file
+  COMMAND ${EXPECT} 1 "^vbl info: /nonexistent.exr: no such file$" -- ${VBL_BIN}/vbl info /nonexistent.exr)
+vbl_cli_test(cli.info_bad_pattern
+  COMMAND ${EXPECT} 1 "more than one frame placeholder" -- ${VBL_BIN}/vbl info "a.##.b.##.exr")
+vbl_cli_test(cli.info_bad_range
+  COMMAND ${EXPECT} 1 "bad frame range '1-x'" -- ${VBL_BIN}/vbl info "a.####.exr" --frames 1-x)
+vbl_cli_test(cli.info_bad_option
+  COMMAND ${EXPECT} 2 "--threads" -- ${VBL_BIN}/vbl info --threads -3 x.exr)
+if(EXISTS ${SHARED})
+  vbl_cli_test(cli.info_latlong COMMAND ${VBL_BIN}/vbl info
+    ${SHARED}/openexr/MultiResolution_OrientationLatLong.exr PASS "mip-map")
+  foreach(damaged NULL_pointer oom_exr heap_overflow_exr
+          clusterfuzz-testcase-minimized-openexr_deeptiles_fuzzer-4850238502993920
+          clusterfuzz-testcase-minimized-openexr_exrenvmap_fuzzer-6218676477624320)
+    vbl_cli_test(cli.info_damaged.${damaged}
+      COMMAND ${EXPECT} 1 "vbl info: .*${damaged}: " -- ${VBL_BIN}/vbl info ${SHARED}/openexr/damaged/${damaged})
+  endforeach()
+endif()
+add_test(NAME cli.info_sequence
+  COMMAND ${CMAKE_COMMAND} -DVBL_BIN=${VBL_BIN} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/info_sequence
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/info_sequence.cmake)
+add_test(NAME cli.demo_runs COMMAND ${VBL_BIN}/vbl demo --out ${CMAKE_CURRENT_BINARY_DIR}/demo)
+set_tests_properties(cli.demo_runs PROPERTIES TIMEOUT 600)

@@ -1,0 +1,43 @@
+// Helpers shared by the test suites: scratch folders and the shared-data location.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+namespace vbl::test {
+
+// A fresh folder for one test, removed at the end of it.
+class ScratchDir {
+ public:
+  ScratchDir() {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = std::filesystem::temp_directory_path() /
+            ("vbl-test-" + std::string(info->test_suite_name()) + "-" + info->name() + "-" +
+             std::to_string(::getpid()));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  std::string operator/(const std::string& name) const { return (path_ / name).string(); }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// ../shared/data beside the checkout, or "" when it is absent (tests then skip).
+inline std::string SharedData(const std::string& relative) {
+  const std::filesystem::path p = std::filesystem::path(VBL_SHARED_DATA) / relative;
+  return std::filesystem::exists(p) ? p.string() : std::string();
+}
+
+#define VBL_REQUIRE_SHARED(var, relative)                                              \
+  const std::string var = ::vbl::test::SharedData(relative);                           \
+  if (var.empty()) GTEST_SKIP() << "../shared/data/" << relative << " is absent; skipped"
+
+}  // namespace vbl::test
