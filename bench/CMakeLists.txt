@@ -1,1 +1,5 @@
-# bench programs
+# Benchmark programs: each prints time and error side by side and writes out/bench/<name>.json.
+# Run them with bench/run [NAME...].
+vbl_add_library(vbl_bench_common SOURCES common/bench_report.cc DEPS vbl_core)
+
+vbl_add_tool(bench_exr_io SOURCES exr_io.cc DEPS vbl_bench_common vbl_core)
