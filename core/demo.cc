@@ -26,7 +26,7 @@ struct DemoStep {
 std::vector<DemoStep> DemoSteps() {
   return {
       {"fixture", "generate the synthetic demo shot",
-       {"--preset", "demo", "--seed", "1", "--out", "{out}/shot"}},
+       {"--preset", "{preset}", "--seed", "1", "--out", "{out}/shot"}},
       {"capture", "merge the raw sensor frames to HDR", {"merge", "--shot", "{out}/shot"}},
       {"calibrate", "calibrate sensors, probe and colour", {"all", "--shot", "{out}/shot"}},
       {"preprocess", "mirror ball to lat-long", {"--shot", "{out}/shot"}},
@@ -40,8 +40,12 @@ int RunDemoCommand(int argc, char** argv) {
   CLI::App app{"Run every built stage of vbl on the synthetic demo shot.", "vbl demo"};
   CommonOptions common;
   std::string out = "out/demo";
+  std::string preset = "demo";
   SetupTool(app, common, {"vbl demo", "vbl demo --out /tmp/vbl-demo"});
   app.add_option("--out", out, "folder for the demo shot and every stage's output")
+      ->capture_default_str();
+  app.add_option("--preset", preset, "fixture preset of the shot (tiny: a quick check)")
+      ->check(CLI::IsMember({"tiny", "demo", "camera"}))
       ->capture_default_str();
   return RunTool(app, common, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -58,6 +62,7 @@ int RunDemoCommand(int argc, char** argv) {
       std::vector<std::string> args;
       for (std::string a : step.args) {
         if (auto p = a.find("{out}"); p != std::string::npos) a.replace(p, 5, out);
+        if (a == "{preset}") a = preset;
         args.push_back(a);
       }
       fmt::print("demo: {:<10} {}\n", step.stage, step.what);

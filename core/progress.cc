@@ -58,8 +58,8 @@ void Progress::Print(bool final_line) {
 std::string RunSummary::Line(const std::string& tool) const {
   const double t =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::string s = fmt::format("{}: {} frames: {} written, {} skipped (up to date), {} failed",
-                              tool, written + skipped + failed, written, skipped, failed);
+  std::string s = fmt::format("{}: {} {}: {} written, {} skipped (up to date), {} failed", tool,
+                              written + skipped + failed, unit, written, skipped, failed);
   if (missing > 0) s += fmt::format(", {} missing inputs", missing);
   s += fmt::format("; {} values sanitised (NaN {}, Inf {}); {:.2f} s", sanitized.total(),
                    sanitized.nan, sanitized.inf, t);

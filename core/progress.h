@@ -43,6 +43,7 @@ struct RunSummary {
   std::int64_t missing = 0;  // input frames skipped or held by --missing
   std::int64_t failed = 0;
   SanitizeCounts sanitized;
+  std::string unit = "frames";  // what is counted: frames, files
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
 
   std::string Line(const std::string& tool) const;

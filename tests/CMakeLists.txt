@@ -1,2 +1,3 @@
 add_subdirectory(core)
+add_subdirectory(fixtures)
 add_subdirectory(e2e)

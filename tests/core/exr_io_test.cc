@@ -68,7 +68,9 @@ TEST_P(CompressionRoundTrip, HalfFloatAndUintSurvive) {
     }
   }
   // Lossy codecs on uniform noise: bounded, not exact.
-  if (lossy) EXPECT_LT(max_rel, 2.0);
+  if (lossy) {
+    EXPECT_LT(max_rel, 2.0);
+  }
 
   // FLOAT: exact for lossless codecs (pxr24 keeps 24 bits: relative 2^-15).
   ExrWriteOptions float_opts = half_opts;

@@ -41,5 +41,16 @@ endif()
 add_test(NAME cli.info_sequence
   COMMAND ${CMAKE_COMMAND} -DVBL_BIN=${VBL_BIN} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/info_sequence
           -P ${CMAKE_CURRENT_SOURCE_DIR}/info_sequence.cmake)
-add_test(NAME cli.demo_runs COMMAND ${VBL_BIN}/vbl demo --out ${CMAKE_CURRENT_BINARY_DIR}/demo)
+add_test(NAME cli.demo_runs COMMAND ${VBL_BIN}/vbl demo --preset tiny --out ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(cli.demo_runs PROPERTIES TIMEOUT 600)
+
+# vbl-fixture
+vbl_cli_test(cli.fixture_help COMMAND ${VBL_BIN}/vbl-fixture --help PASS "--preset tiny --seed 1")
+vbl_cli_test(cli.fixture_bad_preset
+  COMMAND ${EXPECT} 1 "^vbl-fixture: unknown preset 'huge' \\(allowed: camera, demo, tiny\\)$" -- ${VBL_BIN}/vbl-fixture --preset huge --out x)
+vbl_cli_test(cli.fixture_bad_value
+  COMMAND ${EXPECT} 1 "/sensors/list/0/nd: 2 is out of range" -- ${VBL_BIN}/vbl-fixture --set "sensors.list=[{\"nd\":2}]" --out x)
+vbl_cli_test(cli.fixture_ball_too_big
+  COMMAND ${EXPECT} 1 "probe.ball_radius_px: 900 is larger than the image allows" -- ${VBL_BIN}/vbl-fixture --set probe.ball_radius_px=900 --out x)
+vbl_cli_test(cli.fixture_print_params COMMAND ${VBL_BIN}/vbl-fixture --preset demo --print-params PASS "\"schema\": \"vbl.fixture/1\"")
+add_test(NAME cli.fixture_via_front COMMAND ${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/fixture_front)
