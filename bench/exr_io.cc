@@ -78,6 +78,8 @@ int main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "best of N")->capture_default_str();
   app.add_option("--scratch", scratch, "folder for the files written")->capture_default_str();
   app.add_flag("--quick", quick, "one small size only (smoke test)");
+  std::vector<int> extra_sizes;
+  app.add_option("--square", extra_sizes, "also square frames of these sizes (e.g. 256 512 1024)");
   CLI11_PARSE(app, argc, argv);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   Imf::setGlobalThreadCount(threads);
@@ -88,7 +90,9 @@ int main(int argc, char** argv) {
     int w, h;
   };
   std::vector<Size> sizes = {{2048, 1024}, {2336, 1752}};
+  std::string size_list;
   if (quick) sizes = {{256, 128}};
+  for (int n : extra_sizes) sizes.insert(sizes.begin(), Size{n, n});
   const std::vector<std::string> codecs = CompressionNames();
   Metadata meta;
   meta.stage = "bench";

@@ -9,8 +9,11 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <cfloat>
+#include <mutex>
 #include <cmath>
 
 #include "core/atomic_file.h"
@@ -20,6 +23,18 @@ namespace vbl {
 namespace {
 
 constexpr float kHalfMax = 65504.0f;
+
+// OpenEXR's PIZ and ZIP coders allocate (and zero) buffers of 0.5-1 MiB per block. Above glibc's
+// default mmap threshold each of those is a fresh mmap, so every block page-faults its buffer in
+// again: writing a 256x256 PIZ frame spent 90% of its time in the kernel. Serving such buffers
+// from the heap made small-frame writes ~5x faster (vbl-fixture --preset tiny: 3.2 s -> 0.6 s).
+void KeepLargeBuffersOnTheHeap() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 64 << 20);
+    mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  });
+}
 
 std::vector<std::string> DefaultChannelNames(int channels) {
   switch (channels) {
@@ -93,6 +108,7 @@ ExrWriteReport WriteExr(const std::string& path, ImageView<const float> image,
                         const Metadata& metadata, const ExrWriteOptions& options,
                         std::vector<std::string> channel_names) {
   if (image.empty()) Fail("{}: refusing to write an empty image", path);
+  KeepLargeBuffersOnTheHeap();
   if (channel_names.empty()) channel_names = DefaultChannelNames(image.channels());
   CheckNames(path, channel_names, image.channels());
 
@@ -166,6 +182,7 @@ void WriteExrUint(const std::string& path, ImageView<const std::uint32_t> image,
                   const Metadata& metadata, Imf::Compression compression,
                   std::vector<std::string> channel_names) {
   if (image.empty()) Fail("{}: refusing to write an empty image", path);
+  KeepLargeBuffersOnTheHeap();
   if (IsLossyCompression(compression)) {
     Fail("{}: compression '{}' is lossy; raw data must be written losslessly", path,
          CompressionName(compression));
