@@ -42,6 +42,9 @@ class ConfigNode {
   std::string Choice(const std::string& key, const std::string& fallback,
                      const std::vector<std::string>& allowed);
 
+  // Accepts `key` without reading it (free-form information such as a fit report).
+  void Allow(const std::string& key) { state_->read.insert(key); }
+
   ConfigNode Object(const std::string& key);  // required object
   std::vector<ConfigNode> Array(const std::string& key, bool required = true);  // of objects
 

@@ -76,6 +76,40 @@ VBL_HD inline Point2 OrthographicBallPixel(const MirrorBall& ball, Vec3 r) {
   return {ball.cx + ball.radius * r.x / s, ball.cy - ball.radius * r.y / s};
 }
 
+// Perspective inverse: the pixel position that reflects probe-frame direction r (unit). The
+// normal lies in the plane of the camera axis and r; its angle gamma from +z is found by
+// bisection (the reflected angle grows monotonically with gamma up to the silhouette,
+// cos(gamma_max) = 1/d). Directions the camera cannot see map to the silhouette.
+VBL_HD inline Point2 PerspectiveBallPixel(const MirrorBall& ball, Vec3 r) {
+  const double d = ball.distance;
+  const double rho = std::acos(std::fmin(1.0, std::fmax(-1.0, double(r.z))));
+  const double rxy = std::sqrt(double(r.x) * r.x + double(r.y) * r.y);
+  const double cphi = rxy > 0 ? r.x / rxy : 1.0, sphi = rxy > 0 ? r.y / rxy : 0.0;
+  double lo = 0, hi = std::acos(1.0 / d);
+  for (int i = 0; i < 48; ++i) {
+    const double g = 0.5 * (lo + hi);
+    // Normal n = (sin g, 0, cos g) in the (rho) plane; view v from the camera (0, 0, d) to n.
+    const double nx = std::sin(g), nz = std::cos(g);
+    double vx = nx, vz = nz - d;
+    const double vl = std::sqrt(vx * vx + vz * vz);
+    vx /= vl; vz /= vl;
+    const double dn = vx * nx + vz * nz;
+    const double rz = vz - 2 * dn * nz;  // reflected direction's z
+    const double angle = std::acos(std::fmin(1.0, std::fmax(-1.0, rz)));
+    if (angle < rho) lo = g; else hi = g;
+  }
+  const double g = 0.5 * (lo + hi);
+  const double nx = std::sin(g), nz = std::cos(g);
+  const double f = ball.radius * std::sqrt(d * d - 1.0);
+  const double x = f * nx / (d - nz);
+  return {ball.cx + x * cphi, ball.cy - x * sphi};
+}
+
+// The pixel position reflecting r, for either camera model.
+VBL_HD inline Point2 BallPixel(const MirrorBall& ball, Vec3 r) {
+  return ball.orthographic() ? OrthographicBallPixel(ball, r) : PerspectiveBallPixel(ball, r);
+}
+
 // Half-angle of the cone around -z (behind the ball) that a camera at `distance` radii cannot
 // see: arcsin(1/d); 0 for the orthographic model (only the exact -z direction is lost).
 inline double HiddenConeHalfAngle(double distance) {

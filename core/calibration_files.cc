@@ -1,0 +1,127 @@
+#include "core/calibration_files.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+#include "core/atomic_file.h"
+#include "core/config.h"
+#include "core/error.h"
+
+namespace vbl {
+namespace {
+
+Mat3 ReadMatrix(ConfigNode& node, const std::string& key) {
+  const auto v = node.Required<std::vector<double>>(key);
+  if (v.size() != 9) node.FailAt(key, fmt::format("expected 9 numbers (row-major 3x3), got {}", v.size()));
+  for (double x : v) {
+    if (!std::isfinite(x)) node.FailAt(key, "every entry must be finite");
+  }
+  return Mat3::FromRowMajor(v.data());
+}
+
+std::vector<double> RowMajor(const Mat3& m) {
+  std::vector<double> v;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) v.push_back(m.m[i][j]);
+  return v;
+}
+
+}  // namespace
+
+ProbeCalibration LoadProbeCalibration(const std::string& path) {
+  ConfigFile file(path, "vbl.probe", 1);
+  ConfigNode& r = file.root();
+  ProbeCalibration c;
+  c.width = r.Integer("width", 0, 1, 1 << 16);
+  c.height = r.Integer("height", 0, 1, 1 << 16);
+  const auto centre = r.Required<std::vector<double>>("center_px");
+  if (centre.size() != 2) r.FailAt("center_px", "expected [x, y]");
+  c.ball.cx = centre[0];
+  c.ball.cy = centre[1];
+  c.ball.radius = r.RequiredNumber("radius_px", 1, 1e6);
+  const std::string camera = r.Choice("camera", "orthographic", {"orthographic", "perspective"});
+  c.ball.distance = camera == "perspective" ? r.RequiredNumber("distance_radii", 1.01, 1e9) : 0.0;
+  if (camera != "perspective" && r.Has("distance_radii")) r.Required<double>("distance_radii");
+  c.probe_to_world = ReadMatrix(r, "probe_to_world");
+  c.reflectance = r.Number("reflectance", 1.0, 0.01, 1.0);
+  r.Finish();
+  if (c.ball.cx - c.ball.radius < -0.5 || c.ball.cy - c.ball.radius < -0.5 ||
+      c.ball.cx + c.ball.radius > c.width + 0.5 || c.ball.cy + c.ball.radius > c.height + 0.5) {
+    Fail("{}: the ball (centre {:.2f}, {:.2f}, radius {:.2f}) runs off the {}x{} image", path,
+         c.ball.cx, c.ball.cy, c.ball.radius, c.width, c.height);
+  }
+  const Mat3 should_be_identity = c.probe_to_world * Transpose(c.probe_to_world);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (std::fabs(should_be_identity.m[i][j] - (i == j)) > 1e-4) {
+        Fail("{}: /probe_to_world: not a rotation (R R^T differs from I by {:.2g})", path,
+             std::fabs(should_be_identity.m[i][j] - (i == j)));
+      }
+  if (Determinant(c.probe_to_world) < 0) Fail("{}: /probe_to_world: a reflection, not a rotation", path);
+  return c;
+}
+
+void SaveProbeCalibration(const std::string& path, const ProbeCalibration& c) {
+  nlohmann::json j = {{"schema", "vbl.probe/1"},
+                      {"width", c.width},
+                      {"height", c.height},
+                      {"center_px", {c.ball.cx, c.ball.cy}},
+                      {"radius_px", c.ball.radius},
+                      {"camera", c.ball.orthographic() ? "orthographic" : "perspective"},
+                      {"probe_to_world", RowMajor(c.probe_to_world)},
+                      {"reflectance", c.reflectance}};
+  if (!c.ball.orthographic()) j["distance_radii"] = c.ball.distance;
+  WriteTextAtomically(path, j.dump(2) + "\n");
+}
+
+bool ColorTransform::identity() const {
+  for (int i = 0; i < 3; ++i) {
+    if (offset[i] != 0 || exponent[i] != 1) return false;
+    for (int j = 0; j < 3; ++j)
+      if (matrix.m[i][j] != (i == j ? 1.0 : 0.0)) return false;
+  }
+  return true;
+}
+
+void ColorTransform::Apply(float* rgb) const {
+  double out[3];
+  for (int i = 0; i < 3; ++i) {
+    double v = offset[i];
+    for (int j = 0; j < 3; ++j) v += matrix.m[i][j] * rgb[j];
+    out[i] = exponent[i] == 1.0 ? v : std::pow(std::max(0.0, v), exponent[i]);
+  }
+  for (int i = 0; i < 3; ++i) rgb[i] = float(out[i]);
+}
+
+ColorTransform LoadColorTransform(const std::string& path) {
+  ConfigFile file(path, "vbl.color", 1);
+  ConfigNode& r = file.root();
+  ColorTransform t;
+  t.matrix = ReadMatrix(r, "matrix");
+  const auto offset = r.Optional<std::vector<double>>("offset", {0, 0, 0});
+  const auto exponent = r.Optional<std::vector<double>>("exponent", {1, 1, 1});
+  if (offset.size() != 3) r.FailAt("offset", "expected 3 numbers");
+  if (exponent.size() != 3) r.FailAt("exponent", "expected 3 numbers");
+  for (int i = 0; i < 3; ++i) {
+    t.offset[i] = offset[i];
+    t.exponent[i] = exponent[i];
+    if (!(exponent[i] > 0.1 && exponent[i] < 10)) r.FailAt("exponent", fmt::format("{} is out of range (0.1, 10)", exponent[i]));
+  }
+  r.Allow("report");  // the fit's residuals and ΔE, for people; not read
+  r.Finish();
+  const double det = Determinant(t.matrix);
+  if (!(std::fabs(det) > 1e-8)) Fail("{}: /matrix: singular colour matrix (determinant {:.3g})", path, det);
+  return t;
+}
+
+void SaveColorTransform(const std::string& path, const ColorTransform& t) {
+  const nlohmann::json j = {{"schema", "vbl.color/1"},
+                            {"matrix", RowMajor(t.matrix)},
+                            {"offset", {t.offset[0], t.offset[1], t.offset[2]}},
+                            {"exponent", {t.exponent[0], t.exponent[1], t.exponent[2]}}};
+  WriteTextAtomically(path, j.dump(2) + "\n");
+}
+
+}  // namespace vbl
