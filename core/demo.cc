@@ -29,7 +29,8 @@ std::vector<DemoStep> DemoSteps() {
        {"--preset", "{preset}", "--seed", "1", "--out", "{out}/shot"}},
       {"capture", "merge the raw sensor frames to HDR", {"merge", "--shot", "{out}/shot"}},
       {"calibrate", "calibrate sensors, probe and colour", {"all", "--shot", "{out}/shot"}},
-      {"preprocess", "mirror ball to lat-long", {"--shot", "{out}/shot"}},
+      {"preprocess", "mirror ball to lat-long (true calibration until calibrate lands)",
+       {"--shot", "{out}/shot"}},
       {"render", "render and composite into the plate", {"--shot", "{out}/shot"}},
   };
 }

@@ -54,3 +54,13 @@ vbl_cli_test(cli.fixture_ball_too_big
   COMMAND ${EXPECT} 1 "probe.ball_radius_px: 900 is larger than the image allows" -- ${VBL_BIN}/vbl-fixture --set probe.ball_radius_px=900 --out x)
 vbl_cli_test(cli.fixture_print_params COMMAND ${VBL_BIN}/vbl-fixture --preset demo --print-params PASS "\"schema\": \"vbl.fixture/1\"")
 add_test(NAME cli.fixture_via_front COMMAND ${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/fixture_front)
+
+# vbl-preprocess on a tiny fixture shot, through the front command.
+add_test(NAME cli.preprocess_shot
+  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/pre && ${VBL_BIN}/vbl preprocess --shot ${CMAKE_CURRENT_BINARY_DIR}/pre --size 256x128 && ${VBL_BIN}/vbl info '${CMAKE_CURRENT_BINARY_DIR}/pre/env/env.####.exr'")
+set_tests_properties(cli.preprocess_shot PROPERTIES PASS_REGULAR_EXPRESSION "2 frames on disk.*256 x 128")
+vbl_cli_test(cli.preprocess_help COMMAND ${VBL_BIN}/vbl-preprocess --help PASS "--probe calib/probe.json")
+vbl_cli_test(cli.preprocess_missing_probe
+  COMMAND ${EXPECT} 1 "calib.probe.json: cannot open" -- ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --probe /nonexistent/calib/probe.json --output "b.####.exr")
+vbl_cli_test(cli.preprocess_bad_size
+  COMMAND ${EXPECT} 1 "--size 300x100: a lat-long map is twice as wide as high" -- ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --probe p.json --output "b.####.exr" --size 300x100)

@@ -1,0 +1,245 @@
+#include "preprocess/ball_tracker.h"
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace vbl::preprocess {
+namespace {
+
+float Luminance(ImageView<const float> img, double x, double y) {
+  const double fx = std::clamp(x - 0.5, 0.0, double(img.width() - 1.001));
+  const double fy = std::clamp(y - 0.5, 0.0, double(img.height() - 1.001));
+  const int x0 = int(fx), y0 = int(fy);
+  const double tx = fx - x0, ty = fy - y0;
+  auto lum = [&](int xx, int yy) {
+    const float* p = img.Pixel(xx, yy);
+    return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+  };
+  const double top = lum(x0, y0) + tx * (lum(x0 + 1, y0) - lum(x0, y0));
+  const double bottom = lum(x0, y0 + 1) + tx * (lum(x0 + 1, y0 + 1) - lum(x0, y0 + 1));
+  return float(top + ty * (bottom - top));
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+struct Circle {
+  double cx, cy, r;
+};
+
+Circle AlgebraicFit(const std::vector<Point2>& pts) {
+  // x^2 + y^2 + D x + E y + F = 0 in least squares (Kasa), centred for conditioning.
+  double mx = 0, my = 0;
+  for (const auto& p : pts) {
+    mx += p.x;
+    my += p.y;
+  }
+  mx /= pts.size();
+  my /= pts.size();
+  Eigen::MatrixXd a(pts.size(), 3);
+  Eigen::VectorXd b(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const double x = pts[i].x - mx, y = pts[i].y - my;
+    a(i, 0) = x;
+    a(i, 1) = y;
+    a(i, 2) = 1;
+    b(i) = -(x * x + y * y);
+  }
+  const Eigen::Vector3d s = a.colPivHouseholderQr().solve(b);
+  const double cx = -s(0) / 2, cy = -s(1) / 2;
+  return {cx + mx, cy + my, std::sqrt(std::max(0.0, cx * cx + cy * cy - s(2)))};
+}
+
+Circle GeometricFit(const std::vector<Point2>& pts, Circle c) {
+  for (int it = 0; it < 10; ++it) {
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (const auto& p : pts) {
+      const double dx = p.x - c.cx, dy = p.y - c.cy;
+      const double d = std::hypot(dx, dy);
+      if (d <= 0) continue;
+      const Eigen::Vector3d j(-dx / d, -dy / d, -1.0);
+      const double r = d - c.r;
+      jtj += j * j.transpose();
+      jtr += j * r;
+    }
+    const Eigen::Vector3d step = jtj.ldlt().solve(-jtr);
+    c.cx += step(0);
+    c.cy += step(1);
+    c.r += step(2);
+    if (step.norm() < 1e-7) break;
+  }
+  return c;
+}
+
+}  // namespace
+
+BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
+                 const TrackerOptions& o) {
+  BallFit fit;
+  // The log floor: far below the image's typical level, so noise in the dark does not make edges.
+  double mean = 0;
+  int count = 0;
+  for (int k = 0; k < 64; ++k) {
+    const double a = 2 * kPi * k / 64;
+    mean += Luminance(probe, initial.cx + 0.5 * initial.radius * std::cos(a),
+                      initial.cy + 0.5 * initial.radius * std::sin(a));
+    ++count;
+  }
+  const double floor = std::max(1e-12, 1e-4 * mean / count);
+  const double step = 0.25;
+  const int n = int(2 * o.search_px / step) + 1;
+  std::vector<Point2> edges;
+  std::vector<double> profile(std::size_t(n) + 2);
+  for (int k = 0; k < o.rays; ++k) {
+    const double a = 2 * kPi * (k + 0.5) / o.rays;
+    const double ux = std::cos(a), uy = std::sin(a);
+    for (int i = -1; i <= n; ++i) {
+      const double s = initial.radius - o.search_px + i * step;
+      profile[std::size_t(i + 1)] =
+          std::log(std::max(double(Luminance(probe, initial.cx + s * ux, initial.cy + s * uy)), floor));
+    }
+    int best = -1;
+    double best_g = o.min_step * step * 2;  // central difference over two steps
+    for (int i = 1; i <= n; ++i) {
+      const double g = std::fabs(profile[std::size_t(i + 1)] - profile[std::size_t(i - 1)]);
+      if (g > best_g) {
+        best_g = g;
+        best = i;
+      }
+    }
+    if (best < 2 || best > n - 1) continue;
+    // The strongest step says roughly where the edge is; the edge itself is where the profile
+    // crosses halfway between the background outside (its median beyond the step) and the ball
+    // 1.5 px inside, scanning inward from the background: unlike the gradient's peak, this does
+    // not move with the reflection's own gradient inside the rim. What remains is the rim's
+    // crowded content within the last pixel, a bias of a few tenths of a pixel on a small ball
+    // that is the same from frame to frame (see RelativeTrack).
+    const int inside = std::max(0, best - int(1.5 / step));
+    std::vector<double> outside;
+    for (int i = best + int(1.5 / step); i <= n; ++i) outside.push_back(profile[std::size_t(i)]);
+    if (outside.size() < 3 || inside < 1) continue;
+    const double level_out = Median(outside);
+    const double level_in = profile[std::size_t(inside)];
+    const double half = 0.5 * (level_out + level_in);
+    int cross = -1;
+    for (int i = best + int(1.5 / step); i > inside; --i) {
+      const double a = profile[std::size_t(i)], b = profile[std::size_t(i - 1)];
+      if ((a - half) * (b - half) <= 0 && a != b) {
+        cross = i;
+        break;
+      }
+    }
+    if (cross < 0) continue;
+    const double pa = profile[std::size_t(cross)], pb = profile[std::size_t(cross - 1)];
+    const double frac = (pa - half) / (pa - pb);  // from sample `cross` toward `cross - 1`
+    const double s = initial.radius - o.search_px + (cross - 1 - frac) * step;
+    edges.push_back({initial.cx + s * ux, initial.cy + s * uy});
+  }
+  if (edges.size() < std::size_t(std::max(8.0, o.min_fraction * o.rays))) {
+    fit.why = fmt::format("only {} of {} rays found the ball's edge", edges.size(), o.rays);
+    return fit;
+  }
+  Circle c = GeometricFit(edges, AlgebraicFit(edges));
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<double> res;
+    for (const auto& p : edges) res.push_back(std::fabs(std::hypot(p.x - c.cx, p.y - c.cy) - c.r));
+    const double sigma = std::max(0.05, 1.4826 * Median(res));
+    std::vector<Point2> kept;
+    for (std::size_t i = 0; i < edges.size(); ++i)
+      if (res[i] <= 3 * sigma) kept.push_back(edges[i]);
+    if (kept.size() < 8) break;
+    edges.swap(kept);
+    c = GeometricFit(edges, c);
+  }
+  double ss = 0;
+  for (const auto& p : edges) {
+    const double r = std::hypot(p.x - c.cx, p.y - c.cy) - c.r;
+    ss += r * r;
+  }
+  fit.cx = c.cx;
+  fit.cy = c.cy;
+  fit.radius = c.r;
+  fit.edge_points = int(edges.size());
+  fit.rms_px = std::sqrt(ss / edges.size());
+  if (!(std::fabs(c.r - initial.radius) < o.search_px) ||
+      std::hypot(c.cx - initial.cx, c.cy - initial.cy) > o.search_px) {
+    fit.why = fmt::format("the fitted circle (centre {:.1f}, {:.1f}, radius {:.1f}) is too far from "
+                          "the expected one", c.cx, c.cy, c.r);
+    return fit;
+  }
+  fit.found = true;
+  return fit;
+}
+
+void RepairTrack(std::vector<TrackPoint>& track, int window, double outlier_px) {
+  const int n = int(track.size());
+  std::vector<bool> good(track.size());
+  for (int i = 0; i < n; ++i) {
+    good[std::size_t(i)] = track[std::size_t(i)].fit.found;
+    if (good[std::size_t(i)]) {
+      track[std::size_t(i)].cx = track[std::size_t(i)].fit.cx;
+      track[std::size_t(i)].cy = track[std::size_t(i)].fit.cy;
+      track[std::size_t(i)].status = "tracked";
+    }
+  }
+  // Outliers against the median of the neighbours (the frame itself excluded).
+  std::vector<bool> outlier(track.size(), false);
+  for (int i = 0; i < n; ++i) {
+    if (!good[std::size_t(i)]) continue;
+    std::vector<double> xs, ys;
+    for (int j = std::max(0, i - window); j <= std::min(n - 1, i + window); ++j) {
+      if (j != i && good[std::size_t(j)]) {
+        xs.push_back(track[std::size_t(j)].cx);
+        ys.push_back(track[std::size_t(j)].cy);
+      }
+    }
+    if (xs.size() < 2) continue;
+    const double mx = Median(xs), my = Median(ys);
+    const double d = std::hypot(track[std::size_t(i)].cx - mx, track[std::size_t(i)].cy - my);
+    // Neighbours' own spread: the vibration between frames.
+    std::vector<double> spread;
+    for (std::size_t k = 0; k < xs.size(); ++k) spread.push_back(std::hypot(xs[k] - mx, ys[k] - my));
+    if (d > std::max(outlier_px, 6 * 1.4826 * Median(spread))) outlier[std::size_t(i)] = true;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (outlier[std::size_t(i)]) good[std::size_t(i)] = false;
+  }
+  for (int i = 0; i < n; ++i) {
+    TrackPoint& t = track[std::size_t(i)];
+    if (good[std::size_t(i)]) continue;
+    std::vector<double> xs, ys;
+    for (int j = std::max(0, i - window); j <= std::min(n - 1, i + window); ++j) {
+      if (good[std::size_t(j)]) {
+        xs.push_back(track[std::size_t(j)].cx);
+        ys.push_back(track[std::size_t(j)].cy);
+      }
+    }
+    if (!xs.empty()) {
+      t.cx = Median(xs);
+      t.cy = Median(ys);
+      t.status = outlier[std::size_t(i)] ? "outlier" : "interpolated";
+    } else {
+      // Hold the nearest good frame before, else after.
+      int j = i - 1;
+      while (j >= 0 && !good[std::size_t(j)]) --j;
+      if (j < 0) {
+        j = i + 1;
+        while (j < n && !good[std::size_t(j)]) ++j;
+      }
+      if (j >= 0 && j < n) {
+        t.cx = track[std::size_t(j)].cx;
+        t.cy = track[std::size_t(j)].cy;
+      }
+      t.status = "held";
+    }
+  }
+}
+
+}  // namespace vbl::preprocess

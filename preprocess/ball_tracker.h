@@ -1,0 +1,50 @@
+// Finding the mirror ball in a probe frame, sub-pixel, for stabilisation.
+//
+// From the calibrated (or last) circle, `rays` radial profiles of log-luminance are sampled across
+// the expected edge (+-search_px, quarter-pixel steps); each finds its strongest step, then the
+// point where the profile crosses the middle of the silhouette's jump (background B outside,
+// reflectance x B just inside). A circle is fitted to those edge points (algebraic fit, then
+// Gauss-Newton on the geometric distance), rejecting points beyond 3 robust sigmas, twice.
+// The ball's reflectance (< 1) makes its rim darker than the background it reflects, which is
+// what gives the edge; a ray without a clear step is left out.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/image.h"
+#include "core/mirror_ball.h"
+
+namespace vbl::preprocess {
+
+struct TrackerOptions {
+  int rays = 360;
+  double search_px = 10;      // how far the edge may be from the initial circle
+  double min_step = 0.05;     // smallest log-luminance step per pixel that counts as an edge
+  double min_fraction = 0.3;  // of rays that must find an edge
+};
+
+struct BallFit {
+  bool found = false;
+  double cx = 0, cy = 0, radius = 0;
+  int edge_points = 0;  // used in the final fit
+  double rms_px = 0;    // of their geometric residuals
+  std::string why;      // when not found
+};
+
+BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
+                 const TrackerOptions& options = {});
+
+struct TrackPoint {
+  int frame = 0;
+  BallFit fit;
+  double cx = 0, cy = 0;  // the centre used: the fit, or the repair of an outlier / a miss
+  std::string status;     // "tracked", "outlier", "held", "interpolated"
+};
+
+// Outlier rejection over time: a centre further than max(outlier_px, 6 robust sigmas) from the
+// median of its neighbours (window frames either side), or a frame where the ball was not found,
+// is replaced by the median of the good neighbours (held from the last good one at the ends).
+void RepairTrack(std::vector<TrackPoint>& track, int window = 2, double outlier_px = 1.5);
+
+}  // namespace vbl::preprocess

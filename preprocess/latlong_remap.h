@@ -1,0 +1,56 @@
+// Mirror ball -> lat-long resampling with tables built once per calibration.
+//
+// For each output texel the table holds the taps to read from the probe image, as offsets from
+// the ball's centre: one bilinear tap where the mapping magnifies, and an n_x x n_y grid spread
+// over the texel's footprint where it minifies (the rim is compressed radially: the footprint is
+// the mapping's Jacobian, measured across the texel, so neither aliasing nor blur dominates).
+// Taps never leave the ball. Because taps are relative to the centre, a stabilised frame (the
+// ball moved by a few pixels) is resampled with the same table at its own centre.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/calibration_files.h"
+#include "core/image.h"
+
+namespace vbl::preprocess {
+
+struct RemapStats {
+  double mean_taps = 0;
+  int max_taps = 0;
+  double build_ms = 0;
+};
+
+class LatLongRemap {
+ public:
+  // max_taps_per_axis bounds the filter near the hidden direction (where footprints explode).
+  LatLongRemap(const ProbeCalibration& calibration, int width, int height,
+               int max_taps_per_axis = 8);
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  const RemapStats& stats() const { return stats_; }
+
+  // Resamples the RGB probe image with the ball centred at (cx, cy) into `out` (width x height,
+  // 3 channels), dividing by the ball's reflectance.
+  void Apply(ImageView<const float> probe, double cx, double cy, ImageView<float> out) const;
+
+  // The exact input position (OpenCV's convention: pixel centres at integers) of each output
+  // texel's centre, for the cv::remap peer.
+  void CentreCoordinates(double cx, double cy, std::vector<float>& map_x,
+                         std::vector<float>& map_y) const;
+
+ private:
+  struct Tap {
+    float dx, dy, weight;
+  };
+  int width_, height_;
+  float inv_reflectance_;
+  std::vector<std::uint32_t> first_;  // taps of texel i: taps_[first_[i] .. first_[i + 1])
+  std::vector<Tap> taps_;
+  std::vector<float> centre_dx_, centre_dy_;
+  RemapStats stats_;
+};
+
+}  // namespace vbl::preprocess

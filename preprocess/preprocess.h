@@ -1,0 +1,40 @@
+// vbl-preprocess as a library: hdr/probe.####.exr -> env/env.####.exr.
+//   1. stabilisation: find the ball in every frame (ball_tracker.h), repair the track, write it;
+//   2. mirror ball -> lat-long with tables built once (latlong_remap.h), at each frame's centre;
+//   3. blur the hidden region (hidden_region.h);
+//   4. apply the colour transform (calib/color.json), once, recorded in the metadata.
+// Frames whose recorded vbl:params and vbl:inputs match are skipped (--force redoes them).
+#pragma once
+
+#include <string>
+
+#include "core/cli.h"
+#include "core/progress.h"
+#include "preprocess/ball_tracker.h"
+#include "preprocess/hidden_region.h"
+
+namespace vbl::preprocess {
+
+struct PreprocessOptions {
+  std::string input;        // probe sequence pattern (linear RGB mirror-ball frames)
+  std::string output;       // lat-long sequence pattern
+  std::string probe_file;   // calib/probe.json (vbl.probe/1)
+  std::string color_file;   // calib/color.json (vbl.color/1); empty: no colour transform
+  std::string track_file;   // where the ball track goes; empty: <output folder>/track.json
+  int width = 0, height = 0;  // 0: height = ball diameter (px), width = 2 x height
+  bool stabilise = true;
+  bool strict = false;        // a frame without the ball fails the run instead of holding
+  int max_taps_per_axis = 8;
+  TrackerOptions tracker;
+  HiddenRegionOptions hidden;
+  bool blur_hidden = true;
+  FrameOptions frames;
+  OutputOptions out;
+};
+
+// Checks the options (files exist, sizes are sane); throws vbl::Error naming the option.
+void ValidateOptions(const PreprocessOptions& options);
+
+RunSummary RunPreprocess(const PreprocessOptions& options);
+
+}  // namespace vbl::preprocess

@@ -1,0 +1,377 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "core/calibration_files.h"
+#include "core/envmap.h"
+#include "core/error.h"
+#include "core/exr_read.h"
+#include "core/exr_write.h"
+#include "fixtures/fixture.h"
+#include "preprocess/ball_tracker.h"
+#include "preprocess/hidden_region.h"
+#include "preprocess/latlong_remap.h"
+#include "preprocess/preprocess.h"
+#include "tests/test_util.h"
+
+namespace vbl::preprocess {
+namespace {
+
+using fixtures::Fixture;
+using fixtures::FixtureParams;
+
+FixtureParams Params(std::vector<std::string> settings) {
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  for (const auto& s : settings) fixtures::ApplySetting(j, s);
+  return fixtures::FromJson(j, "test");
+}
+
+ProbeCalibration TrueCalibration(const Fixture& f) {
+  ProbeCalibration c;
+  c.width = f.params().probe.width;
+  c.height = f.params().probe.height;
+  c.ball = f.rig().BallAt(-1);
+  c.probe_to_world = f.rig().ProbeToWorld();
+  c.reflectance = f.params().probe.reflectance;
+  return c;
+}
+
+std::string ErrorOf(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// True when a texel is within 2 texels of a light above 50 (the sun, the moving lights): there,
+// resampling a near-delta source twice spreads it over neighbours, which per-texel errors
+// exaggerate; its energy is tested on its own.
+bool NearBrightLight(const ImageF& truth, int x, int y) {
+  for (int j = std::max(0, y - 2); j <= std::min(truth.height() - 1, y + 2); ++j)
+    for (int i = x - 2; i <= x + 2; ++i) {
+      const int ii = (i + truth.width()) % truth.width();
+      if (truth(ii, j, 1) > 50) return true;
+    }
+  return false;
+}
+
+// Solid-angle weighted relative RMS error of `out` (any multiple of the truth's size) against
+// the truth map, over texels further than `exclude_rad` from the hidden axis and away from
+// bright lights.
+double RelativeError(const ImageF& out, const ImageF& truth, const ProbeCalibration& cal,
+                     double exclude_rad) {
+  const int s = out.width() / truth.width();
+  double num = 0, den = 0;
+  for (int y = 0; y < truth.height(); ++y) {
+    const double w = LatLongTexelSolidAngle(y, truth.width(), truth.height());
+    for (int x = 0; x < truth.width(); ++x) {
+      if (AngleFromHiddenAxis(cal, LatLongPixelDirection(x, y, truth.width(), truth.height())) < exclude_rad) continue;
+      if (NearBrightLight(truth, x, y)) continue;
+      // The fixture's world is the truth map's bilinear interpolant, which is singular at the
+      // poles (every longitude meets there): leave the polar caps out.
+      if (std::fabs(LatLongPixelDirection(x, y, truth.width(), truth.height()).y) > 0.985f) continue;
+      for (int c = 0; c < 3; ++c) {
+        double avg = 0, wsum = 0;
+        for (int j = 0; j < s; ++j) {
+          const double wj = LatLongTexelSolidAngle(y * s + j, out.width(), out.height());
+          for (int i = 0; i < s; ++i) avg += wj * out(x * s + i, y * s + j, c);
+          wsum += s * wj;
+        }
+        avg /= wsum;
+        const double t = truth(x, y, c);
+        const double d = avg - t;
+        num += w * d * d;
+        den += w * t * t;
+      }
+    }
+  }
+  return std::sqrt(num / den);
+}
+
+TEST(LatLongRemap, ConstantEnvironmentStaysConstant) {
+  for (const char* camera : {"orthographic", "perspective"}) {
+    SCOPED_TRACE(camera);
+    const Fixture f(Params({std::string("probe.camera=") + camera}));
+    const ProbeCalibration cal = TrueCalibration(f);
+    const ImageF env(64, 32, 3, 3.0f);
+    const ImageF probe = f.rig().SensorRadiance(0, cal.ball, env.view());
+    const LatLongRemap remap(cal, 256, 128);
+    ImageF out(256, 128, 3);
+    remap.Apply(probe.view(), cal.ball.cx, cal.ball.cy, out.view());
+    for (float v : out.pixels()) ASSERT_NEAR(v, 3.0f, 1e-4);
+    EXPECT_GT(remap.stats().mean_taps, 1.0);
+  }
+}
+
+// Solid-angle weighted box average of a lat-long map by an integer factor.
+ImageF DownsampleLatLong(const ImageF& src, int f) {
+  ImageF dst(src.width() / f, src.height() / f, 3, 0.0f);
+  for (int y = 0; y < dst.height(); ++y)
+    for (int x = 0; x < dst.width(); ++x)
+      for (int c = 0; c < 3; ++c) {
+        double sum = 0, wsum = 0;
+        for (int j = 0; j < f; ++j) {
+          const double w = LatLongTexelSolidAngle(y * f + j, src.width(), src.height());
+          for (int i = 0; i < f; ++i) sum += w * src(x * f + i, y * f + j, c);
+          wsum += f * w;
+        }
+        dst(x, y, c) = float(sum / wsum);
+      }
+  return dst;
+}
+
+// On a real map (edges anywhere, not on texel boundaries as in the procedural sky), resampled to
+// a map coarser than the ball, so every texel covers several ball pixels: the Jacobian filter
+// averages the footprint, plain bilinear lookups on exact tables (cv::remap's method)
+// point-sample it and alias. The truth at that size is the box average of the fine truth.
+TEST(LatLongRemap, RecoversARealMapBetterThanBilinear) {
+  VBL_REQUIRE_SHARED(map, "envmaps/royal_esplanade_1k.hdr");
+  for (const char* camera : {"orthographic", "perspective"}) {
+    SCOPED_TRACE(camera);
+    const Fixture f(Params({std::string("probe.camera=") + camera, "probe.width=512",
+                            "probe.height=512", "probe.ball_radius_px=200", "env.width=256",
+                            "env.height=128", "env.source=" + map}));
+    const ProbeCalibration cal = TrueCalibration(f);
+    const ImageF truth = f.TruthEnv(0);
+    const ImageF probe = f.rig().SensorRadiance(0, cal.ball, truth.view());
+    const double cone = 2 * DefaultHiddenConeDeg(cal) * kPi / 180;
+    const ImageF coarse_truth = DownsampleLatLong(truth, 4);
+    const LatLongRemap remap(cal, 64, 32), bilinear(cal, 64, 32, 1);
+    ImageF out(64, 32, 3), out_bilinear(64, 32, 3);
+    remap.Apply(probe.view(), cal.ball.cx, cal.ball.cy, out.view());
+    bilinear.Apply(probe.view(), cal.ball.cx, cal.ball.cy, out_bilinear.view());
+    const double err = RelativeError(out, coarse_truth, cal, cone);
+    const double err_bilinear = RelativeError(out_bilinear, coarse_truth, cal, cone);
+    EXPECT_LT(err, 0.7 * err_bilinear) << err << " vs bilinear " << err_bilinear;
+  }
+}
+
+TEST(LatLongRemap, RecoversTheProceduralTruthAndTheSunsEnergy) {
+  for (const char* camera : {"orthographic", "perspective"}) {
+    SCOPED_TRACE(camera);
+    const Fixture f(Params({std::string("probe.camera=") + camera, "probe.width=512",
+                            "probe.height=512", "probe.ball_radius_px=200", "env.width=128",
+                            "env.height=64"}));
+    const ProbeCalibration cal = TrueCalibration(f);
+    const ImageF truth = f.TruthEnv(0);
+    const ImageF probe = f.rig().SensorRadiance(0, cal.ball, truth.view());
+    const LatLongRemap remap(cal, 512, 256);
+    ImageF out(512, 256, 3);
+    remap.Apply(probe.view(), cal.ball.cx, cal.ball.cy, out.view());
+    const double cone = DefaultHiddenConeDeg(cal) * kPi / 180;
+    // Resampled twice (truth -> ball -> lat-long) on a truth full of sharp edges.
+    EXPECT_LT(RelativeError(out, truth, cal, 2 * cone), 0.10);
+    // The sun's energy (its neighbourhood's integral) survives the resampling.
+    const Vec3 sun = f.environment().sun_direction();
+    double e_out = 0, e_truth = 0;
+    for (int y = 0; y < 256; ++y)
+      for (int x = 0; x < 512; ++x) {
+        if (Dot(LatLongPixelDirection(x, y, 512, 256), sun) < std::cos(0.15)) continue;
+        e_out += out(x, y, 1) * LatLongTexelSolidAngle(y, 512, 256);
+      }
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 128; ++x) {
+        if (Dot(LatLongPixelDirection(x, y, 128, 64), sun) < std::cos(0.15)) continue;
+        e_truth += truth(x, y, 1) * LatLongTexelSolidAngle(y, 128, 64);
+      }
+    EXPECT_NEAR(e_out / e_truth, 1.0, 0.05);
+  }
+}
+
+TEST(LatLongRemap, OneHotTexelLandsOnItself) {
+  const Fixture f(Params({"probe.background_radiance=0", "probe.supersample=4"}));
+  const ProbeCalibration cal = TrueCalibration(f);
+  for (auto [tx, ty] : {std::pair{20, 20}, std::pair{70, 40}, std::pair{100, 25}}) {
+    ImageF env(128, 64, 3, 0.0f);
+    for (int c = 0; c < 3; ++c) env(tx, ty, c) = 1.0f;
+    if (AngleFromHiddenAxis(cal, LatLongPixelDirection(tx, ty, 128, 64)) < 1.2) continue;
+    const ImageF probe = f.rig().SensorRadiance(0, cal.ball, env.view());
+    const LatLongRemap remap(cal, 128, 64);
+    ImageF out(128, 64, 3);
+    remap.Apply(probe.view(), cal.ball.cx, cal.ball.cy, out.view());
+    int bx = 0, by = 0;
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 128; ++x)
+        if (out(x, y, 0) > out(bx, by, 0)) {
+          bx = x;
+          by = y;
+        }
+    EXPECT_EQ(bx, tx);
+    EXPECT_EQ(by, ty);
+  }
+}
+
+TEST(BallTracker, FindsTheVibratingBallSubPixel) {
+  const Fixture f(Params({"frames=6", "probe.width=1024", "probe.height=1024",
+                          "probe.ball_radius_px=440", "env.width=256", "env.height=128",
+                          "probe.vibration_step_px=2", "probe.supersample=1"}));
+  const ProbeCalibration cal = TrueCalibration(f);
+  double ss = 0;
+  for (int t = 0; t < 6; ++t) {
+    const ImageF truth = f.TruthEnv(t);
+    const MirrorBall ball = f.rig().BallAt(t);
+    const ImageF probe = f.rig().SensorRadiance(0, ball, truth.view());
+    const BallFit fit = FindBall(probe.view(), cal.ball);
+    ASSERT_TRUE(fit.found) << fit.why;
+    ss += std::pow(fit.cx - ball.cx, 2) + std::pow(fit.cy - ball.cy, 2);
+    EXPECT_NEAR(fit.radius, ball.radius, 0.3);
+  }
+  const double rms = std::sqrt(ss / 6);
+  EXPECT_LT(rms, 0.2) << "centre RMS " << rms;
+}
+
+TEST(BallTracker, NoBallIsReportedNotGuessed) {
+  const ImageF flat(256, 256, 3, 1.0f);
+  MirrorBall b;
+  b.cx = b.cy = 128;
+  b.radius = 100;
+  const BallFit fit = FindBall(flat.view(), b);
+  EXPECT_FALSE(fit.found);
+  EXPECT_NE(fit.why.find("rays"), std::string::npos) << fit.why;
+}
+
+TEST(BallTracker, RepairReplacesOutliersAndMisses) {
+  std::vector<TrackPoint> track(7);
+  for (int i = 0; i < 7; ++i) {
+    track[i].frame = i + 1;
+    track[i].fit.found = true;
+    track[i].fit.cx = 100 + 0.1 * i;
+    track[i].fit.cy = 50;
+  }
+  track[3].fit.cx = 120;        // a wild fit
+  track[5].fit.found = false;  // a miss
+  RepairTrack(track);
+  EXPECT_EQ(track[3].status, "outlier");
+  EXPECT_NEAR(track[3].cx, 100.3, 0.21);
+  EXPECT_EQ(track[5].status, "interpolated");
+  EXPECT_NEAR(track[5].cx, 100.5, 0.21);
+  EXPECT_EQ(track[0].status, "tracked");
+  EXPECT_DOUBLE_EQ(track[0].cx, 100.0);
+}
+
+TEST(HiddenRegion, BlursOnlyNearTheHiddenAxis) {
+  const Fixture f(Params({}));
+  const ProbeCalibration cal = TrueCalibration(f);
+  ImageF env = f.TruthEnv(0);
+  const ImageF before = env;
+  HiddenRegionOptions o;
+  o.cone_deg = 10;
+  o.blend_deg = 10;
+  const long changed = BlurHiddenRegion(env.view(), cal, o);
+  EXPECT_GT(changed, 0);
+  for (int y = 0; y < env.height(); ++y)
+    for (int x = 0; x < env.width(); ++x) {
+      const double a = AngleFromHiddenAxis(cal, LatLongPixelDirection(x, y, env.width(), env.height()));
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_TRUE(std::isfinite(env(x, y, c)));
+        if (a > 20.5 * kPi / 180) ASSERT_EQ(env(x, y, c), before(x, y, c)) << x << "," << y;
+      }
+    }
+}
+
+// The whole stage through its library entry point: files in, files out, skipping, stabilising.
+class PreprocessRun : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    params_ = Params({"frames=3", "probe.width=512", "probe.height=512",
+                      "probe.ball_radius_px=200", "probe.vibration_step_px=1.5",
+                      "calib.flat_levels=2", "calib.dark_frames=2", "calib.checker_square_px=30"});
+    fixtures::WriteShot(Fixture(params_), dir_ / "shot", {});
+    o_.input = dir_ / "shot/truth/probe.####.exr";
+    o_.probe_file = dir_ / "shot/truth/calib/probe.json";
+    o_.output = dir_ / "env/env.####.exr";
+    o_.width = 512;
+    o_.height = 256;
+  }
+  test::ScratchDir dir_;
+  FixtureParams params_;
+  PreprocessOptions o_;
+};
+
+TEST_F(PreprocessRun, StabilisedMapsMatchTheTruthAndReruunsSkip) {
+  const RunSummary s = RunPreprocess(o_);
+  EXPECT_EQ(s.written, 3);
+  const ProbeCalibration cal = LoadProbeCalibration(o_.probe_file);
+  const Fixture f(params_);
+  double err_stabilised = 0;
+  for (int t = 0; t < 3; ++t) {
+    const ExrImage out = ReadExr(dir_ / ("env/env.000" + std::to_string(t + 1) + ".exr"));
+    EXPECT_EQ(out.pixels.width(), 512);
+    err_stabilised += RelativeError(out.pixels, f.TruthEnv(t), cal, 0.6);
+  }
+  // The same with the centres known exactly: stabilisation costs at most 10% more error.
+  double err_true = 0;
+  const LatLongRemap remap(cal, 512, 256);
+  for (int t = 0; t < 3; ++t) {
+    const ExrImage probe = ReadExr(dir_ / ("shot/truth/probe.000" + std::to_string(t + 1) + ".exr"));
+    ImageF env(512, 256, 3);
+    const MirrorBall b = f.rig().BallAt(t);
+    remap.Apply(probe.pixels.view(), b.cx, b.cy, env.view());
+    BlurHiddenRegion(env.view(), cal, {});
+    err_true += RelativeError(env, f.TruthEnv(t), cal, 0.6);
+  }
+  EXPECT_LT(err_stabilised, 1.10 * err_true) << err_stabilised / 3 << " vs " << err_true / 3;
+  // Without stabilisation the vibration shows.
+  PreprocessOptions fixed = o_;
+  fixed.stabilise = false;
+  fixed.output = dir_ / "fixed/env.####.exr";
+  RunPreprocess(fixed);
+  double err_fixed = 0;
+  for (int t = 0; t < 3; ++t) {
+    err_fixed += RelativeError(ReadExr(dir_ / ("fixed/env.000" + std::to_string(t + 1) + ".exr")).pixels,
+                               f.TruthEnv(t), cal, 0.6);
+  }
+  EXPECT_GT(err_fixed, err_stabilised);
+  // A rerun writes nothing; --force rewrites.
+  EXPECT_EQ(RunPreprocess(o_).skipped, 3);
+  o_.out.force = true;
+  EXPECT_EQ(RunPreprocess(o_).written, 3);
+  EXPECT_TRUE(std::filesystem::exists(dir_ / "env/track.json"));
+}
+
+TEST_F(PreprocessRun, BadInputNamesFrameAndValue) {
+  // A calibration for another resolution.
+  ProbeCalibration cal = LoadProbeCalibration(o_.probe_file);
+  cal.width = 1024;
+  cal.height = 1024;
+  SaveProbeCalibration(dir_ / "other.json", cal);
+  PreprocessOptions o = o_;
+  o.probe_file = dir_ / "other.json";
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("frame 1: the image is 512x512 but probe.json is for 1024x1024"),
+            std::string::npos);
+  // A ball off the image.
+  cal = LoadProbeCalibration(o_.probe_file);
+  cal.ball.cx = 500;
+  SaveProbeCalibration(dir_ / "off.json", cal);
+  EXPECT_NE(ErrorOf([&] { LoadProbeCalibration(dir_ / "off.json"); }).find("runs off the 512x512 image"),
+            std::string::npos);
+  // A colour file of another schema.
+  std::ofstream(dir_ / "color.json") << R"({"schema": "vbl.probe/1"})";
+  o = o_;
+  o.color_file = dir_ / "color.json";
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("is not a vbl.color file"), std::string::npos);
+  // No ball in the frames: --strict fails naming the frame; otherwise the track holds.
+  const ImageF blank(512, 512, 3, 1.0f);
+  Metadata m;
+  for (int i = 1; i <= 2; ++i) WriteExr(dir_ / ("blank/p.000" + std::to_string(i) + ".exr"), blank.view(), m);
+  o = o_;
+  o.input = dir_ / "blank/p.####.exr";
+  o.output = dir_ / "blank_out/env.####.exr";
+  o.strict = true;
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("frame 1: ball not found"), std::string::npos);
+  o.strict = false;
+  EXPECT_EQ(RunPreprocess(o).written, 2);
+  // A missing frame is an error unless --missing says otherwise.
+  std::filesystem::remove(dir_ / "shot/truth/probe.0002.exr");
+  o = o_;
+  o.frames.frames = "1-3";
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("frame 2 is missing"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "env/env.0001.exr")) << "nothing written on a failed plan";
+}
+
+}  // namespace
+}  // namespace vbl::preprocess
