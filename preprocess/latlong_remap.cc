@@ -30,6 +30,18 @@ inline void Bilinear3(ImageView<const float> img, float x, float y, float* out) 
   }
 }
 
+// The same without clamping, for taps known to be inside the image (the common case: the
+// ball and its taps lie well inside the frame).
+inline void Bilinear3Inside(const float* data, std::ptrdiff_t stride, float x, float y, float* out) {
+  const float fx = x - 0.5f, fy = y - 0.5f;
+  const int x0 = int(fx), y0 = int(fy);  // fx, fy > 0 here
+  const float tx = fx - float(x0), ty = fy - float(y0);
+  const float* p00 = data + std::ptrdiff_t(y0) * stride + 3 * x0;
+  const float* p01 = p00 + stride;
+  const float w00 = (1 - tx) * (1 - ty), w10 = tx * (1 - ty), w01 = (1 - tx) * ty, w11 = tx * ty;
+  for (int c = 0; c < 3; ++c) out[c] = w00 * p00[c] + w10 * p00[3 + c] + w01 * p01[c] + w11 * p01[3 + c];
+}
+
 }  // namespace
 
 LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
@@ -73,8 +85,10 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
       const Point2 va = offset(u, v - 0.5 / height), vb = offset(u, v + 0.5 / height);
       const double jx[2] = {ub.x - ua.x, ub.y - ua.y};
       const double jy[2] = {vb.x - va.x, vb.y - va.y};
-      const int nx = std::clamp(int(std::ceil(std::hypot(jx[0], jx[1]) - 1e-6)), 1, max_taps_per_axis);
-      const int ny = std::clamp(int(std::ceil(std::hypot(jy[0], jy[1]) - 1e-6)), 1, max_taps_per_axis);
+      // A bilinear tap already averages about a pixel: more taps only where the footprint is
+      // wider than 1.5 px, one more per further pixel.
+      const int nx = std::clamp(int(std::ceil(std::hypot(jx[0], jx[1]) - 0.5)), 1, max_taps_per_axis);
+      const int ny = std::clamp(int(std::ceil(std::hypot(jy[0], jy[1]) - 0.5)), 1, max_taps_per_axis);
       const float w = 1.0f / float(nx * ny);
       // Each tap is itself a tent of one pixel's half-width: spread the taps over the footprint
       // less that, so the filter's support matches the texel instead of overhanging it.
@@ -109,6 +123,7 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
   }
   first_[texel] = std::uint32_t(taps_.size());
   stats_.mean_taps = double(taps_.size()) / (double(width) * height);
+  for (const Tap& t : taps_) reach_ = std::max(reach_, double(std::hypot(t.dx, t.dy)));
   stats_.build_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -116,19 +131,34 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
 void LatLongRemap::Apply(ImageView<const float> probe, double cx, double cy,
                          ImageView<float> out) const {
   const float fcx = float(cx), fcy = float(cy);
+  // Every tap lies within reach_ of the centre: if that disc (plus the bilinear footprint) is
+  // inside the image, no tap needs clamping.
+  const bool inside = probe.channels() == 3 && cx - reach_ > 2 && cy - reach_ > 2 &&
+                      cx + reach_ < probe.width() - 2 && cy + reach_ < probe.height() - 2;
+  const float* data = probe.data();
+  const std::ptrdiff_t stride = probe.row_stride();
   tbb::parallel_for(tbb::blocked_range<int>(0, height_, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y < rows.end(); ++y) {
       float* dst = out.Row(y);
       std::size_t texel = std::size_t(y) * width_;
       for (int x = 0; x < width_; ++x, ++texel) {
+        const std::uint32_t t0 = first_[texel], t1 = first_[texel + 1];
         float acc[3] = {0, 0, 0};
-        for (std::uint32_t t = first_[texel]; t < first_[texel + 1]; ++t) {
-          const Tap& tap = taps_[t];
-          float rgb[3];
-          Bilinear3(probe, fcx + tap.dx, fcy + tap.dy, rgb);
-          acc[0] += tap.weight * rgb[0];
-          acc[1] += tap.weight * rgb[1];
-          acc[2] += tap.weight * rgb[2];
+        if (inside && t1 == t0 + 1) {  // magnified texel: one bilinear tap, weight 1
+          Bilinear3Inside(data, stride, fcx + taps_[t0].dx, fcy + taps_[t0].dy, acc);
+        } else {
+          for (std::uint32_t t = t0; t < t1; ++t) {
+            const Tap& tap = taps_[t];
+            float rgb[3];
+            if (inside) {
+              Bilinear3Inside(data, stride, fcx + tap.dx, fcy + tap.dy, rgb);
+            } else {
+              Bilinear3(probe, fcx + tap.dx, fcy + tap.dy, rgb);
+            }
+            acc[0] += tap.weight * rgb[0];
+            acc[1] += tap.weight * rgb[1];
+            acc[2] += tap.weight * rgb[2];
+          }
         }
         dst[3 * x] = acc[0] * inv_reflectance_;
         dst[3 * x + 1] = acc[1] * inv_reflectance_;

@@ -50,6 +50,7 @@ class LatLongRemap {
   std::vector<std::uint32_t> first_;  // taps of texel i: taps_[first_[i] .. first_[i + 1])
   std::vector<Tap> taps_;
   std::vector<float> centre_dx_, centre_dy_;
+  double reach_ = 0;  // the farthest tap from the centre
   RemapStats stats_;
 };
 

@@ -12,6 +12,7 @@
 #include "fixtures/fixture.h"
 #include "preprocess/ball_tracker.h"
 #include "preprocess/hidden_region.h"
+#include "preprocess/latlong_error.h"
 #include "preprocess/latlong_remap.h"
 #include "preprocess/preprocess.h"
 #include "tests/test_util.h"
@@ -47,49 +48,9 @@ std::string ErrorOf(const std::function<void()>& fn) {
   return "";
 }
 
-// True when a texel is within 2 texels of a light above 50 (the sun, the moving lights): there,
-// resampling a near-delta source twice spreads it over neighbours, which per-texel errors
-// exaggerate; its energy is tested on its own.
-bool NearBrightLight(const ImageF& truth, int x, int y) {
-  for (int j = std::max(0, y - 2); j <= std::min(truth.height() - 1, y + 2); ++j)
-    for (int i = x - 2; i <= x + 2; ++i) {
-      const int ii = (i + truth.width()) % truth.width();
-      if (truth(ii, j, 1) > 50) return true;
-    }
-  return false;
-}
-
-// Solid-angle weighted relative RMS error of `out` (any multiple of the truth's size) against
-// the truth map, over texels further than `exclude_rad` from the hidden axis and away from
-// bright lights.
 double RelativeError(const ImageF& out, const ImageF& truth, const ProbeCalibration& cal,
                      double exclude_rad) {
-  const int s = out.width() / truth.width();
-  double num = 0, den = 0;
-  for (int y = 0; y < truth.height(); ++y) {
-    const double w = LatLongTexelSolidAngle(y, truth.width(), truth.height());
-    for (int x = 0; x < truth.width(); ++x) {
-      if (AngleFromHiddenAxis(cal, LatLongPixelDirection(x, y, truth.width(), truth.height())) < exclude_rad) continue;
-      if (NearBrightLight(truth, x, y)) continue;
-      // The fixture's world is the truth map's bilinear interpolant, which is singular at the
-      // poles (every longitude meets there): leave the polar caps out.
-      if (std::fabs(LatLongPixelDirection(x, y, truth.width(), truth.height()).y) > 0.985f) continue;
-      for (int c = 0; c < 3; ++c) {
-        double avg = 0, wsum = 0;
-        for (int j = 0; j < s; ++j) {
-          const double wj = LatLongTexelSolidAngle(y * s + j, out.width(), out.height());
-          for (int i = 0; i < s; ++i) avg += wj * out(x * s + i, y * s + j, c);
-          wsum += s * wj;
-        }
-        avg /= wsum;
-        const double t = truth(x, y, c);
-        const double d = avg - t;
-        num += w * d * d;
-        den += w * t * t;
-      }
-    }
-  }
-  return std::sqrt(num / den);
+  return CompareToTruth(out, truth, cal, exclude_rad).rel_err;
 }
 
 TEST(LatLongRemap, ConstantEnvironmentStaysConstant) {
@@ -105,23 +66,6 @@ TEST(LatLongRemap, ConstantEnvironmentStaysConstant) {
     for (float v : out.pixels()) ASSERT_NEAR(v, 3.0f, 1e-4);
     EXPECT_GT(remap.stats().mean_taps, 1.0);
   }
-}
-
-// Solid-angle weighted box average of a lat-long map by an integer factor.
-ImageF DownsampleLatLong(const ImageF& src, int f) {
-  ImageF dst(src.width() / f, src.height() / f, 3, 0.0f);
-  for (int y = 0; y < dst.height(); ++y)
-    for (int x = 0; x < dst.width(); ++x)
-      for (int c = 0; c < 3; ++c) {
-        double sum = 0, wsum = 0;
-        for (int j = 0; j < f; ++j) {
-          const double w = LatLongTexelSolidAngle(y * f + j, src.width(), src.height());
-          for (int i = 0; i < f; ++i) sum += w * src(x * f + i, y * f + j, c);
-          wsum += f * w;
-        }
-        dst(x, y, c) = float(sum / wsum);
-      }
-  return dst;
 }
 
 // On a real map (edges anywhere, not on texel boundaries as in the procedural sky), resampled to
@@ -166,19 +110,7 @@ TEST(LatLongRemap, RecoversTheProceduralTruthAndTheSunsEnergy) {
     // Resampled twice (truth -> ball -> lat-long) on a truth full of sharp edges.
     EXPECT_LT(RelativeError(out, truth, cal, 2 * cone), 0.10);
     // The sun's energy (its neighbourhood's integral) survives the resampling.
-    const Vec3 sun = f.environment().sun_direction();
-    double e_out = 0, e_truth = 0;
-    for (int y = 0; y < 256; ++y)
-      for (int x = 0; x < 512; ++x) {
-        if (Dot(LatLongPixelDirection(x, y, 512, 256), sun) < std::cos(0.15)) continue;
-        e_out += out(x, y, 1) * LatLongTexelSolidAngle(y, 512, 256);
-      }
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 128; ++x) {
-        if (Dot(LatLongPixelDirection(x, y, 128, 64), sun) < std::cos(0.15)) continue;
-        e_truth += truth(x, y, 1) * LatLongTexelSolidAngle(y, 128, 64);
-      }
-    EXPECT_NEAR(e_out / e_truth, 1.0, 0.05);
+    EXPECT_NEAR(SourceEnergyRatio(out, truth, f.environment().sun_direction(), 0.15), 1.0, 0.05);
   }
 }
 
