@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <string>
+
+#include "core/error.h"
 
 namespace vbl::test {
 
@@ -29,6 +32,16 @@ class ScratchDir {
  private:
   std::filesystem::path path_;
 };
+
+// The message of the vbl::Error that fn throws, or "" when it throws none.
+inline std::string ErrorOf(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const vbl::Error& e) {
+    return e.what();
+  }
+  return "";
+}
 
 // ../shared/data beside the checkout, or "" when it is absent (tests then skip).
 inline std::string SharedData(const std::string& relative) {

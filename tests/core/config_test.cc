@@ -9,16 +9,7 @@
 namespace vbl {
 namespace {
 
-// Runs f and returns the vbl::Error message it throws ("" if none).
-template <class F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::ErrorOf;
 
 constexpr const char* kRig = R"({
   "schema": "vbl.rig/1",

@@ -39,14 +39,7 @@ ProbeCalibration TrueCalibration(const Fixture& f) {
   return c;
 }
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::ErrorOf;
 
 double RelativeError(const ImageF& out, const ImageF& truth, const ProbeCalibration& cal,
                      double exclude_rad) {
@@ -91,6 +84,7 @@ TEST(LatLongRemap, RecoversARealMapBetterThanBilinear) {
     const double err = RelativeError(out, coarse_truth, cal, cone);
     const double err_bilinear = RelativeError(out_bilinear, coarse_truth, cal, cone);
     EXPECT_LT(err, 0.7 * err_bilinear) << err << " vs bilinear " << err_bilinear;
+    std::printf("%s: relative error %.4f, bilinear %.4f\n", camera, err, err_bilinear);
   }
 }
 
