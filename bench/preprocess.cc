@@ -17,7 +17,7 @@
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "fixtures/fixture.h"
-#include "preprocess/ball_tracker.h"
+#include "core/ball_finder.h"
 #include "preprocess/hidden_region.h"
 #include "preprocess/latlong_error.h"
 #include "preprocess/latlong_remap.h"
@@ -120,9 +120,9 @@ int main(int argc, char** argv) {
             preprocess::SourceEnergyRatio(out, truth, sun, 0.1));
 
     // vbl, ball found in the frame (the stage's default path).
-    preprocess::BallFit fit;
+    BallFit fit;
     s = bench::BestSeconds(repeats, [&] {
-      fit = preprocess::FindBall(probe.view(), cal.ball);
+      fit = FindBall(probe.view(), cal.ball);
       remap.Apply(probe.view(), fit.cx, fit.cy, out.view());
     });
     stabilised.Add(s, preprocess::CompareToTruth(out, truth, cal, exclude),

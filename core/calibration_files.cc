@@ -124,4 +124,81 @@ void SaveColorTransform(const std::string& path, const ColorTransform& t) {
   WriteTextAtomically(path, j.dump(2) + "\n");
 }
 
+RigCalibration LoadRigCalibration(const std::string& path) {
+  ConfigFile file(path, "vbl.rig", 1);
+  ConfigNode& r = file.root();
+  RigCalibration rig;
+  rig.cfa = r.Choice("cfa", "RGGB", {"RGGB", "BGGR", "GRBG", "GBRG"});
+  rig.bits = r.Integer("bits", 12, 8, 32);
+  for (ConfigNode& s : r.Array("sensors")) {
+    SensorCalibration c;
+    c.id = s.Required<std::string>("id");
+    c.black_level_dn = s.Number("black_level_dn", 0, 0, 1e9);
+    c.gain_dn_per_e = s.RequiredNumber("gain_dn_per_e", 1e-6, 1e6);
+    c.read_noise_e = s.Number("read_noise_e", 0, 0, 1e6);
+    s.Allow("read_noise_dn");
+    c.saturation_dn = s.Number("saturation_dn", std::pow(2.0, rig.bits) - 1, 1, 1e10);
+    c.exposure_ratio = s.Number("exposure_ratio", 1, 1e-12, 1e12);
+    if (s.Has("homography_to_reference")) c.homography_to_reference = ReadMatrix(s, "homography_to_reference");
+    rig.sensors.push_back(c);
+  }
+  if (rig.sensors.empty()) r.FailAt("sensors", "at least one sensor is needed");
+  r.Allow("report");
+  r.Finish();
+  return rig;
+}
+
+void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
+                        const std::string& report_json) {
+  nlohmann::json sensors = nlohmann::json::array();
+  for (const auto& c : rig.sensors) {
+    sensors.push_back({{"id", c.id},
+                       {"black_level_dn", c.black_level_dn},
+                       {"gain_dn_per_e", c.gain_dn_per_e},
+                       {"read_noise_e", c.read_noise_e},
+                       {"read_noise_dn", c.read_noise_e * c.gain_dn_per_e},
+                       {"saturation_dn", c.saturation_dn},
+                       {"exposure_ratio", c.exposure_ratio},
+                       {"homography_to_reference", RowMajor(c.homography_to_reference)}});
+  }
+  const nlohmann::json j = {{"schema", "vbl.rig/1"},
+                            {"cfa", rig.cfa},
+                            {"bits", rig.bits},
+                            {"sensors", sensors},
+                            {"report", nlohmann::json::parse(report_json)}};
+  WriteTextAtomically(path, j.dump(2) + "\n");
+}
+
+Vec3 CameraCalibration::PixelDirection(double px, double py) const {
+  const double t = std::tan(fov_y_deg * kPi / 360.0);
+  const double x = (2.0 * px / width - 1.0) * t * double(width) / height;
+  const double y = (1.0 - 2.0 * py / height) * t;
+  return Normalize(camera_to_world * Vec3{float(x), float(y), -1.0f});
+}
+
+CameraCalibration LoadCameraCalibration(const std::string& path) {
+  ConfigFile file(path, "vbl.camera", 1);
+  ConfigNode& r = file.root();
+  CameraCalibration c;
+  c.width = r.Integer("width", 0, 1, 1 << 16);
+  c.height = r.Integer("height", 0, 1, 1 << 16);
+  c.fov_y_deg = r.RequiredNumber("fov_y_deg", 0.1, 179);
+  c.camera_to_world = ReadMatrix(r, "camera_to_world");
+  const auto pos = r.Optional<std::vector<double>>("position_m", {0, 0, 0});
+  if (pos.size() != 3) r.FailAt("position_m", "expected [x, y, z]");
+  for (int i = 0; i < 3; ++i) c.position_m[i] = pos[i];
+  r.Finish();
+  return c;
+}
+
+void SaveCameraCalibration(const std::string& path, const CameraCalibration& c) {
+  const nlohmann::json j = {{"schema", "vbl.camera/1"},
+                            {"width", c.width},
+                            {"height", c.height},
+                            {"fov_y_deg", c.fov_y_deg},
+                            {"camera_to_world", RowMajor(c.camera_to_world)},
+                            {"position_m", {c.position_m[0], c.position_m[1], c.position_m[2]}}};
+  WriteTextAtomically(path, j.dump(2) + "\n");
+}
+
 }  // namespace vbl

@@ -38,3 +38,42 @@ ColorTransform LoadColorTransform(const std::string& path);
 void SaveColorTransform(const std::string& path, const ColorTransform& transform);
 
 }  // namespace vbl
+
+namespace vbl {
+
+// calib/rig.json (vbl.rig/1): what the merge needs of each sensor, as calibrate measures it.
+struct SensorCalibration {
+  std::string id;                // "sensor0"
+  double black_level_dn = 0;
+  double gain_dn_per_e = 1;      // K
+  double read_noise_e = 0;
+  double saturation_dn = 4095;   // values at or above are clipped
+  double exposure_ratio = 1;     // exposure x ND relative to the reference sensor
+  Mat3 homography_to_reference;  // sensor pixel -> reference pixel
+};
+
+struct RigCalibration {
+  std::string cfa = "RGGB";
+  int bits = 12;
+  std::vector<SensorCalibration> sensors;
+};
+
+RigCalibration LoadRigCalibration(const std::string& path);
+void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
+                        const std::string& report_json = "{}");
+
+// calib/plate_camera.json (vbl.camera/1): a pinhole camera (the plate's), looking along its -Z.
+struct CameraCalibration {
+  int width = 0, height = 0;
+  double fov_y_deg = 40;
+  Mat3 camera_to_world;
+  double position_m[3] = {0, 0, 0};
+
+  // The world direction through pixel position (px, py) (pixel centres at +0.5).
+  Vec3 PixelDirection(double px, double py) const;
+};
+
+CameraCalibration LoadCameraCalibration(const std::string& path);
+void SaveCameraCalibration(const std::string& path, const CameraCalibration& camera);
+
+}  // namespace vbl

@@ -46,6 +46,7 @@ void SetupTool(CLI::App& app, CommonOptions& common, const std::vector<std::stri
   footer += "\nvbl " + std::string(kVersion) + " — the video based lighting toolkit.";
   app.footer(footer);
   app.set_version_flag("--version", std::string(app.get_name()) + " (vbl) " + kVersion);
+  app.fallthrough();  // subcommands accept the common options too
   app.add_option("--threads", common.threads, "worker threads (0 = every core)")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <string>
@@ -24,13 +25,23 @@ struct DemoStep {
 
 // The demo, in pipeline order. A stage issue adds its steps here as it lands.
 std::vector<DemoStep> DemoSteps() {
+  // Until capture lands, the reference sensor's radiance (truth/probe) stands in for the merge.
   return {
       {"fixture", "generate the synthetic demo shot",
        {"--preset", "{preset}", "--seed", "1", "--out", "{out}/shot"}},
       {"capture", "merge the raw sensor frames to HDR", {"merge", "--shot", "{out}/shot"}},
-      {"calibrate", "calibrate sensors, probe and colour", {"all", "--shot", "{out}/shot"}},
-      {"preprocess", "mirror ball to lat-long (true calibration until calibrate lands)",
-       {"--shot", "{out}/shot"}},
+      {"calibrate", "calibrate sensors, registration and the ball",
+       {"all", "--shot", "{out}/shot", "--yaw-deg", "90"}},
+      {"preprocess", "mirror ball to lat-long, no colour yet (for the colour fit)",
+       {"--shot", "{out}/shot", "--probe", "{out}/shot/calib/probe.json", "--no-color", "--output",
+        "{out}/shot/env_nocolor/env.####.exr"}},
+      {"calibrate", "fit the colour transform to the plate (Ceres)",
+       {"color", "--env", "{out}/shot/env_nocolor/env.####.exr", "--plate",
+        "{out}/shot/plate/plate.####.exr", "--camera", "{out}/shot/truth/calib/plate_camera.json",
+        "--color", "{out}/shot/calib/color.json"}},
+      {"preprocess", "mirror ball to colour-matched lat-long maps",
+       {"--shot", "{out}/shot", "--probe", "{out}/shot/calib/probe.json", "--color",
+        "{out}/shot/calib/color.json"}},
       {"render", "render and composite into the plate", {"--shot", "{out}/shot"}},
   };
 }
@@ -57,12 +68,14 @@ int RunDemoCommand(int argc, char** argv) {
       const auto exe = StageExecutable(step.stage);
       if (!exe) {
         fmt::print("demo: {:<10} not built yet ({})\n", step.stage, step.what);
-        not_built.push_back(step.stage);
+        if (std::find(not_built.begin(), not_built.end(), step.stage) == not_built.end()) {
+          not_built.push_back(step.stage);
+        }
         continue;
       }
       std::vector<std::string> args;
       for (std::string a : step.args) {
-        if (auto p = a.find("{out}"); p != std::string::npos) a.replace(p, 5, out);
+        for (auto p = a.find("{out}"); p != std::string::npos; p = a.find("{out}")) a.replace(p, 5, out);
         if (a == "{preset}") a = preset;
         args.push_back(a);
       }

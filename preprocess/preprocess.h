@@ -1,5 +1,5 @@
 // vbl-preprocess as a library: hdr/probe.####.exr -> env/env.####.exr.
-//   1. stabilisation: find the ball in every frame (ball_tracker.h), repair the track, write it;
+//   1. stabilisation: find the ball in every frame (core/ball_finder.h), repair the track, write it;
 //   2. mirror ball -> lat-long with tables built once (latlong_remap.h), at each frame's centre;
 //   3. blur the hidden region (hidden_region.h);
 //   4. apply the colour transform (calib/color.json), once, recorded in the metadata.
@@ -10,7 +10,7 @@
 
 #include "core/cli.h"
 #include "core/progress.h"
-#include "preprocess/ball_tracker.h"
+#include "core/ball_finder.h"
 #include "preprocess/hidden_region.h"
 
 namespace vbl::preprocess {

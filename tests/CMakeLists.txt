@@ -1,4 +1,5 @@
 add_subdirectory(core)
 add_subdirectory(fixtures)
 add_subdirectory(preprocess)
+add_subdirectory(calibrate)
 add_subdirectory(e2e)

@@ -14,11 +14,14 @@ namespace vbl::test {
 // A fresh folder for one test, removed at the end of it.
 class ScratchDir {
  public:
-  ScratchDir() {
+  // Named after the running test; `name` for suite-wide folders (no test is running then).
+  explicit ScratchDir(const std::string& name = "") {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    const std::string label = !name.empty() ? name
+                              : info ? std::string(info->test_suite_name()) + "-" + info->name()
+                                     : std::string("suite");
     path_ = std::filesystem::temp_directory_path() /
-            ("vbl-test-" + std::string(info->test_suite_name()) + "-" + info->name() + "-" +
-             std::to_string(::getpid()));
+            ("vbl-test-" + label + "-" + std::to_string(::getpid()));
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }

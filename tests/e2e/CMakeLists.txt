@@ -64,3 +64,11 @@ vbl_cli_test(cli.preprocess_missing_probe
   COMMAND ${EXPECT} 1 "calib.probe.json: cannot open" -- ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --probe /nonexistent/calib/probe.json --output "b.####.exr")
 vbl_cli_test(cli.preprocess_bad_size
   COMMAND ${EXPECT} 1 "--size 300x100: a lat-long map is twice as wide as high" -- ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --probe p.json --output "b.####.exr" --size 300x100)
+
+# vbl-calibrate
+vbl_cli_test(cli.calibrate_help COMMAND ${VBL_BIN}/vbl-calibrate --help PASS "sensors.*register.*probe.*color")
+vbl_cli_test(cli.calibrate_no_mode COMMAND ${EXPECT} 2 "subcommand" -- ${VBL_BIN}/vbl-calibrate)
+vbl_cli_test(cli.calibrate_bad_folder
+  COMMAND ${EXPECT} 1 "/nonexistent/calib: no such capture folder" -- ${VBL_BIN}/vbl-calibrate sensors --captures /nonexistent/calib --rig r.json)
+vbl_cli_test(cli.calibrate_bad_loss
+  COMMAND ${EXPECT} 2 "--loss" -- ${VBL_BIN}/vbl-calibrate color --env a --plate b --camera c --loss l2)

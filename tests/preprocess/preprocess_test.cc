@@ -10,7 +10,7 @@
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "fixtures/fixture.h"
-#include "preprocess/ball_tracker.h"
+#include "core/ball_finder.h"
 #include "preprocess/hidden_region.h"
 #include "preprocess/latlong_error.h"
 #include "preprocess/latlong_remap.h"

@@ -1,4 +1,4 @@
-#include "preprocess/ball_tracker.h"
+#include "core/ball_finder.h"
 
 #include <Eigen/Dense>
 #include <fmt/format.h>
@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace vbl::preprocess {
+namespace vbl {
 namespace {
 
 float Luminance(ImageView<const float> img, double x, double y) {
@@ -242,4 +242,4 @@ void RepairTrack(std::vector<TrackPoint>& track, int window, double outlier_px) 
   }
 }
 
-}  // namespace vbl::preprocess
+}  // namespace vbl

@@ -1,4 +1,6 @@
-// Finding the mirror ball in a probe frame, sub-pixel, for stabilisation.
+// Finding the mirror ball in an image, sub-pixel: calibrate (the reference position) and
+// preprocess (stabilisation) use this one estimator, so its small content-dependent bias is the
+// same in both.
 //
 // From the calibrated (or last) circle, `rays` radial profiles of log-luminance are sampled across
 // the expected edge (+-search_px, quarter-pixel steps); each finds its strongest step, then the
@@ -15,7 +17,7 @@
 #include "core/image.h"
 #include "core/mirror_ball.h"
 
-namespace vbl::preprocess {
+namespace vbl {
 
 struct TrackerOptions {
   int rays = 360;
@@ -47,4 +49,4 @@ struct TrackPoint {
 // is replaced by the median of the good neighbours (held from the last good one at the ends).
 void RepairTrack(std::vector<TrackPoint>& track, int window = 2, double outlier_px = 1.5);
 
-}  // namespace vbl::preprocess
+}  // namespace vbl

@@ -1,0 +1,266 @@
+#include "calibrate/calibrate.h"
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+
+#include "calibrate/exposure_ratio.h"
+#include "calibrate/photon_transfer.h"
+#include "calibrate/registration.h"
+#include "core/atomic_file.h"
+#include "core/ball_finder.h"
+#include "core/config.h"
+#include "core/calibration_files.h"
+#include "core/error.h"
+#include "core/exr_read.h"
+#include "core/sequence.h"
+
+namespace fs = std::filesystem;
+
+namespace vbl::calibrate {
+namespace {
+
+ImageU32 ReadRaw(const std::string& path) {
+  ExrImage img = ReadExr(path);
+  if (!img.is_uint || img.uint_pixels.channels() != 1) {
+    Fail("{}: expected one UINT channel of raw sensor data", path);
+  }
+  return std::move(img.uint_pixels);
+}
+
+std::vector<ImageU32> ReadSequence(const std::string& pattern_text) {
+  const SequencePattern pattern = SequencePattern::Parse(pattern_text);
+  std::vector<ImageU32> frames;
+  for (int f : pattern.FramesOnDisk()) frames.push_back(ReadRaw(pattern.PathFor(f)));
+  return frames;
+}
+
+std::string SensorId(int k) { return "sensor" + std::to_string(k); }
+
+// A luminance image of a raw Bayer frame: black subtracted, then a 3x3 binomial filter, which
+// weighs the four filter colours of every 2x2 cell alike and keeps pixel positions unshifted.
+ImageF CfaLuminance(const ImageU32& raw, double black) {
+  const int w = raw.width(), h = raw.height();
+  ImageF out(w, h, 3);
+  const int k[3] = {1, 2, 1};
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double s = 0, ws = 0;
+      for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i) {
+          const int xx = std::clamp(x + i, 0, w - 1), yy = std::clamp(y + j, 0, h - 1);
+          const double wgt = k[i + 1] * k[j + 1];
+          s += wgt * (double(raw(xx, yy)) - black);
+          ws += wgt;
+        }
+      const float v = float(std::max(0.0, s / ws));
+      out(x, y, 0) = out(x, y, 1) = out(x, y, 2) = v;
+    }
+  return out;
+}
+
+RigCalibration LoadOrNewRig(const std::string& path, int sensors) {
+  RigCalibration rig;
+  if (fs::exists(path)) {
+    rig = LoadRigCalibration(path);
+    if (int(rig.sensors.size()) != sensors) {
+      Fail("{}: has {} sensors but the captures have {}", path, rig.sensors.size(), sensors);
+    }
+  } else {
+    for (int k = 0; k < sensors; ++k) {
+      SensorCalibration s;
+      s.id = SensorId(k);
+      rig.sensors.push_back(s);
+    }
+  }
+  return rig;
+}
+
+std::string ReportOf(const std::string& path) {
+  if (!fs::exists(path)) return "{}";
+  const auto j = ParseJsonFile(path);
+  return j.contains("report") ? j["report"].dump() : std::string("{}");
+}
+
+}  // namespace
+
+CaptureFolder OpenCaptureFolder(const std::string& dir) {
+  CaptureFolder c;
+  c.dir = dir;
+  if (!fs::is_directory(dir)) Fail("{}: no such capture folder", dir);
+  while (fs::exists(fs::path(dir) / "dark" / fmt::format("sensor{}.0001.exr", c.sensors))) ++c.sensors;
+  if (c.sensors == 0) Fail("{}: no dark frames (dark/sensor0.0001.exr) found", dir);
+  return c;
+}
+
+nlohmann::json RunSensors(const CaptureFolder& cap, const std::string& rig_out) {
+  RigCalibration rig = LoadOrNewRig(rig_out, cap.sensors);
+  nlohmann::json report = nlohmann::json::array();
+  std::vector<ImageU32> balls;
+  for (int k = 0; k < cap.sensors; ++k) {
+    const std::string id = SensorId(k);
+    const auto darks = ReadSequence((fs::path(cap.dir) / "dark" / (id + ".####.exr")).string());
+    std::vector<FramePair> flats;
+    for (int j = 0; j < 100; ++j) {
+      const auto level = fs::path(cap.dir) / "flat" / fmt::format("{}_level{:02d}.####.exr", id, j);
+      if (!fs::exists(SequencePattern::Parse(level.string()).PathFor(1))) break;
+      auto frames = ReadSequence(level.string());
+      if (frames.size() < 2) Fail("{}: flat level {} has {} frame(s); photon transfer needs pairs", id, j, frames.size());
+      flats.push_back({std::move(frames[0]), std::move(frames[1])});
+    }
+    const std::string ball = (fs::path(cap.dir) / "ball" / (id + ".exr")).string();
+    balls.push_back(ReadRaw(ball));
+    const PhotonTransfer pt = FitPhotonTransfer(id, darks, flats, {&balls.back()}, rig.bits);
+    SensorCalibration& s = rig.sensors[std::size_t(k)];
+    s.id = id;
+    s.black_level_dn = pt.black_level_dn;
+    s.gain_dn_per_e = pt.gain_dn_per_e;
+    s.read_noise_e = pt.read_noise_e;
+    s.saturation_dn = pt.saturation_dn;
+    int used = 0;
+    for (const auto& l : pt.levels) used += l.used;
+    report.push_back({{"sensor", id},
+                      {"levels_used", used},
+                      {"levels", pt.levels.size()},
+                      {"variance_fit_rms", pt.fit_rms}});
+  }
+  // Exposure ratios against the reference, from the ball frames.
+  const auto levels = [&](int k) {
+    const auto& s = rig.sensors[std::size_t(k)];
+    return SensorLevels{s.black_level_dn, s.gain_dn_per_e, s.read_noise_e, s.saturation_dn};
+  };
+  rig.sensors[0].exposure_ratio = 1;
+  // Chain neighbours (k-1 -> k): adjacent sensors share the most well-exposed pixels.
+  for (int k = 1; k < cap.sensors; ++k) {
+    spdlog::debug("ratio {}: black {} gain {} rn {} sat {} / black {} gain {} rn {} sat {}", k,
+                  levels(k - 1).black, levels(k - 1).gain, levels(k - 1).read_noise_e,
+                  levels(k - 1).saturation, levels(k).black, levels(k).gain, levels(k).read_noise_e,
+                  levels(k).saturation);
+    const RatioEstimate r = EstimateExposureRatio(balls[std::size_t(k - 1)], levels(k - 1), balls[std::size_t(k)], levels(k));
+    rig.sensors[std::size_t(k)].exposure_ratio = rig.sensors[std::size_t(k - 1)].exposure_ratio * r.ratio;
+    report[std::size_t(k)]["ratio_blocks"] = r.blocks;
+    report[std::size_t(k)]["ratio_spread"] = r.spread;
+  }
+  nlohmann::json full = nlohmann::json::parse(ReportOf(rig_out));
+  full["sensors"] = report;
+  SaveRigCalibration(rig_out, rig, full.dump());
+  return full["sensors"];
+}
+
+nlohmann::json RunRegister(const CaptureFolder& cap, const std::string& rig_file,
+                           const RegisterOptions& o) {
+  RigCalibration rig = LoadOrNewRig(rig_file, cap.sensors);
+  std::vector<Corners> corners;
+  for (int k = 0; k < cap.sensors; ++k) {
+    const std::string path = (fs::path(cap.dir) / "checkerboard" / (SensorId(k) + ".exr")).string();
+    corners.push_back(FindCheckerboard(ReadRaw(path), rig.sensors[std::size_t(k)].black_level_dn, o.cols, o.rows, path));
+  }
+  nlohmann::json report = nlohmann::json::array();
+  for (int k = 0; k < cap.sensors; ++k) {
+    const Homography h = FitHomography(corners[std::size_t(k)], corners[0], SensorId(k));
+    rig.sensors[std::size_t(k)].homography_to_reference = h.sensor_to_reference;
+    report.push_back({{"sensor", SensorId(k)}, {"corners", corners[std::size_t(k)].points.size()}, {"rms_px", h.rms_px}});
+  }
+  nlohmann::json full = nlohmann::json::parse(ReportOf(rig_file));
+  full["register"] = report;
+  SaveRigCalibration(rig_file, rig, full.dump());
+  return report;
+}
+
+nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
+                        const std::string& probe_out, const ProbeOptions& o) {
+  const RigCalibration rig = LoadRigCalibration(rig_file);
+  const int k = o.reference_sensor;
+  const std::string path = (fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr")).string();
+  const ImageU32 raw = ReadRaw(path);
+  const ImageF lum = CfaLuminance(raw, rig.sensors[std::size_t(k)].black_level_dn);
+  // Coarse: Hough circles on the log image at a quarter of the size.
+  cv::Mat small(raw.height(), raw.width(), CV_32F);
+  double mx = 0;
+  for (int y = 0; y < raw.height(); ++y)
+    for (int x = 0; x < raw.width(); ++x) {
+      const float v = std::log1p(lum(x, y, 0));
+      small.at<float>(y, x) = v;
+      mx = std::max(mx, double(v));
+    }
+  cv::Mat s8;
+  cv::resize(small, small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+  small.convertTo(s8, CV_8U, 255.0 / std::max(mx, 1e-9));
+  cv::medianBlur(s8, s8, 5);
+  std::vector<cv::Vec3f> circles;
+  const int min_dim = std::min(s8.cols, s8.rows);
+  cv::HoughCircles(s8, circles, cv::HOUGH_GRADIENT, 1, min_dim, 60, 20, min_dim / 8, min_dim / 2);
+  if (circles.empty()) Fail("{}: no ball (circle) found", path);
+  MirrorBall guess;
+  guess.cx = 4 * circles[0][0] + 2;
+  guess.cy = 4 * circles[0][1] + 2;
+  guess.radius = 4 * circles[0][2];
+  // Fine: the edge fit (core/ball_finder.h), twice, re-centred on the first answer.
+  TrackerOptions t;
+  t.search_px = 12;
+  BallFit fit = FindBall(lum.view(), guess, t);
+  if (fit.found) {
+    guess.cx = fit.cx;
+    guess.cy = fit.cy;
+    guess.radius = fit.radius;
+    t.search_px = 4;
+    fit = FindBall(lum.view(), guess, t);
+  }
+  if (!fit.found) Fail("{}: the ball's edge was not found: {}", path, fit.why);
+  ProbeCalibration c;
+  c.width = raw.width();
+  c.height = raw.height();
+  c.ball.cx = fit.cx;
+  c.ball.cy = fit.cy;
+  c.ball.radius = fit.radius;
+  if (o.camera == "perspective") {
+    if (!(o.distance_radii > 1)) Fail("--distance-radii {} must be > 1 for a perspective camera", o.distance_radii);
+    c.ball.distance = o.distance_radii;
+  }
+  c.probe_to_world = RotationY(o.yaw_deg * kPi / 180) * RotationX(o.pitch_deg * kPi / 180);
+  c.reflectance = o.reflectance;
+  SaveProbeCalibration(probe_out, c);
+  return {{"center_px", {fit.cx, fit.cy}},
+          {"radius_px", fit.radius},
+          {"edge_points", fit.edge_points},
+          {"edge_rms_px", fit.rms_px},
+          {"hough", {guess.cx, guess.cy, guess.radius}}};
+}
+
+nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
+  const CameraCalibration camera = LoadCameraCalibration(o.camera);
+  const SequencePattern env = SequencePattern::Parse(o.env);
+  const SequencePattern plate = SequencePattern::Parse(o.plate);
+  const FramePlan plan = PlanFrames(plate, o.frames.Resolve(plate), o.frames.policy());
+  std::vector<Correspondence> all;
+  for (const FrameSource& f : plan.frames) {
+    const std::string env_path = env.PathFor(f.frame);
+    const ExrImage e = ReadExr(env_path);
+    const ExrImage p = ReadExr(f.path);
+    if (e.pixels.channels() < 3 || p.pixels.channels() < 3) {
+      Fail("frame {}: the map and the plate must be RGB ({} and {})", f.frame, env_path, f.path);
+    }
+    auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), camera, o.correspondences);
+    all.insert(all.end(), c.begin(), c.end());
+  }
+  ColorFitReport r;
+  const ColorTransform t = FitColor(all, o.fit, &r);
+  SaveColorTransform(color_out, t);
+  // The report goes into the file too, for people (the reader ignores it).
+  nlohmann::json j = ParseJsonFile(color_out);
+  j["report"] = {{"correspondences", r.correspondences},
+                 {"held_out", r.held_out},
+                 {"rms_residual", r.rms_residual},
+                 {"median_residual", r.median_residual},
+                 {"delta_e2000_median", r.delta_e_median},
+                 {"delta_e2000_p95", r.delta_e_p95},
+                 {"condition_number", r.condition_number},
+                 {"seconds", r.seconds},
+                 {"ceres", r.summary}};
+  WriteTextAtomically(color_out, j.dump(2) + "\n");
+  return j["report"];
+}
+
+}  // namespace vbl::calibrate

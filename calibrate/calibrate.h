@@ -1,0 +1,53 @@
+// vbl-calibrate's modes as library functions. Each reads the captures (a folder laid out as
+// vbl-fixture and vbl-capture write them: dark/, flat/, checkerboard/, ball/), writes one JSON
+// file atomically and returns a report that the tool prints with a verdict.
+//   sensors   -> rig.json   black level, gain, read noise, saturation, exposure ratios
+//   register  -> rig.json   each sensor's homography to the reference (updates the file)
+//   probe     -> probe.json the ball's centre and radius, camera model, rig pose
+//   color     -> color.json the probe -> plate colour transform (Ceres)
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+#include "calibrate/color_fit.h"
+#include "core/cli.h"
+
+namespace vbl::calibrate {
+
+struct CaptureFolder {
+  std::string dir;  // holds dark/, flat/, checkerboard/, ball/
+  int sensors = 0;  // found on disk (dark/sensor<k>.0001.exr)
+};
+CaptureFolder OpenCaptureFolder(const std::string& dir);
+
+nlohmann::json RunSensors(const CaptureFolder& captures, const std::string& rig_out);
+
+struct RegisterOptions {
+  int cols = 9, rows = 6;  // inner corners
+};
+nlohmann::json RunRegister(const CaptureFolder& captures, const std::string& rig_file,
+                           const RegisterOptions& options);
+
+struct ProbeOptions {
+  std::string camera = "orthographic";
+  double distance_radii = 0;
+  double yaw_deg = 0, pitch_deg = 0;  // probe camera frame -> world
+  double reflectance = 0.7;
+  int reference_sensor = 0;
+};
+nlohmann::json RunProbe(const CaptureFolder& captures, const std::string& rig_file,
+                        const std::string& probe_out, const ProbeOptions& options);
+
+struct ColorOptions {
+  std::string env;     // lat-long sequence without a colour transform
+  std::string plate;   // plate sequence
+  std::string camera;  // plate camera (vbl.camera/1)
+  FrameOptions frames;
+  CorrespondenceOptions correspondences;
+  ColorFitOptions fit;
+};
+nlohmann::json RunColor(const ColorOptions& options, const std::string& color_out);
+
+}  // namespace vbl::calibrate

@@ -1,0 +1,1 @@
+vbl_add_test(vbl_calibrate_tests SOURCES calibrate_test.cc DEPS vbl_calibrate vbl_fixtures)

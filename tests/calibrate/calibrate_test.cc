@@ -1,0 +1,205 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "calibrate/calibrate.h"
+#include "calibrate/color_cost.h"
+#include "calibrate/color_fit.h"
+#include "core/calibration_files.h"
+#include "core/config.h"
+#include "fixtures/fixture.h"
+#include "tests/test_util.h"
+
+namespace vbl::calibrate {
+namespace {
+
+using test::ErrorOf;
+
+// The automatic Jacobian of the colour residual against central differences.
+TEST(ColorResidual, JacobianMatchesFiniteDifferences) {
+  const double probe[3] = {0.4, 0.7, 0.2}, plate[3] = {0.5, 0.6, 0.3};
+  std::unique_ptr<ceres::CostFunction> cost(ColorResidual::Create(probe, plate));
+  double m[9] = {0.9, 0.05, 0.02, 0.1, 0.8, 0.1, 0.03, 0.1, 0.85};
+  double offset[3] = {0.01, 0.02, 0.0}, exponent[3] = {1.1, 0.9, 1.0};
+  double* params[3] = {m, offset, exponent};
+  double residual[3], jm[27], jo[9], je[9];
+  double* jac[3] = {jm, jo, je};
+  ASSERT_TRUE(cost->Evaluate(params, residual, jac));
+  const int sizes[3] = {9, 3, 3};
+  for (int b = 0; b < 3; ++b) {
+    for (int i = 0; i < sizes[b]; ++i) {
+      const double h = 1e-6, keep = params[b][i];
+      double rp[3], rm[3];
+      params[b][i] = keep + h;
+      cost->Evaluate(params, rp, nullptr);
+      params[b][i] = keep - h;
+      cost->Evaluate(params, rm, nullptr);
+      params[b][i] = keep;
+      for (int r = 0; r < 3; ++r) {
+        EXPECT_NEAR(jac[b][r * sizes[b] + i], (rp[r] - rm[r]) / (2 * h), 1e-6)
+            << "block " << b << " param " << i << " residual " << r;
+      }
+    }
+  }
+}
+
+std::vector<Correspondence> Synthetic(const double* m, int n, double outliers, double noise, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.02, 1.0);
+  std::normal_distribution<double> z(0, 1);
+  std::vector<Correspondence> out;
+  for (int i = 0; i < n; ++i) {
+    Correspondence c;
+    for (double& v : c.probe) v = u(rng);
+    for (int r = 0; r < 3; ++r) {
+      c.plate[r] = m[3 * r] * c.probe[0] + m[3 * r + 1] * c.probe[1] + m[3 * r + 2] * c.probe[2];
+      c.plate[r] *= 1 + noise * z(rng);
+    }
+    if (u(rng) < outliers + 0.02) {  // u starts at 0.02
+      for (double& v : c.plate) v = 3 * u(rng);
+    }
+    out.push_back(c);
+  }
+  return out;
+}
+
+double MatrixError(const ColorTransform& t, const double* m) {
+  double num = 0, den = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      num += std::pow(t.matrix.m[i][j] - m[3 * i + j], 2);
+      den += m[3 * i + j] * m[3 * i + j];
+    }
+  return std::sqrt(num / den);
+}
+
+// ALGORITHMS.md §10: with 5% outliers least squares is biased, Cauchy recovers the matrix.
+TEST(ColorFit, RobustFitRecoversTheMatrixDespiteOutliers) {
+  const double m[9] = {0.99, 0.09, 0.02, 0.05, 0.85, 0.10, 0.02, 0.085, 0.75};
+  const auto data = Synthetic(m, 20000, 0.05, 0.01, 3);
+  ColorFitOptions o;
+  ColorFitReport r;
+  const double err_cauchy = MatrixError(FitColor(data, o, &r), m);
+  const double err_ls = MatrixError(FitColorLeastSquares(data), m);
+  EXPECT_LT(err_cauchy, 2e-3) << err_cauchy;
+  EXPECT_GT(err_ls, 10 * err_cauchy) << "least squares should be biased: " << err_ls;
+  EXPECT_LT(r.delta_e_median, 1.0);
+  o.loss = RobustLoss::kNone;
+  EXPECT_GT(MatrixError(FitColor(data, o, nullptr), m), 10 * err_cauchy) << "no loss = least squares";
+}
+
+TEST(ColorFit, RefusesTooFewOrGreyCorrespondences) {
+  const double m[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  EXPECT_NE(ErrorOf([&] { FitColor(Synthetic(m, 20, 0, 0, 1), {}, nullptr); }).find("valid correspondences"),
+            std::string::npos);
+  auto grey = Synthetic(m, 1000, 0, 0, 2);
+  for (auto& c : grey) c.probe[1] = c.probe[2] = c.probe[0];
+  EXPECT_NE(ErrorOf([&] { FitColor(grey, {}, nullptr); }).find("near-singular (condition number"),
+            std::string::npos);
+}
+
+// Sharma, Wu and Dalal's published test pairs.
+TEST(ColorFit, DeltaE2000MatchesPublishedPairs) {
+  const double pairs[][7] = {{50, 2.6772, -79.7751, 50, 0, -82.7485, 2.0425},
+                             {50, -1.3802, -84.2814, 50, 0, -82.7485, 1.0000},
+                             {50, 2.5, 0, 50, 0, -2.5, 4.3065},
+                             {60.2574, -34.0099, 36.2677, 60.4626, -34.1751, 39.4387, 1.2644}};
+  for (const auto& p : pairs) EXPECT_NEAR(DeltaE2000Lab(p, p + 3), p[6], 1e-4);
+}
+
+// The sensor, registration and probe modes on a tiny fixture against its answers.
+class CalibrateTiny : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::ScratchDir("CalibrateTiny");
+    nlohmann::json j = fixtures::PresetJson("tiny");
+    fixtures::ApplySetting(j, "frames=1");
+    fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), (*dir_) / "shot", {});
+    answers_ = new nlohmann::json(ParseJsonFile((*dir_) / "shot/truth/answers.json"));
+  }
+  static void TearDownTestSuite() {
+    delete answers_;
+    delete dir_;
+  }
+  static test::ScratchDir* dir_;
+  static nlohmann::json* answers_;
+};
+test::ScratchDir* CalibrateTiny::dir_ = nullptr;
+nlohmann::json* CalibrateTiny::answers_ = nullptr;
+
+TEST_F(CalibrateTiny, SensorsRegisterProbe) {
+  const auto cap = OpenCaptureFolder((*dir_) / "shot/calib");
+  EXPECT_EQ(cap.sensors, 3);
+  const std::string rig_path = (*dir_) / "rig.json";
+  RunSensors(cap, rig_path);
+  RunRegister(cap, rig_path, {});
+  const RigCalibration rig = LoadRigCalibration(rig_path);
+  const auto& truth = (*answers_)["sensors"];
+  for (int k = 0; k < 3; ++k) {
+    SCOPED_TRACE(k);
+    const auto& s = rig.sensors[std::size_t(k)];
+    const auto& t = truth[std::size_t(k)];
+    EXPECT_NEAR(s.gain_dn_per_e / t["gain_dn_per_e"].get<double>(), 1.0, 0.02);
+    EXPECT_NEAR(s.read_noise_e / t["read_noise_e"].get<double>(), 1.0, 0.02);
+    EXPECT_NEAR(s.black_level_dn, t["black_level_dn"].get<double>(), 0.05);
+    EXPECT_EQ(s.saturation_dn, t["saturation_dn"].get<double>());
+    // A 256-px fixture with a dim third sensor leaves few blocks for the ratio: within 3% here
+    // (the demo-size numbers are in bench/calibrate and the README).
+    EXPECT_NEAR(s.exposure_ratio / t["exposure_ratio"].get<double>(), 1.0, 0.03);
+    // The homography against the truth, RMS over the image.
+    const auto h = t["homography_to_reference"].get<std::vector<double>>();
+    const Mat3 g = Mat3::FromRowMajor(h.data());
+    double ss = 0;
+    int n = 0;
+    for (int y = 32; y < 256; y += 32)
+      for (int x = 32; x < 256; x += 32) {
+        const Point2 a = ApplyHomography(s.homography_to_reference, x, y), b = ApplyHomography(g, x, y);
+        ss += std::pow(a.x - b.x, 2) + std::pow(a.y - b.y, 2);
+        ++n;
+      }
+    // 16-px squares on a 256-px frame: 0.2 px here (demo size: ~0.05 px, bench/calibrate).
+    EXPECT_LT(std::sqrt(ss / n), 0.2);
+  }
+  ProbeOptions po;
+  po.yaw_deg = 90;
+  RunProbe(cap, rig_path, (*dir_) / "probe.json", po);
+  const ProbeCalibration probe = LoadProbeCalibration((*dir_) / "probe.json");
+  const auto centre = (*answers_)["probe"]["reference_center_px"];
+  // On a 100 px ball the edge fit's content bias is ~0.5 px (README); demo-size balls: ~0.3.
+  EXPECT_NEAR(probe.ball.cx, centre[0].get<double>(), 0.7);
+  EXPECT_NEAR(probe.ball.cy, centre[1].get<double>(), 0.7);
+  EXPECT_NEAR(probe.ball.radius, (*answers_)["probe"]["radius_px"].get<double>(), 0.5);
+}
+
+TEST_F(CalibrateTiny, ColorFromTheTrueMapsAndThePlate) {
+  // The map without colour: the truth itself (what preprocess writes with --no-color).
+  ColorOptions o;
+  o.env = (*dir_) / "shot/truth/env.####.exr";
+  o.plate = (*dir_) / "shot/plate/plate.####.exr";
+  o.camera = (*dir_) / "shot/truth/calib/plate_camera.json";
+  o.correspondences.step_px = 1;
+  const auto report = RunColor(o, (*dir_) / "color.json");
+  const ColorTransform fit = LoadColorTransform((*dir_) / "color.json");
+  const ColorTransform truth = LoadColorTransform((*dir_) / "shot/truth/calib/color.json");
+  double m[9];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m[3 * i + j] = truth.matrix.m[i][j];
+  EXPECT_LT(MatrixError(fit, m), 0.03);
+  EXPECT_LT(report["delta_e2000_median"].get<double>(), 1.0);
+}
+
+TEST_F(CalibrateTiny, BadInputIsNamed) {
+  EXPECT_NE(ErrorOf([] { OpenCaptureFolder("/nonexistent/calib"); }).find("no such capture folder"),
+            std::string::npos);
+  RegisterOptions wrong;
+  wrong.cols = 12;  // the board has 9x6
+  const auto cap = OpenCaptureFolder((*dir_) / "shot/calib");
+  const std::string rig_path = (*dir_) / "rig_bad.json";
+  RunSensors(cap, rig_path);
+  EXPECT_NE(ErrorOf([&] { RunRegister(cap, rig_path, wrong); }).find("checkerboard of 12x6 inner corners not found"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace vbl::calibrate
