@@ -84,6 +84,36 @@ std::string ReportOf(const std::string& path) {
   return j.contains("report") ? j["report"].dump() : std::string("{}");
 }
 
+// Exposure ratios against the reference, from the ball frames, between neighbouring sensors
+// (they share the most well-exposed pixels; the brighter one selects), chained; through the
+// homographies when the rig is registered.
+void UpdateExposureRatios(RigCalibration& rig, const std::vector<ImageU32>& balls, nlohmann::json& report) {
+  const auto levels = [&](std::size_t k) {
+    const auto& s = rig.sensors[k];
+    return SensorLevels{s.black_level_dn, s.gain_dn_per_e, s.read_noise_e, s.saturation_dn};
+  };
+  rig.sensors[0].exposure_ratio = 1;
+  for (std::size_t k = 1; k < rig.sensors.size(); ++k) {
+    // Reference pixel of sensor k-1 -> scene (reference sensor) -> sensor k.
+    const Mat3 to_sensor = Inverse(rig.sensors[k].homography_to_reference) * rig.sensors[k - 1].homography_to_reference;
+    RatioEstimate r;
+    try {
+      r = EstimateExposureRatio(balls[k - 1], levels(k - 1), balls[k], levels(k), to_sensor);
+    } catch (const Error& e) {
+      Fail("{}: {}", rig.sensors[k].id, e.what());
+    }
+    rig.sensors[k].exposure_ratio = rig.sensors[k - 1].exposure_ratio * r.ratio;
+    report[k]["ratio_blocks"] = r.blocks;
+    report[k]["ratio_spread"] = r.spread;
+  }
+}
+
+std::vector<ImageU32> ReadBalls(const CaptureFolder& cap) {
+  std::vector<ImageU32> balls;
+  for (int k = 0; k < cap.sensors; ++k) balls.push_back(ReadRaw((fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr")).string()));
+  return balls;
+}
+
 }  // namespace
 
 CaptureFolder OpenCaptureFolder(const std::string& dir) {
@@ -126,23 +156,7 @@ nlohmann::json RunSensors(const CaptureFolder& cap, const std::string& rig_out) 
                       {"levels", pt.levels.size()},
                       {"variance_fit_rms", pt.fit_rms}});
   }
-  // Exposure ratios against the reference, from the ball frames.
-  const auto levels = [&](int k) {
-    const auto& s = rig.sensors[std::size_t(k)];
-    return SensorLevels{s.black_level_dn, s.gain_dn_per_e, s.read_noise_e, s.saturation_dn};
-  };
-  rig.sensors[0].exposure_ratio = 1;
-  // Chain neighbours (k-1 -> k): adjacent sensors share the most well-exposed pixels.
-  for (int k = 1; k < cap.sensors; ++k) {
-    spdlog::debug("ratio {}: black {} gain {} rn {} sat {} / black {} gain {} rn {} sat {}", k,
-                  levels(k - 1).black, levels(k - 1).gain, levels(k - 1).read_noise_e,
-                  levels(k - 1).saturation, levels(k).black, levels(k).gain, levels(k).read_noise_e,
-                  levels(k).saturation);
-    const RatioEstimate r = EstimateExposureRatio(balls[std::size_t(k - 1)], levels(k - 1), balls[std::size_t(k)], levels(k));
-    rig.sensors[std::size_t(k)].exposure_ratio = rig.sensors[std::size_t(k - 1)].exposure_ratio * r.ratio;
-    report[std::size_t(k)]["ratio_blocks"] = r.blocks;
-    report[std::size_t(k)]["ratio_spread"] = r.spread;
-  }
+  UpdateExposureRatios(rig, balls, report);
   nlohmann::json full = nlohmann::json::parse(ReportOf(rig_out));
   full["sensors"] = report;
   SaveRigCalibration(rig_out, rig, full.dump());
@@ -163,7 +177,11 @@ nlohmann::json RunRegister(const CaptureFolder& cap, const std::string& rig_file
     rig.sensors[std::size_t(k)].homography_to_reference = h.sensor_to_reference;
     report.push_back({{"sensor", SensorId(k)}, {"corners", corners[std::size_t(k)].points.size()}, {"rms_px", h.rms_px}});
   }
+  // With the sensors registered, the exposure ratios can compare the same scene patches.
   nlohmann::json full = nlohmann::json::parse(ReportOf(rig_file));
+  if (full.contains("sensors") && full["sensors"].size() == rig.sensors.size()) {
+    UpdateExposureRatios(rig, ReadBalls(cap), full["sensors"]);
+  }
   full["register"] = report;
   SaveRigCalibration(rig_file, rig, full.dump());
   return report;
