@@ -127,6 +127,10 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
     if (outside.size() < 3 || inside < 1) continue;
     const double level_out = Median(outside);
     const double level_in = profile[std::size_t(inside)];
+    // Where the reflection still changes just inside the rim, the half-way point moves with it:
+    // keep rays whose inside is flat over the last 1.5 to 3 px.
+    const int deeper = std::max(0, best - int(3.0 / step));
+    if (o.flat_inside > 0 && std::fabs(profile[std::size_t(deeper)] - level_in) > o.flat_inside) continue;
     const double half = 0.5 * (level_out + level_in);
     int cross = -1;
     for (int i = best + int(1.5 / step); i > inside; --i) {

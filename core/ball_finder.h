@@ -24,6 +24,7 @@ struct TrackerOptions {
   double search_px = 10;      // how far the edge may be from the initial circle
   double min_step = 0.05;     // smallest log-luminance step per pixel that counts as an edge
   double min_fraction = 0.3;  // of rays that must find an edge
+  double flat_inside = 0.1;   // largest log-luminance change 1.5-3 px inside a usable edge (0: off)
 };
 
 struct BallFit {
