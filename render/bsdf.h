@@ -1,0 +1,111 @@
+// The materials (ALGORITHMS.md §3): value, sampling and density of each, in plain inline
+// functions (no virtual calls, exceptions or containers: CUDA shares them). Directions are unit
+// vectors in world space; wo points away from the surface toward the viewer, wi toward the light.
+//   Lambert          f = kd / pi; cosine sampling.
+//   Modified Phong   f = ks (n + 2) / (2 pi) cos^n(alpha), alpha to the mirror direction
+//                    (Lafortune & Willems 1994): albedo at normal incidence exactly ks.
+//   Blinn-Phong      microfacet form, D(h) = (n + 2) / (2 pi) (N.H)^n, f = D / (4 cos_i cos_o)
+//                    (F = G = 1), the paper's material; sampled by its half vector,
+//                    p(wi) = (n + 1) / (2 pi) (N.H)^n / (4 wo.h).
+// Samples below the horizon are returned with their density (they contribute 0).
+#pragma once
+
+#include <cmath>
+
+#include "core/math.h"
+
+namespace vbl::render {
+
+enum class MaterialKind { kLambert, kModifiedPhong, kBlinnPhong };
+
+struct Material {
+  MaterialKind kind = MaterialKind::kLambert;
+  Vec3 kd{0.5f, 0.5f, 0.5f};  // diffuse albedo (Lambert)
+  Vec3 ks{0.5f, 0.5f, 0.5f};  // specular scale (Phong forms)
+  float exponent = 50;        // n, 1 .. 1e4
+};
+
+struct Frame {  // an orthonormal basis around a normal (Duff et al. 2017)
+  Vec3 t, b, n;
+  VBL_HD explicit Frame(Vec3 normal) : n(normal) {
+    const float sign = std::copysign(1.0f, n.z);
+    const float a = -1.0f / (sign + n.z);
+    const float bb = n.x * n.y * a;
+    t = {1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x};
+    b = {bb, sign + n.y * n.y * a, -n.y};
+  }
+  VBL_HD Vec3 ToWorld(Vec3 v) const { return t * v.x + b * v.y + n * v.z; }
+};
+
+VBL_HD inline Vec3 Reflect(Vec3 w, Vec3 n) { return n * (2.0f * Dot(w, n)) - w; }
+
+// Cosine-weighted hemisphere direction around n.
+VBL_HD inline Vec3 SampleCosine(Vec3 n, float u1, float u2) {
+  const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
+  return Frame(n).ToWorld({r * std::cos(phi), r * std::sin(phi), std::sqrt(std::fmax(0.0f, 1.0f - u1))});
+}
+
+// A direction around `axis` with density (e + 1) / (2 pi) cos^e (angle to axis).
+VBL_HD inline Vec3 SamplePowerCosine(Vec3 axis, float e, float u1, float u2) {
+  const float c = std::pow(u1, 1.0f / (e + 1.0f));
+  const float s = std::sqrt(std::fmax(0.0f, 1.0f - c * c)), phi = 2.0f * kPiF * u2;
+  return Frame(axis).ToWorld({s * std::cos(phi), s * std::sin(phi), c});
+}
+
+// f(wo, wi) (without the cosine).
+VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
+  const float ci = Dot(n, wi), co = Dot(n, wo);
+  if (ci <= 0 || co <= 0) return {};
+  switch (m.kind) {
+    case MaterialKind::kLambert:
+      return m.kd * (1.0f / kPiF);
+    case MaterialKind::kModifiedPhong: {
+      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi));
+      return m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * std::pow(ca, m.exponent));
+    }
+    case MaterialKind::kBlinnPhong: {
+      const Vec3 h = Normalize(wo + wi);
+      const float d = (m.exponent + 2.0f) / (2.0f * kPiF) * std::pow(std::fmax(0.0f, Dot(n, h)), m.exponent);
+      return m.ks * (d / (4.0f * ci * co));
+    }
+  }
+  return {};
+}
+
+// Density (solid angle) of SampleBsdf returning wi.
+VBL_HD inline float BsdfPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
+  switch (m.kind) {
+    case MaterialKind::kLambert:
+      return std::fmax(0.0f, Dot(n, wi)) / kPiF;
+    case MaterialKind::kModifiedPhong: {
+      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi));
+      return (m.exponent + 1.0f) / (2.0f * kPiF) * std::pow(ca, m.exponent);
+    }
+    case MaterialKind::kBlinnPhong: {
+      const Vec3 h = Normalize(wo + wi);
+      const float nh = std::fmax(0.0f, Dot(n, h)), oh = Dot(wo, h);
+      if (oh <= 0) return 0.0f;
+      return (m.exponent + 1.0f) / (2.0f * kPiF) * std::pow(nh, m.exponent) / (4.0f * oh);
+    }
+  }
+  return 0.0f;
+}
+
+VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, float u2) {
+  switch (m.kind) {
+    case MaterialKind::kLambert:
+      return SampleCosine(n, u1, u2);
+    case MaterialKind::kModifiedPhong:
+      return SamplePowerCosine(Reflect(wo, n), m.exponent, u1, u2);
+    case MaterialKind::kBlinnPhong: {
+      const Vec3 h = SamplePowerCosine(n, m.exponent, u1, u2);
+      return Reflect(wo, h);
+    }
+  }
+  return n;
+}
+
+// Luminance of an RGB value (Rec.709), the scalar the samplers and resampling weights use.
+VBL_HD inline float Luminance(Vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
+}  // namespace vbl::render

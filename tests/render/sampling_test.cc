@@ -1,0 +1,317 @@
+// The oracles of ALGORITHMS.md §12 that need no occlusion: samplers, materials, MIS.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "core/envmap.h"
+#include "core/image_io.h"
+#include "render/bsdf.h"
+#include "render/direct_light.h"
+#include "render/envmap_sampling.h"
+#include "tests/test_util.h"
+
+namespace vbl::render {
+namespace {
+
+struct Uniform {
+  std::mt19937 rng;
+  std::uniform_real_distribution<float> u{0.0f, 1.0f};
+  explicit Uniform(unsigned seed) : rng(seed) {}
+  float operator()() { return std::min(u(rng), 0.99999994f); }
+};
+
+ImageF MapOf(int w, int h, const std::function<Vec3(Vec3)>& radiance) {
+  ImageF m(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Vec3 l = radiance(LatLongPixelDirection(x, y, w, h));
+      m(x, y, 0) = l.x;
+      m(x, y, 1) = l.y;
+      m(x, y, 2) = l.z;
+    }
+  return m;
+}
+
+// Exact integral of L f cos over the piecewise-constant map, by quadrature over sub-texels.
+double Quadrature(const ImageF& map, const ShadingPoint& sp, int sub = 4) {
+  double sum = 0;
+  for (int y = 0; y < map.height(); ++y)
+    for (int j = 0; j < sub; ++j) {
+      const double c0 = std::cos(kPi * (y + double(j) / sub) / map.height());
+      const double c1 = std::cos(kPi * (y + double(j + 1) / sub) / map.height());
+      const double d_omega = (2 * kPi / (map.width() * sub)) * (c0 - c1);
+      for (int x = 0; x < map.width(); ++x)
+        for (int i = 0; i < sub; ++i) {
+          const Vec3 d = LatLongToDirection(float((x + (i + 0.5) / sub) / map.width()),
+                                            float((y + (j + 0.5) / sub) / map.height()));
+          const double cos = Dot(sp.normal, d);
+          if (cos <= 0) continue;
+          sum += map(x, y, 1) * EvalBsdf(sp.material, sp.normal, sp.wo, d).y * cos * d_omega;
+        }
+    }
+  return sum;
+}
+
+struct Stats {
+  double mean = 0, sd_mean = 0;
+};
+
+template <class F>
+Stats Repeat(int k, F&& estimate) {
+  double s = 0, s2 = 0;
+  for (int i = 0; i < k; ++i) {
+    const double v = estimate(i);
+    s += v;
+    s2 += v * v;
+  }
+  Stats st;
+  st.mean = s / k;
+  st.sd_mean = std::sqrt(std::max(0.0, s2 / k - st.mean * st.mean) / (k - 1));
+  return st;
+}
+
+const auto kAlwaysVisible = [](Vec3, Vec3) { return true; };
+
+TEST(EnvSampling, PdfIntegratesToOneAndMatchesTheSample) {
+  const ImageF map = MapOf(64, 32, [](Vec3 d) {
+    const float v = 0.1f + std::max(0.0f, d.y) * 3 + (d.x > 0.8f ? 50.0f : 0.0f);
+    return Vec3{v, v, v};
+  });
+  const EnvCdfSampler cdf(map.view());
+  const EnvAliasSampler alias(map.view());
+  double integral_cdf = 0, integral_alias = 0;
+  const int sub = 8;
+  for (int y = 0; y < 32 * sub; ++y)
+    for (int x = 0; x < 64 * sub; ++x) {
+      const Vec3 d = LatLongPixelDirection(x, y, 64 * sub, 32 * sub);
+      const double w = LatLongTexelSolidAngle(y, 64 * sub, 32 * sub);
+      integral_cdf += cdf.Pdf(d) * w;
+      integral_alias += alias.Pdf(d) * w;
+    }
+  EXPECT_NEAR(integral_cdf, 1.0, 2e-3);
+  EXPECT_NEAR(integral_alias, 1.0, 2e-3);
+  Uniform u(1);
+  for (int i = 0; i < 1000; ++i) {
+    const EnvSample s = cdf.Sample(u(), u());
+    EXPECT_NEAR(s.pdf, cdf.Pdf(s.direction), 1e-3f * s.pdf + 1e-6f);
+    const EnvSample a = alias.Sample(u(), u(), u());
+    EXPECT_NEAR(a.pdf, alias.Pdf(a.direction), 1e-3f * a.pdf + 1e-6f);
+  }
+}
+
+// Pearson's chi-squared of texel counts against the texel probabilities (pooling cells expected
+// below 5), for both samplers: below the 0.999 quantile.
+TEST(EnvSampling, ChiSquaredOfTexelCounts) {
+  const ImageF map = MapOf(32, 16, [](Vec3 d) {
+    const float v = 0.2f + 2 * std::max(0.0f, d.y) + std::max(0.0f, d.z) * 5;
+    return Vec3{v, v * 0.5f, v};
+  });
+  const EnvCdfSampler cdf(map.view());
+  const EnvAliasSampler alias(map.view());
+  const int n = 200000;
+  for (int which = 0; which < 2; ++which) {
+    std::vector<int> counts(32 * 16, 0);
+    Uniform u(7 + which);
+    for (int i = 0; i < n; ++i) {
+      const EnvSample s = which == 0 ? cdf.Sample(u(), u()) : alias.Sample(u(), u(), u());
+      ++counts[std::size_t(s.y) * 32 + s.x];
+    }
+    double chi2 = 0;
+    int dof = -1;
+    double pooled_e = 0, pooled_o = 0;
+    for (int y = 0; y < 16; ++y)
+      for (int x = 0; x < 32; ++x) {
+        const double e = n * cdf.TexelProbability(x, y), o = counts[std::size_t(y) * 32 + x];
+        if (e < 5) {
+          pooled_e += e;
+          pooled_o += o;
+          continue;
+        }
+        chi2 += (o - e) * (o - e) / e;
+        ++dof;
+      }
+    if (pooled_e > 0) {
+      chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
+      ++dof;
+    }
+    // 0.999 quantile of chi^2(dof) by the Wilson-Hilferty approximation.
+    const double z = 3.09, k = dof;
+    const double q = k * std::pow(1 - 2 / (9 * k) + z * std::sqrt(2 / (9 * k)), 3);
+    EXPECT_LT(chi2, q) << (which == 0 ? "cdf" : "alias") << " dof " << dof;
+  }
+}
+
+TEST(EnvSampling, AllBlackMapFallsBackToUniform) {
+  const ImageF black(64, 32, 3, 0.0f);
+  const EnvCdfSampler cdf(black.view());
+  EXPECT_TRUE(cdf.uniform());
+  Uniform u(3);
+  for (int i = 0; i < 100; ++i) {
+    const EnvSample s = cdf.Sample(u(), u());
+    ASSERT_TRUE(std::isfinite(s.pdf));
+    // Uniform over the sphere, up to the in-texel sin(theta) variation of a 64x32 map.
+    if (std::fabs(s.direction.y) < 0.9f) EXPECT_NEAR(s.pdf, 1.0 / (4 * kPi), 0.1 / (4 * kPi));
+  }
+}
+
+// Oracle 1: constant map L, Lambert albedo a: L_r = a L, with zero variance for cosine sampling.
+TEST(Oracles, ConstantMapLambert) {
+  const ImageF map(64, 32, 3, 2.0f);
+  const EnvCdfSampler sampler(map.view());
+  ShadingPoint sp;
+  sp.normal = Normalize(Vec3{0.3f, 0.8f, 0.2f});
+  sp.wo = sp.normal;
+  sp.material.kd = {0.5f, 0.5f, 0.5f};
+  Uniform u(1);
+  for (int i = 0; i < 50; ++i) {
+    const Vec3 l = EstimateDirectMis(sp, map.view(), sampler, {16, 0}, kAlwaysVisible, u);
+    ASSERT_NEAR(l.y, 1.0f, 1e-5f);
+  }
+  // With MIS the estimate stays unbiased (not zero-variance): 4 sigma.
+  const Stats s = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {4, 4}, kAlwaysVisible, u).y; });
+  EXPECT_NEAR(s.mean, 1.0, 4 * s.sd_mean + 1e-6);
+}
+
+// Oracle 2: modified Phong at normal incidence under constant L: L_r = ks L exactly.
+TEST(Oracles, FurnaceModifiedPhong) {
+  for (float n : {1.0f, 10.0f, 100.0f, 1e4f}) {
+    SCOPED_TRACE(n);
+    const ImageF map(64, 32, 3, 1.0f);
+    const EnvCdfSampler sampler(map.view());
+    ShadingPoint sp;
+    sp.normal = {0, 1, 0};
+    sp.wo = {0, 1, 0};
+    sp.material.kind = MaterialKind::kModifiedPhong;
+    sp.material.ks = {0.8f, 0.8f, 0.8f};
+    sp.material.exponent = n;
+    Uniform u(2);
+    const Stats s = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+    EXPECT_NEAR(s.mean, 0.8, 4 * s.sd_mean + 1e-4);
+    EXPECT_TRUE(std::isfinite(s.mean));
+  }
+}
+
+// Microfacet Blinn-Phong: albedo at normal incidence 1 - 2^{-(n+2)/2} (F = G = 1).
+TEST(Oracles, FurnaceMicrofacetBlinnPhong) {
+  for (float n : {1.0f, 10.0f, 100.0f}) {
+    SCOPED_TRACE(n);
+    const ImageF map(64, 32, 3, 1.0f);
+    const EnvCdfSampler sampler(map.view());
+    ShadingPoint sp;
+    sp.normal = {0, 1, 0};
+    sp.wo = {0, 1, 0};
+    sp.material.kind = MaterialKind::kBlinnPhong;
+    sp.material.ks = {1, 1, 1};
+    sp.material.exponent = n;
+    Uniform u(3);
+    const Stats s = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+    EXPECT_NEAR(s.mean, 1.0 - std::pow(2.0, -(n + 2) / 2), 4 * s.sd_mean + 1e-4);
+  }
+}
+
+// Oracle 3: sky L0 max(0, cos theta), Lambert surface tilted by gamma:
+// E = (2/3) L0 [(pi - gamma) cos gamma + sin gamma], L_r = a E / pi. The map discretises the sky,
+// so the estimate is checked against the map's own quadrature (4 sigma) and that against the
+// analytic value (discretisation, 1%).
+TEST(Oracles, CosineSkyTiltedSurface) {
+  const ImageF map = MapOf(512, 256, [](Vec3 d) {
+    const float v = std::max(0.0f, d.y);
+    return Vec3{v, v, v};
+  });
+  const EnvCdfSampler sampler(map.view());
+  for (double gamma : {0.0, 0.5, 1.2}) {
+    SCOPED_TRACE(gamma);
+    ShadingPoint sp;
+    sp.normal = {float(std::sin(gamma)), float(std::cos(gamma)), 0};
+    sp.wo = sp.normal;
+    sp.material.kd = {1, 1, 1};
+    const double analytic = (2.0 / 3.0) * ((kPi - gamma) * std::cos(gamma) + std::sin(gamma)) / kPi;
+    const double quad = Quadrature(map, sp, 2);
+    EXPECT_NEAR(quad, analytic, 0.01 * analytic);
+    Uniform u(4);
+    const Stats s = Repeat(300, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {8, 8}, kAlwaysVisible, u).y; });
+    EXPECT_NEAR(s.mean, quad, 4 * s.sd_mean);
+  }
+}
+
+// Oracle 4: a sun as a uniform cap of radius delta at zenith angle theta_s: E = pi sin^2 delta Ls cos theta_s.
+TEST(Oracles, SunCap) {
+  const double delta = 3 * kPi / 180, theta_s = 0.6;
+  const Vec3 sun{float(std::sin(theta_s)), float(std::cos(theta_s)), 0};
+  const ImageF map = MapOf(1024, 512, [&](Vec3 d) {
+    const float v = Dot(d, sun) >= std::cos(delta) ? 1000.0f : 0.0f;
+    return Vec3{v, v, v};
+  });
+  const EnvCdfSampler sampler(map.view());
+  ShadingPoint sp;
+  sp.normal = {0, 1, 0};
+  sp.wo = sp.normal;
+  sp.material.kd = {1, 1, 1};
+  const double analytic = kPi * std::pow(std::sin(delta), 2) * 1000 * std::cos(theta_s) / kPi;
+  Uniform u(5);
+  const Stats s = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {1, 8}, kAlwaysVisible, u).y; });
+  // The map's cap is made of whole texels: 3% discretisation at this resolution.
+  EXPECT_NEAR(s.mean, analytic, 0.03 * analytic + 4 * s.sd_mean);
+}
+
+// Oracle 5: the single-texel map: map sampling has (almost) no variance, BSDF sampling a large
+// one, MIS matches both.
+TEST(Oracles, SingleTexelMap) {
+  VBL_REQUIRE_SHARED(path, "envmaps/spot1Lux.hdr");
+  const LoadedImage img = LoadImage(path);
+  const ImageF& map = img.pixels;
+  const EnvCdfSampler sampler(map.view());
+  const Vec3 light = LatLongPixelDirection(597, 213, map.width(), map.height());
+  ShadingPoint sp;
+  sp.normal = Normalize(light + Vec3{0.2f, 0.3f, 0.1f});
+  sp.wo = sp.normal;
+  sp.material.kd = {0.7f, 0.7f, 0.7f};
+  const double quad = Quadrature(map, sp, 4);
+  ASSERT_GT(quad, 0);
+  Uniform u(6);
+  const Stats env = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {0, 4}, kAlwaysVisible, u).y; });
+  // BSDF sampling rarely finds a texel of 4e-5 sr: a million samples, judged by the variance a
+  // hit-or-miss estimator of that hit probability has.
+  const int n_bsdf = 1000000;
+  const double bsdf_mean = EstimateDirectMis(sp, map.view(), sampler, {n_bsdf, 0}, kAlwaysVisible, u).y;
+  const double texel = LatLongTexelSolidAngle(213, map.width(), map.height());
+  const double p_hit = texel * std::max(0.0f, Dot(sp.normal, light)) / kPi;
+  const double sd_bsdf = quad * std::sqrt((1 - p_hit) / (p_hit * n_bsdf));
+  const Stats mis = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {2, 2}, kAlwaysVisible, u).y; });
+  EXPECT_NEAR(env.mean, quad, 0.02 * quad);  // the texel's sub-pixel cosine variation only
+  EXPECT_LT(env.sd_mean, 0.01 * quad);
+  EXPECT_NEAR(bsdf_mean, quad, 5 * sd_bsdf);
+  // Per sample, BSDF sampling is far noisier than map sampling.
+  EXPECT_GT(sd_bsdf * std::sqrt(double(n_bsdf)), 100 * env.sd_mean * std::sqrt(200.0 * 4));
+  EXPECT_NEAR(mis.mean, quad, 4 * mis.sd_mean + 1e-3 * quad);
+}
+
+TEST(Mis, BalanceWeightsSumToOne) {
+  Uniform u(8);
+  for (int i = 0; i < 1000; ++i) {
+    const float pa = u() * 10, pb = u() * 10;
+    const int na = 1 + int(u() * 20), nb = 1 + int(u() * 20);
+    EXPECT_NEAR(BalanceWeight(na, pa, nb, pb) + BalanceWeight(nb, pb, na, pa), 1.0f, 1e-5f);
+  }
+  EXPECT_EQ(BalanceWeight(3, 0, 4, 0), 0.0f);
+}
+
+TEST(Bsdf, SampledDirectionsHaveTheirPdf) {
+  // The density of SampleBsdf integrates to 1 over the sphere for every material.
+  for (MaterialKind kind : {MaterialKind::kLambert, MaterialKind::kModifiedPhong, MaterialKind::kBlinnPhong}) {
+    Material m;
+    m.kind = kind;
+    m.exponent = 20;
+    const Vec3 n{0, 1, 0}, wo = Normalize(Vec3{0.3f, 0.9f, 0.1f});
+    double integral = 0;
+    const int w = 1024, h = 512;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        integral += BsdfPdf(m, n, wo, LatLongPixelDirection(x, y, w, h)) * LatLongTexelSolidAngle(y, w, h);
+    EXPECT_NEAR(integral, 1.0, 0.01) << int(kind);
+  }
+}
+
+}  // namespace
+}  // namespace vbl::render
