@@ -8,6 +8,9 @@
 // back end share the estimator.
 #pragma once
 
+#include <algorithm>
+#include <vector>
+
 #include "core/envmap.h"
 #include "render/bsdf.h"
 #include "render/envmap_sampling.h"
@@ -59,6 +62,74 @@ Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const
     contribute(sampler.Sample(u1, u2).direction);
   }
   return sum;
+}
+
+}  // namespace vbl::render
+
+namespace vbl::render {
+
+// Bidirectional importance sampling = sampling importance resampling (ALGORITHMS.md §5; Burke,
+// Ghosh, Heidrich 2005; Talbot et al. 2005). Target g(w) = L_Y(w) f_Y(w) cos(w) (luminance);
+// M candidates from the BSDF, weights w_j = g(w_j) / q(w_j), Z = (1/M) sum w_j; N of them
+// resampled in proportion to w_j; only those N trace shadow rays;
+//   L = Z (1/N) sum_k L(w_k) f V cos / g(w_k)   (colour over luminance).
+// Unbiased for any M >= 1. `self_normalised` drops Z (the resampled samples are then weighted
+// as if the target were normalised): the biased variant ALGORITHMS.md names, kept for the
+// negative test.
+struct BisCounts {
+  int candidates = 400;  // M (the paper's setting)
+  int resampled = 20;    // N
+};
+
+template <class Visible, class Rng>
+Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const BisCounts& counts,
+                       Visible&& visible, Rng&& rng, bool self_normalised = false,
+                       int* shadow_rays = nullptr) {
+  const int m = counts.candidates;
+  // Candidates: direction, colour value, target; the running weight sum as a CDF for resampling.
+  // (The CPU path; a GPU back end keeps these in per-thread arrays of a fixed M.)
+  const std::size_t count = static_cast<std::size_t>(m);
+  std::vector<Vec3> wi(count);
+  std::vector<double> cdf(count + 1, 0.0);
+  std::vector<Vec3> value(count);  // L f cos (colour)
+  std::vector<float> target(count);
+  auto radiance = [&](Vec3 d) {
+    const LatLongUV uv = DirectionToLatLong(d);
+    const int x = std::min(int(uv.u * map.width()), map.width() - 1);
+    const int y = std::min(int(uv.v * map.height()), map.height() - 1);
+    const float* px = map.Pixel(x, y);
+    return Vec3{px[0], px[1], px[2]};
+  };
+  for (int j = 0; j < m; ++j) {
+    const Vec3 d = SampleBsdf(sp.material, sp.normal, sp.wo, rng(), rng());
+    const float q = BsdfPdf(sp.material, sp.normal, sp.wo, d);
+    const float cos = Dot(sp.normal, d);
+    Vec3 v{};
+    float g = 0;
+    if (cos > 0 && q > 0) {
+      v = radiance(d) * EvalBsdf(sp.material, sp.normal, sp.wo, d) * cos;
+      g = Luminance(v);
+    }
+    wi[std::size_t(j)] = d;
+    value[std::size_t(j)] = v;
+    target[std::size_t(j)] = g;
+    cdf[std::size_t(j) + 1] = cdf[std::size_t(j)] + (g > 0 ? double(g) / q : 0.0);
+  }
+  const double sum_w = cdf[std::size_t(m)];
+  if (!(sum_w > 0)) return {};
+  const double z = sum_w / m;
+  Vec3 acc{};
+  for (int k = 0; k < counts.resampled; ++k) {
+    const double u = rng() * sum_w;
+    const auto it = std::upper_bound(cdf.begin() + 1, cdf.end(), u);
+    const std::size_t j = std::min(std::size_t(it - cdf.begin()) - 1, std::size_t(m - 1));
+    if (!(target[j] > 0)) continue;
+    if (shadow_rays) ++*shadow_rays;
+    if (!visible(sp.position, wi[j])) continue;
+    acc = acc + value[j] / target[j];
+  }
+  const float scale = (self_normalised ? 1.0f : float(z)) / float(counts.resampled);
+  return acc * scale;
 }
 
 }  // namespace vbl::render

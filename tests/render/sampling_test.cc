@@ -315,3 +315,52 @@ TEST(Bsdf, SampledDirectionsHaveTheirPdf) {
 
 }  // namespace
 }  // namespace vbl::render
+
+namespace vbl::render {
+namespace {
+
+// Oracle 7: unbiasedness over K >= 200 seeds, |mean - ref| < 4 sd / sqrt(K), for RIS with
+// M in {1, 2, 8, 64}; and the negative test: self-normalised RIS at M = 1 is biased.
+TEST(Bis, UnbiasedForEveryCandidateCountSelfNormalisedIsNot) {
+  const ImageF map = MapOf(128, 64, [](Vec3 d) {
+    const float v = 0.2f + 4 * std::max(0.0f, d.y) + (Dot(d, Normalize(Vec3{0.5f, 0.6f, 0.2f})) > 0.97f ? 80.0f : 0.0f);
+    return Vec3{v, 0.8f * v, 0.6f * v};
+  });
+  ShadingPoint sp;
+  sp.normal = {0, 1, 0};
+  sp.wo = Normalize(Vec3{0.2f, 1, 0.1f});
+  sp.material.kind = MaterialKind::kBlinnPhong;
+  sp.material.ks = {0.9f, 0.9f, 0.9f};
+  sp.material.exponent = 20;
+  const double ref = Quadrature(map, sp, 4);
+  for (int m : {1, 2, 8, 64}) {
+    SCOPED_TRACE(m);
+    Uniform u(100 + m);
+    const Stats s = Repeat(2000, [&](int) { return EstimateDirectBis(sp, map.view(), {m, 4}, kAlwaysVisible, u).y; });
+    EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+  }
+  Uniform u(9);
+  const Stats biased = Repeat(4000, [&](int) { return EstimateDirectBis(sp, map.view(), {1, 1}, kAlwaysVisible, u, true).y; });
+  EXPECT_GT(std::fabs(biased.mean - ref), 4 * biased.sd_mean) << "self-normalised RIS at M = 1 should be biased";
+}
+
+// Oracle 7 for MIS: unbiased over 200 seeds on the same scene.
+TEST(Mis, UnbiasedOverSeeds) {
+  const ImageF map = MapOf(128, 64, [](Vec3 d) {
+    const float v = 0.2f + 4 * std::max(0.0f, d.y);
+    return Vec3{v, v, v};
+  });
+  const EnvCdfSampler sampler(map.view());
+  ShadingPoint sp;
+  sp.normal = Normalize(Vec3{0.3f, 1, 0});
+  sp.wo = sp.normal;
+  sp.material.kind = MaterialKind::kBlinnPhong;
+  sp.material.exponent = 50;
+  const double ref = Quadrature(map, sp, 4);
+  Uniform u(11);
+  const Stats s = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+  EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+}
+
+}  // namespace
+}  // namespace vbl::render
