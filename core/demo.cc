@@ -42,7 +42,8 @@ std::vector<DemoStep> DemoSteps() {
       {"preprocess", "mirror ball to colour-matched lat-long maps",
        {"--shot", "{out}/shot", "--probe", "{out}/shot/calib/probe.json", "--color",
         "{out}/shot/calib/color.json"}},
-      {"render", "render and composite into the plate", {"--shot", "{out}/shot"}},
+      {"render", "render a sphere lit by the maps and composite it into the plate",
+       {"--shot", "{out}/shot", "--spp", "1", "--mis-brdf", "4", "--mis-light", "4"}},
   };
 }
 

@@ -1,4 +1,8 @@
-# vbl_render: environment-map sampling, materials and estimators, header-only so a CUDA back end
-# can compile them unchanged. The Embree renderer and vbl-render come with the render issue.
-add_library(vbl_render INTERFACE)
-target_link_libraries(vbl_render INTERFACE vbl_core)
+# vbl_render: environment-map sampling, materials and estimators (header-only, shared with a
+# future CUDA back end) and the CPU renderer on Embree; vbl-render.
+pkg_check_modules(ASSIMP QUIET IMPORTED_TARGET assimp)
+vbl_require(ASSIMP_FOUND libassimp-dev)
+vbl_add_library(vbl_render
+  SOURCES cpu/embree_scene.cc cpu/render_frame.cc render_sequence.cc scene.cc
+  DEPS vbl_core embree PkgConfig::ASSIMP TBB::tbb)
+vbl_add_tool(vbl-render SOURCES tools/render_main.cc DEPS vbl_render)

@@ -72,3 +72,9 @@ vbl_cli_test(cli.calibrate_bad_folder
   COMMAND ${EXPECT} 1 "/nonexistent/calib: no such capture folder" -- ${VBL_BIN}/vbl-calibrate sensors --captures /nonexistent/calib --rig r.json)
 vbl_cli_test(cli.calibrate_bad_loss
   COMMAND ${EXPECT} 2 "--loss" -- ${VBL_BIN}/vbl-calibrate color --env a --plate b --camera c --loss l2)
+
+# vbl-render
+vbl_cli_test(cli.render_help COMMAND ${VBL_BIN}/vbl-render --help PASS "--estimator")
+vbl_cli_test(cli.render_bad_spp
+  COMMAND ${EXPECT} 1 "--spp 3: must be a square" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --spp 3)
+vbl_cli_test(cli.render_no_scene COMMAND ${EXPECT} 1 "--scene or --shot is required" -- ${VBL_BIN}/vbl-render --env "e.####.exr")

@@ -151,7 +151,9 @@ TEST(EnvSampling, AllBlackMapFallsBackToUniform) {
     const EnvSample s = cdf.Sample(u(), u());
     ASSERT_TRUE(std::isfinite(s.pdf));
     // Uniform over the sphere, up to the in-texel sin(theta) variation of a 64x32 map.
-    if (std::fabs(s.direction.y) < 0.9f) EXPECT_NEAR(s.pdf, 1.0 / (4 * kPi), 0.1 / (4 * kPi));
+    if (std::fabs(s.direction.y) < 0.9f) {
+      EXPECT_NEAR(s.pdf, 1.0 / (4 * kPi), 0.1 / (4 * kPi));
+    }
   }
 }
 

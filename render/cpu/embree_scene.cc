@@ -1,0 +1,102 @@
+#include "render/cpu/embree_scene.h"
+
+#include <chrono>
+#include <cstdio>
+#include <limits>
+
+#include "core/error.h"
+
+namespace vbl::render {
+namespace {
+
+void OnEmbreeError(void*, RTCError code, const char* message) {
+  std::fprintf(stderr, "vbl-render: Embree error %d: %s\n", int(code), message ? message : "");
+}
+
+}  // namespace
+
+EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
+  const auto t0 = std::chrono::steady_clock::now();
+  device_ = rtcNewDevice(nullptr);
+  if (!device_) Fail("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));
+  rtcSetDeviceErrorFunction(device_, OnEmbreeError, nullptr);
+  rtc_ = rtcNewScene(device_);
+  rtcSetSceneBuildQuality(rtc_, RTC_BUILD_QUALITY_HIGH);
+  auto add = [&](const std::vector<Vec3>& p, const std::vector<unsigned>& idx, unsigned id) {
+    RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), p.size()));
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      v[3 * i] = p[i].x;
+      v[3 * i + 1] = p[i].y;
+      v[3 * i + 2] = p[i].z;
+    }
+    auto* t = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), idx.size() / 3));
+    std::copy(idx.begin(), idx.end(), t);
+    rtcCommitGeometry(g);
+    rtcAttachGeometryByID(rtc_, g, id);
+    rtcReleaseGeometry(g);
+  };
+  for (std::size_t i = 0; i < scene.meshes.size(); ++i) add(scene.meshes[i].positions, scene.meshes[i].indices, unsigned(i));
+  if (scene.ground) {
+    const float y = scene.ground->height_m, s = 1e4f;
+    add({{-s, y, -s}, {s, y, -s}, {s, y, s}, {-s, y, s}}, {0, 2, 1, 0, 3, 2}, unsigned(scene.meshes.size()));
+  }
+  rtcCommitScene(rtc_);
+  build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+EmbreeScene::~EmbreeScene() {
+  if (rtc_) rtcReleaseScene(rtc_);
+  if (device_) rtcReleaseDevice(device_);
+}
+
+Hit EmbreeScene::Intersect(Vec3 o, Vec3 d) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+  rh.ray.tnear = 0;
+  rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.mask = 0xFFFFFFFF;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(rtc_, &ctx, &rh);
+  Hit h;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
+  h.hit = true;
+  h.geometry = int(rh.hit.geomID);
+  h.t = rh.ray.tfar;
+  h.position = o + d * h.t;
+  if (h.geometry == ground_id()) {
+    h.normal = {0, 1, 0};
+  } else {
+    // Smooth shading: the vertex normals interpolated with the hit's barycentrics.
+    const Mesh& m = scene_.meshes[std::size_t(h.geometry)];
+    const unsigned* tri = &m.indices[3 * std::size_t(rh.hit.primID)];
+    const float u = rh.hit.u, v = rh.hit.v;
+    h.normal = Normalize(m.normals[tri[0]] * (1 - u - v) + m.normals[tri[1]] * u + m.normals[tri[2]] * v);
+    if (Dot(h.normal, d) > 0) {
+      // Seen from behind the shading normal: use the geometric one facing the ray.
+      const Vec3 ng = Normalize(Vec3{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+      h.normal = Dot(ng, d) < 0 ? ng : -ng;
+    }
+  }
+  return h;
+}
+
+bool EmbreeScene::Visible(Vec3 o, Vec3 d, float eps) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay r;
+  r.org_x = o.x; r.org_y = o.y; r.org_z = o.z;
+  r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z;
+  r.tnear = eps;
+  r.tfar = std::numeric_limits<float>::infinity();
+  r.mask = 0xFFFFFFFF;
+  r.flags = 0;
+  rtcOccluded1(rtc_, &ctx, &r);
+  return r.tfar >= 0;  // Embree sets tfar to -inf on a hit
+}
+
+}  // namespace vbl::render

@@ -1,0 +1,40 @@
+// The scene in Embree 3: one triangle geometry per mesh (geometry id = mesh index) and, for the
+// ground, a large quad of two triangles (id = meshes.size()); BVH built once (static geometry).
+// Closest hits for camera rays, occlusion tests for shadow rays; the ground can be left out of a
+// query so the shadow catcher's unshadowed term sees only the ground.
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include "render/scene.h"
+
+namespace vbl::render {
+
+struct Hit {
+  bool hit = false;
+  int geometry = -1;  // mesh index, or ground_id()
+  float t = 0;
+  Vec3 position, normal;
+};
+
+class EmbreeScene {
+ public:
+  explicit EmbreeScene(const Scene& scene);
+  ~EmbreeScene();
+  EmbreeScene(const EmbreeScene&) = delete;
+  EmbreeScene& operator=(const EmbreeScene&) = delete;
+
+  Hit Intersect(Vec3 origin, Vec3 direction) const;
+  // True when nothing blocks the ray (origin offset along it by `epsilon`).
+  bool Visible(Vec3 origin, Vec3 direction, float epsilon = 1e-4f) const;
+  int ground_id() const { return int(scene_.meshes.size()); }
+  double build_seconds() const { return build_seconds_; }
+
+ private:
+  const Scene& scene_;
+  RTCDevice device_ = nullptr;
+  RTCScene rtc_ = nullptr;
+  double build_seconds_ = 0;
+};
+
+}  // namespace vbl::render

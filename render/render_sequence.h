@@ -1,0 +1,35 @@
+// vbl-render as a library: for each frame, the lat-long map (its sampling tables rebuilt only
+// when the map's content changed), the objects rendered and composited into the plate:
+//   <out>/beauty.####.exr   RGBA object layer        <out>/shadow.####.exr  ground difference
+//   <out>/comp.####.exr     the composite             <out>/preview/comp.####.png (sRGB)
+// Frames whose vbl:params and vbl:inputs match are skipped.
+#pragma once
+
+#include <string>
+
+#include "core/cli.h"
+#include "core/progress.h"
+#include "render/cpu/render_frame.h"
+#include "render/scene.h"
+
+namespace vbl::render {
+
+struct RenderSequenceOptions {
+  Scene scene;
+  std::string scene_hash;  // content hash of what defined the scene
+  std::string env;         // lat-long sequence
+  std::string plate;       // plate sequence; empty: no composite
+  std::string out;         // output folder
+  bool previews = true;
+  RenderOptions render;
+  FrameOptions frames;
+  OutputOptions output;
+};
+
+RunSummary RenderSequence(const RenderSequenceOptions& options);
+
+// The default scene of a vbl-fixture shot: its plate camera, a grey sphere standing on the
+// ground 4 m in front of the camera, and the ground plane (the shot's albedo) as shadow catcher.
+Scene ShotScene(const std::string& shot_dir, float sphere_radius = 0.5f);
+
+}  // namespace vbl::render

@@ -1,0 +1,160 @@
+// The CPU renderer end to end: Embree hits, shading, shadows, compositing, scene files.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "core/calibration_files.h"
+#include "core/exr_read.h"
+#include "core/exr_write.h"
+#include "render/cpu/render_frame.h"
+#include "render/render_sequence.h"
+#include "render/scene.h"
+#include "tests/test_util.h"
+
+namespace vbl::render {
+namespace {
+
+using test::ErrorOf;
+
+CameraCalibration Camera(int w = 64, int h = 48) {
+  CameraCalibration c;
+  c.width = w;
+  c.height = h;
+  c.fov_y_deg = 40;
+  c.position_m[1] = 1;  // 1 m above the ground, looking along -Z
+  return c;
+}
+
+Scene SphereScene(bool ground) {
+  Scene s;
+  s.camera = Camera();
+  Mesh m = MakeSphere({0, 1, -4}, 0.8f, 96);
+  m.material.kd = {0.5f, 0.5f, 0.5f};
+  s.meshes.push_back(m);
+  if (ground) s.ground = Ground{0.0f, {0.4f, 0.4f, 0.4f}};
+  return s;
+}
+
+// Constant map L, Lambert albedo a: every object pixel is a L — exactly with cosine sampling.
+TEST(RenderFrame, ConstantMapLambertSphereIsFlat) {
+  const Scene scene = SphereScene(false);
+  const EmbreeScene rt(scene);
+  const ImageF env(64, 32, 3, 2.0f);
+  const EnvCdfSampler sampler(env.view());
+  RenderOptions o;
+  o.estimator = Estimator::kBsdf;
+  o.mis.bsdf = 8;
+  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, {}, o, 1);
+  int covered = 0;
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const float a = f.object(x, y, 3);
+      if (a < 1) continue;
+      ++covered;
+      ASSERT_NEAR(f.object(x, y, 1), 1.0f, 1e-4f) << x << "," << y;
+    }
+  EXPECT_GT(covered, 100);
+  EXPECT_EQ(f.object(0, 0, 3), 0.0f);  // sky corner: not shaded
+}
+
+TEST(RenderFrame, CompositeIsThePlateWhereNothingIsRendered) {
+  Scene scene = SphereScene(true);
+  scene.meshes[0] = MakeSphere({0, 1, 40}, 0.5f);  // behind the camera: no object, no shadow in view
+  const EmbreeScene rt(scene);
+  const ImageF env(64, 32, 3, 1.0f);
+  const EnvCdfSampler sampler(env.view());
+  ImageF plate(64, 48, 3, 0.25f);
+  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, plate.view(), {}, 1);
+  for (std::size_t i = 0; i < plate.pixels().size(); ++i) ASSERT_NEAR(f.composite.pixels()[i], 0.25f, 1e-6f);
+}
+
+TEST(RenderFrame, TheSphereCastsAShadowOnTheGround) {
+  Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  const ImageF env(64, 32, 3, 1.0f);
+  const EnvCdfSampler sampler(env.view());
+  RenderOptions o;
+  o.samples_per_axis = 2;
+  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, {}, o, 1);
+  // Just below the sphere (the contact region) the ground loses light; the ground's corners do not.
+  double near = 0, far = 0;
+  int n_near = 0, n_far = 0;
+  for (int y = 40; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      if (f.object(x, y, 3) > 0) continue;
+      if (x > 24 && x < 40) {
+        near += f.shadow(x, y, 1);
+        ++n_near;
+      } else if (x < 4 || x > 60) {
+        far += f.shadow(x, y, 1);
+        ++n_far;
+      }
+    }
+  ASSERT_GT(n_near, 0);
+  EXPECT_LT(near / n_near, -0.01);
+  EXPECT_GT(far / std::max(n_far, 1), near / n_near);
+  for (float v : f.shadow.pixels()) ASSERT_LE(v, 1e-6f) << "a shadow only removes light";
+}
+
+TEST(RenderFrame, SameSeedSameImage) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  ImageF env(64, 32, 3, 1.0f);
+  env(10, 8, 0) = env(10, 8, 1) = env(10, 8, 2) = 500.0f;
+  const EnvCdfSampler sampler(env.view());
+  const FrameLayers a = RenderFrame(scene, rt, env.view(), sampler, {}, {}, 3);
+  const FrameLayers b = RenderFrame(scene, rt, env.view(), sampler, {}, {}, 3);
+  EXPECT_EQ(a.object.pixels(), b.object.pixels());
+  for (float v : a.object.pixels()) ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST(SceneFile, LoadsAndRejectsBadInput) {
+  test::ScratchDir dir;
+  SaveCameraCalibration(dir / "camera.json", Camera());
+  std::ofstream(dir / "scene.json") << R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "sphere", "radius": 0.5, "translate": [0, 1, -3],
+                 "material": {"kind": "blinn-phong", "ks": [0.8, 0.8, 0.8], "exponent": 50}}],
+    "ground": {"height_m": 0, "albedo": [0.3, 0.3, 0.3]}})";
+  const Scene s = LoadScene(dir / "scene.json");
+  ASSERT_EQ(s.meshes.size(), 1u);
+  EXPECT_EQ(s.meshes[0].material.kind, MaterialKind::kBlinnPhong);
+  EXPECT_TRUE(s.ground.has_value());
+  std::ofstream(dir / "missing.json") << R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "nope.ply"}]})";
+  EXPECT_NE(ErrorOf([&] { LoadScene(dir / "missing.json"); }).find("nope.ply: no such mesh file"), std::string::npos);
+  std::ofstream(dir / "unknown.json") << R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "sphere", "colour": [1, 0, 0]}]})";
+  EXPECT_NE(ErrorOf([&] { LoadScene(dir / "unknown.json"); }).find("/objects/0/colour: unknown field"), std::string::npos);
+}
+
+TEST(SceneFile, LoadsTheBunny) {
+  VBL_REQUIRE_SHARED(path, "models/bun_zipper_res4.ply");
+  const Mesh m = LoadMesh(path, {0, 0, 0}, 1.0f, 0.0f);
+  EXPECT_EQ(m.indices.size() / 3 + std::size_t(m.dropped_degenerate), 948u);
+  EXPECT_EQ(m.positions.size(), m.normals.size());
+}
+
+TEST(RenderSequence, WritesLayersAndSkipsUpToDateFrames) {
+  test::ScratchDir dir;
+  const ImageF env(64, 32, 3, 1.0f);
+  Metadata m;
+  m.envmap = "latlong";
+  for (int f = 1; f <= 2; ++f) {
+    WriteExr(dir / ("env/env.000" + std::to_string(f) + ".exr"), env.view(), m);
+    WriteExr(dir / ("plate/plate.000" + std::to_string(f) + ".exr"), ImageF(64, 48, 3, 0.2f).view(), m);
+  }
+  RenderSequenceOptions o;
+  o.scene = SphereScene(true);
+  o.scene_hash = "test";
+  o.env = dir / "env/env.####.exr";
+  o.plate = dir / "plate/plate.####.exr";
+  o.out = dir / "render";
+  EXPECT_EQ(RenderSequence(o).written, 2);
+  EXPECT_EQ(ReadExr(dir / "render/beauty.0001.exr").channels.size(), 4u);
+  EXPECT_TRUE(std::filesystem::exists(dir / "render/comp.0002.exr"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "render/preview/comp.0001.png"));
+  EXPECT_EQ(RenderSequence(o).skipped, 2);
+}
+
+}  // namespace
+}  // namespace vbl::render
