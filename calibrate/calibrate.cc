@@ -263,6 +263,12 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
     auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), camera, o.correspondences);
     all.insert(all.end(), c.begin(), c.end());
   }
+  if (o.max_correspondences > 0 && all.size() > o.max_correspondences) {
+    const std::size_t step = (all.size() + o.max_correspondences - 1) / o.max_correspondences;
+    std::vector<Correspondence> thinned;
+    for (std::size_t i = 0; i < all.size(); i += step) thinned.push_back(all[i]);
+    all.swap(thinned);
+  }
   ColorFitReport r;
   const ColorTransform t = FitColor(all, o.fit, &r);
   SaveColorTransform(color_out, t);

@@ -47,6 +47,9 @@ struct ColorOptions {
   FrameOptions frames;
   CorrespondenceOptions correspondences;
   ColorFitOptions fit;
+  // More correspondences than this are thinned evenly (every k-th): past ~10^5 the fit gains
+  // nothing but time (60 demo frames give ~4 million).
+  std::size_t max_correspondences = 200000;
 };
 nlohmann::json RunColor(const ColorOptions& options, const std::string& color_out);
 

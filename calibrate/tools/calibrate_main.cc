@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
   color_cmd->add_flag("--fit-offset", co.fit.fit_offset, "also fit a per-channel offset");
   color_cmd->add_flag("--fit-exponent", co.fit.fit_exponent, "also fit a per-channel exponent");
   color_cmd->add_option("--step", co.correspondences.step_px, "sample every n-th plate pixel")->capture_default_str();
+  color_cmd->add_option("--max-correspondences", co.max_correspondences, "thin evenly beyond this many")->capture_default_str();
   vbl::AddFrameOptions(*color_cmd, co.frames);
 
   return vbl::RunTool(app, common, argc, argv, [&] {
