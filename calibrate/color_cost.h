@@ -30,4 +30,25 @@ struct ColorResidual {
   double p[3], q[3];
 };
 
+// The matrix-only residual, plate_c - (M probe)_c: the common case, where the 6 constant offset
+// and exponent parameters would only cost automatic derivatives.
+struct ColorMatrixResidual {
+  ColorMatrixResidual(const double* probe, const double* plate)
+      : p{probe[0], probe[1], probe[2]}, q{plate[0], plate[1], plate[2]} {}
+
+  template <class T>
+  bool operator()(const T* m, T* residual) const {
+    for (int c = 0; c < 3; ++c) {
+      residual[c] = T(q[c]) - (m[3 * c] * T(p[0]) + m[3 * c + 1] * T(p[1]) + m[3 * c + 2] * T(p[2]));
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const double* probe, const double* plate) {
+    return new ceres::AutoDiffCostFunction<ColorMatrixResidual, 3, 9>(new ColorMatrixResidual(probe, plate));
+  }
+
+  double p[3], q[3];
+};
+
 }  // namespace vbl::calibrate

@@ -134,12 +134,17 @@ ColorTransform FitColor(const std::vector<Correspondence>& all, const ColorFitOp
     ceres::LossFunction* loss = nullptr;
     if (o.loss == RobustLoss::kHuber) loss = new ceres::HuberLoss(scale);
     if (o.loss == RobustLoss::kCauchy) loss = new ceres::CauchyLoss(scale);
-    problem.AddResidualBlock(ColorResidual::Create(c.probe, c.plate), loss, m, offset, exponent);
+    if (o.fit_offset || o.fit_exponent) {
+      problem.AddResidualBlock(ColorResidual::Create(c.probe, c.plate), loss, m, offset, exponent);
+    } else {
+      problem.AddResidualBlock(ColorMatrixResidual::Create(c.probe, c.plate), loss, m);
+    }
   }
-  if (!o.fit_offset) problem.SetParameterBlockConstant(offset);
-  if (!o.fit_exponent) {
+  const bool full = o.fit_offset || o.fit_exponent;
+  if (full && !o.fit_offset) problem.SetParameterBlockConstant(offset);
+  if (full && !o.fit_exponent) {
     problem.SetParameterBlockConstant(exponent);
-  } else {
+  } else if (full) {
     for (int c = 0; c < 3; ++c) {
       problem.SetParameterLowerBound(exponent, c, 0.2);
       problem.SetParameterUpperBound(exponent, c, 5.0);

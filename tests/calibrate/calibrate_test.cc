@@ -89,6 +89,51 @@ TEST(ColorFit, RobustFitRecoversTheMatrixDespiteOutliers) {
   EXPECT_GT(MatrixError(FitColor(data, o, nullptr), m), 10 * err_cauchy) << "no loss = least squares";
 }
 
+TEST(ColorMatrixResidual, JacobianMatchesFiniteDifferences) {
+  const double probe[3] = {0.4, 0.7, 0.2}, plate[3] = {0.5, 0.6, 0.3};
+  std::unique_ptr<ceres::CostFunction> cost(ColorMatrixResidual::Create(probe, plate));
+  double m[9] = {0.9, 0.05, 0.02, 0.1, 0.8, 0.1, 0.03, 0.1, 0.85};
+  double* params[1] = {m};
+  double residual[3], jm[27];
+  double* jac[1] = {jm};
+  ASSERT_TRUE(cost->Evaluate(params, residual, jac));
+  for (int i = 0; i < 9; ++i) {
+    const double h = 1e-6, keep = m[i];
+    double rp[3], rm[3];
+    m[i] = keep + h;
+    cost->Evaluate(params, rp, nullptr);
+    m[i] = keep - h;
+    cost->Evaluate(params, rm, nullptr);
+    m[i] = keep;
+    for (int r = 0; r < 3; ++r) EXPECT_NEAR(jm[r * 9 + i], (rp[r] - rm[r]) / (2 * h), 1e-6);
+  }
+}
+
+TEST(ColorFit, OffsetAndExponentAreRecovered) {
+  // plate = (M probe + o)^e with a known o and e.
+  const double m[9] = {0.9, 0.05, 0.0, 0.05, 0.85, 0.05, 0.0, 0.1, 0.8};
+  const double off[3] = {0.02, 0.01, 0.03}, ex[3] = {1.1, 1.0, 0.9};
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.05, 1.0);
+  std::vector<Correspondence> data;
+  for (int i = 0; i < 5000; ++i) {
+    Correspondence c;
+    for (double& v : c.probe) v = u(rng);
+    for (int r = 0; r < 3; ++r) {
+      c.plate[r] = std::pow(m[3 * r] * c.probe[0] + m[3 * r + 1] * c.probe[1] + m[3 * r + 2] * c.probe[2] + off[r], ex[r]);
+    }
+    data.push_back(c);
+  }
+  ColorFitOptions o;
+  o.fit_offset = o.fit_exponent = true;
+  const ColorTransform t = FitColor(data, o, nullptr);
+  EXPECT_LT(MatrixError(t, m), 1e-3);
+  for (int r = 0; r < 3; ++r) {
+    EXPECT_NEAR(t.offset[r], off[r], 1e-3);
+    EXPECT_NEAR(t.exponent[r], ex[r], 1e-3);
+  }
+}
+
 TEST(ColorFit, RefusesTooFewOrGreyCorrespondences) {
   const double m[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   EXPECT_NE(ErrorOf([&] { FitColor(Synthetic(m, 20, 0, 0, 1), {}, nullptr); }).find("valid correspondences"),
