@@ -111,8 +111,15 @@ ColorTransform LoadColorTransform(const std::string& path) {
   }
   r.Allow("report");  // the fit's residuals and ΔE, for people; not read
   r.Finish();
-  const double det = Determinant(t.matrix);
-  if (!(std::fabs(det) > 1e-8)) Fail("{}: /matrix: singular colour matrix (determinant {:.3g})", path, det);
+  // Singular relative to its own scale (a probe in electrons maps to a plate in [0, 1] with
+  // entries ~1e-4): the determinant over the cube of the RMS entry.
+  double ss = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) ss += t.matrix.m[i][j] * t.matrix.m[i][j];
+  const double rms = std::sqrt(ss / 9), det = Determinant(t.matrix);
+  if (!(rms > 0) || !(std::fabs(det) / (rms * rms * rms) > 1e-6)) {
+    Fail("{}: /matrix: singular colour matrix (determinant {:.3g} at entry scale {:.3g})", path, det, rms);
+  }
   return t;
 }
 

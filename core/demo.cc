@@ -25,23 +25,23 @@ struct DemoStep {
 
 // The demo, in pipeline order. A stage issue adds its steps here as it lands.
 std::vector<DemoStep> DemoSteps() {
-  // Until capture lands, the reference sensor's radiance (truth/probe) stands in for the merge.
   return {
       {"fixture", "generate the synthetic demo shot",
        {"--preset", "{preset}", "--seed", "1", "--out", "{out}/shot"}},
-      {"capture", "merge the raw sensor frames to HDR", {"merge", "--shot", "{out}/shot"}},
       {"calibrate", "calibrate sensors, registration and the ball",
        {"all", "--shot", "{out}/shot", "--yaw-deg", "90"}},
+      {"capture", "merge the raw sensor frames to HDR with that calibration",
+       {"merge", "--shot", "{out}/shot"}},
       {"preprocess", "mirror ball to lat-long, no colour yet (for the colour fit)",
-       {"--shot", "{out}/shot", "--probe", "{out}/shot/calib/probe.json", "--no-color", "--output",
-        "{out}/shot/env_nocolor/env.####.exr"}},
+       {"--shot", "{out}/shot", "--input", "{out}/shot/hdr/probe.####.exr", "--probe",
+        "{out}/shot/calib/probe.json", "--no-color", "--output", "{out}/shot/env_nocolor/env.####.exr"}},
       {"calibrate", "fit the colour transform to the plate (Ceres)",
        {"color", "--env", "{out}/shot/env_nocolor/env.####.exr", "--plate",
         "{out}/shot/plate/plate.####.exr", "--camera", "{out}/shot/truth/calib/plate_camera.json",
         "--color", "{out}/shot/calib/color.json"}},
       {"preprocess", "mirror ball to colour-matched lat-long maps",
-       {"--shot", "{out}/shot", "--probe", "{out}/shot/calib/probe.json", "--color",
-        "{out}/shot/calib/color.json"}},
+       {"--shot", "{out}/shot", "--input", "{out}/shot/hdr/probe.####.exr", "--probe",
+        "{out}/shot/calib/probe.json", "--color", "{out}/shot/calib/color.json"}},
       {"render", "render a sphere lit by the maps and composite it into the plate",
        {"--shot", "{out}/shot", "--spp", "1", "--mis-brdf", "4", "--mis-light", "4"}},
   };

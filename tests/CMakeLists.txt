@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(fixtures)
+add_subdirectory(capture)
 add_subdirectory(preprocess)
 add_subdirectory(calibrate)
 add_subdirectory(render)

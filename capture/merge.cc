@@ -1,0 +1,93 @@
+#include "capture/merge.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+
+#include "capture/hdr_merge.h"
+#include "core/calibration_files.h"
+#include "core/content_hash.h"
+#include "core/error.h"
+#include "core/exr_read.h"
+#include "core/exr_write.h"
+#include "core/sequence.h"
+#include "core/up_to_date.h"
+
+namespace vbl::capture {
+namespace {
+
+std::string ForSensor(const std::string& pattern, const std::string& id) {
+  const auto at = pattern.find("{sensor}");
+  if (at == std::string::npos) Fail("--raw '{}': the pattern needs {{sensor}} where the sensor id goes", pattern);
+  std::string s = pattern;
+  s.replace(at, 8, id);
+  return s;
+}
+
+}  // namespace
+
+RunSummary RunMerge(const MergeOptions& o) {
+  RunSummary summary;
+  const RigCalibration rig = LoadRigCalibration(o.rig);
+  std::vector<SequencePattern> inputs;
+  for (const auto& s : rig.sensors) inputs.push_back(SequencePattern::Parse(ForSensor(o.raw, s.id)));
+  const SequencePattern output = SequencePattern::Parse(o.output);
+  const std::vector<int> frames = o.frames.Resolve(inputs[0]);
+  const nlohmann::json params = {{"method", "ml-order0"}, {"rig", HashFile(o.rig)}};
+  const ExrWriteOptions exr = o.out.ExrOptions();
+  Progress progress("vbl-capture merge", std::int64_t(frames.size()));
+  for (int f : frames) {
+    std::vector<std::string> paths;
+    std::vector<std::string> missing;
+    for (std::size_t k = 0; k < inputs.size(); ++k) {
+      paths.push_back(inputs[k].PathFor(f));
+      if (!std::filesystem::exists(paths.back())) missing.push_back(rig.sensors[k].id);
+    }
+    if (!missing.empty()) {
+      spdlog::warn("frame {}: incomplete group (no frame from {}); not merged", f, fmt::join(missing, ", "));
+      ++summary.missing;
+      progress.Advance();
+      continue;
+    }
+    nlohmann::json in = nlohmann::json::object();
+    for (const auto& p : paths) in[p] = HashFile(p);
+    const std::string out_path = output.PathFor(f);
+    if (!NeedsWrite(out_path, params, in, o.out.force)) {
+      ++summary.skipped;
+      progress.Advance();
+      continue;
+    }
+    std::vector<ImageU32> raws;
+    for (std::size_t k = 0; k < paths.size(); ++k) {
+      ExrImage img = ReadExr(paths[k]);
+      if (!img.is_uint || img.uint_pixels.channels() != 1) {
+        Fail("{}: frame {}: sensor {}: expected one UINT channel of raw data", paths[k], f, rig.sensors[k].id);
+      }
+      raws.push_back(std::move(img.uint_pixels));
+    }
+    std::vector<const ImageU32*> ptrs;
+    for (const auto& r : raws) ptrs.push_back(&r);
+    MergeStats stats;
+    const ImageF hdr = MergeHdr(rig, ptrs, &stats);
+    if (stats.clipped_everywhere > 0) {
+      spdlog::debug("frame {}: {} pixel-channels clipped in every sensor (written as the largest estimate)", f,
+                    stats.clipped_everywhere);
+    }
+    Metadata m;
+    m.stage = "capture";
+    m.params = params;
+    m.inputs = in;
+    m.rec709_chromaticities = false;
+    m.timecode_frame = f;
+    m.extra["vbl:colorspace"] = "camera native (the colour filters' primaries), reference-sensor electrons";
+    m.extra["vbl:clipped_everywhere"] = std::to_string(stats.clipped_everywhere);
+    summary.sanitized += WriteExr(out_path, hdr.view(), m, exr).sanitized;
+    ++summary.written;
+    progress.Advance();
+  }
+  progress.Finish();
+  return summary;
+}
+
+}  // namespace vbl::capture

@@ -1,0 +1,1 @@
+vbl_add_test(vbl_capture_tests SOURCES merge_test.cc DEPS vbl_capture vbl_fixtures)
