@@ -44,10 +44,8 @@ Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const
     const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
     if (f.x + f.y + f.z <= 0) return;
     // The map is piecewise constant over texels, as the sampler's density is.
-    const LatLongUV uv = DirectionToLatLong(wi);
-    const int x = std::min(int(uv.u * map.width()), map.width() - 1);
-    const int y = std::min(int(uv.v * map.height()), map.height() - 1);
-    const float* px = map.Pixel(x, y);
+    const std::size_t t = EnvTexelIndex(wi, map.width(), map.height());
+    const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
     const Vec3 radiance{px[0], px[1], px[2]};
     if (radiance.x + radiance.y + radiance.z <= 0) return;
     const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * sampler.Pdf(wi);
@@ -94,10 +92,8 @@ Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const
   std::vector<Vec3> value(count);  // L f cos (colour)
   std::vector<float> target(count);
   auto radiance = [&](Vec3 d) {
-    const LatLongUV uv = DirectionToLatLong(d);
-    const int x = std::min(int(uv.u * map.width()), map.width() - 1);
-    const int y = std::min(int(uv.v * map.height()), map.height() - 1);
-    const float* px = map.Pixel(x, y);
+    const std::size_t t = EnvTexelIndex(d, map.width(), map.height());
+    const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
     return Vec3{px[0], px[1], px[2]};
   };
   for (int j = 0; j < m; ++j) {

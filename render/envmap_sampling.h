@@ -49,6 +49,13 @@ inline float EnvDirectionPdf(double texel_probability, int w, int h, Vec3 d) {
   return float(texel_probability * double(w) * h / (2.0 * kPi * kPi * sin_theta));
 }
 
+// The texel of a w x h map holding direction d.
+inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
+  const LatLongUV uv = DirectionToLatLong(d);
+  const int x = std::min(int(uv.u * w), w - 1), y = std::min(int(uv.v * h), h - 1);
+  return std::size_t(y) * std::size_t(w) + std::size_t(x);
+}
+
 class EnvCdfSampler {
  public:
   EnvCdfSampler() = default;
@@ -115,9 +122,7 @@ class EnvCdfSampler {
   }
 
   float Pdf(Vec3 d) const {
-    const LatLongUV uv = DirectionToLatLong(d);
-    const int x = std::min(int(uv.u * w_), w_ - 1), y = std::min(int(uv.v * h_), h_ - 1);
-    return EnvDirectionPdf(texel_probability_[std::size_t(y) * w_ + x], w_, h_, Normalize(d));
+    return EnvDirectionPdf(texel_probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
   }
 
   double TexelProbability(int x, int y) const { return texel_probability_[std::size_t(y) * w_ + x]; }
@@ -198,9 +203,7 @@ class EnvAliasSampler {
   }
 
   float Pdf(Vec3 d) const {
-    const LatLongUV uv = DirectionToLatLong(d);
-    const int x = std::min(int(uv.u * w_), w_ - 1), y = std::min(int(uv.v * h_), h_ - 1);
-    return EnvDirectionPdf(probability_[std::size_t(y) * w_ + x], w_, h_, Normalize(d));
+    return EnvDirectionPdf(probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
   }
 
  private:

@@ -175,20 +175,25 @@ TEST(Oracles, ConstantMapLambert) {
   EXPECT_NEAR(s.mean, 1.0, 4 * s.sd_mean + 1e-6);
 }
 
+// A furnace: a constant white map, the surface seen at normal incidence; the MIS estimate's mean.
+Stats Furnace(MaterialKind kind, float exponent, float ks, unsigned seed) {
+  const ImageF map(64, 32, 3, 1.0f);
+  const EnvCdfSampler sampler(map.view());
+  ShadingPoint sp;
+  sp.normal = {0, 1, 0};
+  sp.wo = {0, 1, 0};
+  sp.material.kind = kind;
+  sp.material.ks = {ks, ks, ks};
+  sp.material.exponent = exponent;
+  Uniform u(seed);
+  return Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+}
+
 // Oracle 2: modified Phong at normal incidence under constant L: L_r = ks L exactly.
 TEST(Oracles, FurnaceModifiedPhong) {
   for (float n : {1.0f, 10.0f, 100.0f, 1e4f}) {
     SCOPED_TRACE(n);
-    const ImageF map(64, 32, 3, 1.0f);
-    const EnvCdfSampler sampler(map.view());
-    ShadingPoint sp;
-    sp.normal = {0, 1, 0};
-    sp.wo = {0, 1, 0};
-    sp.material.kind = MaterialKind::kModifiedPhong;
-    sp.material.ks = {0.8f, 0.8f, 0.8f};
-    sp.material.exponent = n;
-    Uniform u(2);
-    const Stats s = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+    const Stats s = Furnace(MaterialKind::kModifiedPhong, n, 0.8f, 2);
     EXPECT_NEAR(s.mean, 0.8, 4 * s.sd_mean + 1e-4);
     EXPECT_TRUE(std::isfinite(s.mean));
   }
@@ -198,16 +203,7 @@ TEST(Oracles, FurnaceModifiedPhong) {
 TEST(Oracles, FurnaceMicrofacetBlinnPhong) {
   for (float n : {1.0f, 10.0f, 100.0f}) {
     SCOPED_TRACE(n);
-    const ImageF map(64, 32, 3, 1.0f);
-    const EnvCdfSampler sampler(map.view());
-    ShadingPoint sp;
-    sp.normal = {0, 1, 0};
-    sp.wo = {0, 1, 0};
-    sp.material.kind = MaterialKind::kBlinnPhong;
-    sp.material.ks = {1, 1, 1};
-    sp.material.exponent = n;
-    Uniform u(3);
-    const Stats s = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
+    const Stats s = Furnace(MaterialKind::kBlinnPhong, n, 1.0f, 3);
     EXPECT_NEAR(s.mean, 1.0 - std::pow(2.0, -(n + 2) / 2), 4 * s.sd_mean + 1e-4);
   }
 }
