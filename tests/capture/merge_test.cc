@@ -51,6 +51,8 @@ TEST(HdrMerge, UnbiasedAgainstTheFixtureTruth) {
   const double k0 = f.params().probe.photons_per_unit * f.params().sensors[0].exposure_s;
   double sum_rel = 0;
   int n = 0;
+  double ch_rel[3] = {0, 0, 0};
+  int ch_n[3] = {0, 0, 0};
   for (int y = 3; y < 381; ++y)
     for (int x = 3; x < 381; ++x)
       for (int c = 0; c < 3; ++c) {
@@ -68,8 +70,11 @@ TEST(HdrMerge, UnbiasedAgainstTheFixtureTruth) {
         if (hi > 1.02 * lo || e < 50 || e > 1e6) continue;  // edges, the noise floor, the sun
         sum_rel += hdr(x, y, c) / e - 1;
         ++n;
+        ch_rel[c] += hdr(x, y, c) / e - 1;
+        ++ch_n[c];
       }
   ASSERT_GT(n, 10000);
+  for (int c = 0; c < 3; ++c) EXPECT_LT(std::fabs(ch_rel[c] / ch_n[c]), 0.01) << "channel " << c;
   EXPECT_LT(std::fabs(sum_rel / n), 0.01) << "mean relative bias " << sum_rel / n;
   std::printf("mean relative bias %.5f over %d pixel-channels\n", sum_rel / n, n);
   for (float v : hdr.pixels()) ASSERT_TRUE(std::isfinite(v));
