@@ -162,11 +162,13 @@ ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
     if (img.channels.empty()) Fail("{}: part {} has no channels", path, index);
     CheckSize(path, p, int(img.channels.size()));
 
+    std::vector<float> limits;  // per channel, for sanitising
     if (luminance_chroma) {
       if (file.parts() != 1) {
         Fail("{}: luminance-chroma data in a multi-part file is not supported", path);
       }
       ReadLuminanceChroma(path, img);
+      limits.assign(img.channels.size(), 65504.0f);  // RGBA reconstructs as half
     } else {
       // Look the requested channels up; all UINT means an exact integer read.
       std::vector<const ExrChannelInfo*> found;
@@ -208,22 +210,13 @@ ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
       Imf::InputPart part(file, index);
       part.setFrameBuffer(fb);
       part.readPixels(p.data_window.min.y, p.data_window.max.y);
-      if (!img.is_uint) {
-        // Sanitise per channel with that channel's largest finite value.
-        for (int c = 0; c < nc; ++c) {
-          const SanitizeCounts counts =
-              options.sanitize
-                  ? SanitizeChannel(img.pixels.view(), c, LargestFinite(found[c]->type))
-                  : CountNonFinite(img.pixels.view(), c);
-          img.nan_count += counts.nan;
-          img.inf_count += counts.inf;
-        }
-      }
+      for (std::size_t c = 0; c < found.size(); ++c) limits.push_back(LargestFinite(found[c]->type));
     }
-    if (luminance_chroma) {
+    // Sanitise (or only count) per channel, with that channel's largest finite value.
+    if (!img.is_uint) {
       for (int c = 0; c < int(img.channels.size()); ++c) {
         const SanitizeCounts counts = options.sanitize
-                                          ? SanitizeChannel(img.pixels.view(), c, 65504.0f)
+                                          ? SanitizeChannel(img.pixels.view(), c, limits[std::size_t(c)])
                                           : CountNonFinite(img.pixels.view(), c);
         img.nan_count += counts.nan;
         img.inf_count += counts.inf;
