@@ -21,6 +21,15 @@ Mat3 ReadMatrix(ConfigNode& node, const std::string& key) {
   return Mat3::FromRowMajor(v.data());
 }
 
+// "width" and "height" of the image a calibration is for: required, 1 to 65536.
+void ReadImageSize(ConfigNode& node, int* width, int* height) {
+  *width = node.Required<int>("width");
+  *height = node.Required<int>("height");
+  for (auto [key, v] : {std::pair{"width", *width}, std::pair{"height", *height}}) {
+    if (v < 1 || v > (1 << 16)) node.FailAt(key, fmt::format("{} is out of range [1, 65536]", v));
+  }
+}
+
 std::vector<double> RowMajor(const Mat3& m) {
   std::vector<double> v;
   for (int i = 0; i < 3; ++i)
@@ -34,8 +43,7 @@ ProbeCalibration LoadProbeCalibration(const std::string& path) {
   ConfigFile file(path, "vbl.probe", 1);
   ConfigNode& r = file.root();
   ProbeCalibration c;
-  c.width = r.Integer("width", 0, 1, 1 << 16);
-  c.height = r.Integer("height", 0, 1, 1 << 16);
+  ReadImageSize(r, &c.width, &c.height);
   const auto centre = r.Required<std::vector<double>>("center_px");
   if (centre.size() != 2) r.FailAt("center_px", "expected [x, y]");
   c.ball.cx = centre[0];
@@ -187,8 +195,7 @@ CameraCalibration LoadCameraCalibration(const std::string& path) {
   ConfigFile file(path, "vbl.camera", 1);
   ConfigNode& r = file.root();
   CameraCalibration c;
-  c.width = r.Integer("width", 0, 1, 1 << 16);
-  c.height = r.Integer("height", 0, 1, 1 << 16);
+  ReadImageSize(r, &c.width, &c.height);
   c.fov_y_deg = r.RequiredNumber("fov_y_deg", 0.1, 179);
   c.camera_to_world = ReadMatrix(r, "camera_to_world");
   const auto pos = r.Optional<std::vector<double>>("position_m", {0, 0, 0});

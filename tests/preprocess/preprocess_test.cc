@@ -275,6 +275,11 @@ TEST_F(PreprocessRun, BadInputNamesFrameAndValue) {
   SaveProbeCalibration(dir_ / "off.json", cal);
   EXPECT_NE(ErrorOf([&] { LoadProbeCalibration(dir_ / "off.json"); }).find("runs off the 512x512 image"),
             std::string::npos);
+  // A calibration without its image size.
+  std::ofstream(dir_ / "nosize.json") << R"({"schema": "vbl.probe/1", "center_px": [256, 256],
+    "radius_px": 200, "probe_to_world": [1, 0, 0, 0, 1, 0, 0, 0, 1]})";
+  EXPECT_NE(ErrorOf([&] { LoadProbeCalibration(dir_ / "nosize.json"); }).find("/width: required field is missing"),
+            std::string::npos);
   // A colour file of another schema.
   std::ofstream(dir_ / "color.json") << R"({"schema": "vbl.probe/1"})";
   o = o_;
