@@ -7,6 +7,11 @@
 //   Blinn-Phong      microfacet form, D(h) = (n + 2) / (2 pi) (N.H)^n, f = D / (4 cos_i cos_o)
 //                    (F = G = 1), the paper's material; sampled by its half vector,
 //                    p(wi) = (n + 1) / (2 pi) (N.H)^n / (4 wo.h).
+//   GGX              Walter et al. 2007: D(h) = a^2 / (pi ((N.H)^2 (a^2 - 1) + 1)^2), the
+//                    height-correlated Smith G2 = 1 / (1 + L(wo) + L(wi)) (Heitz 2014), F = ks;
+//                    f = ks D G2 / (4 cos_i cos_o); sampled from the visible normals (Heitz 2018),
+//                    p(wi) = G1(wo) D(h) / (4 cos_o). It loses energy at high roughness (no
+//                    multiple scattering), which the furnace test expects.
 // Samples below the horizon are returned with their density (they contribute 0).
 #pragma once
 
@@ -16,13 +21,14 @@
 
 namespace vbl::render {
 
-enum class MaterialKind { kLambert, kModifiedPhong, kBlinnPhong };
+enum class MaterialKind { kLambert, kModifiedPhong, kBlinnPhong, kGgx };
 
 struct Material {
   MaterialKind kind = MaterialKind::kLambert;
   Vec3 kd{0.5f, 0.5f, 0.5f};  // diffuse albedo (Lambert)
   Vec3 ks{0.5f, 0.5f, 0.5f};  // specular scale (Phong forms)
-  float exponent = 50;        // n, 1 .. 1e4
+  float exponent = 50;        // n, 1 .. 1e4 (Phong forms)
+  float roughness = 0.3f;     // GGX alpha, 1e-3 .. 1
 };
 
 struct Frame {  // an orthonormal basis around a normal (Duff et al. 2017)
@@ -35,7 +41,36 @@ struct Frame {  // an orthonormal basis around a normal (Duff et al. 2017)
     b = {bb, sign + n.y * n.y * a, -n.y};
   }
   VBL_HD Vec3 ToWorld(Vec3 v) const { return t * v.x + b * v.y + n * v.z; }
+  VBL_HD Vec3 ToLocal(Vec3 v) const { return {Dot(v, t), Dot(v, b), Dot(v, n)}; }
 };
+
+// GGX pieces in the local frame of the normal (z up).
+VBL_HD inline float GgxD(float cos_h, float alpha) {
+  if (cos_h <= 0) return 0.0f;
+  const float a2 = alpha * alpha, d = cos_h * cos_h * (a2 - 1.0f) + 1.0f;
+  return a2 / (kPiF * d * d);
+}
+// Smith's Lambda for a direction at cos theta = c.
+VBL_HD inline float GgxLambda(float c, float alpha) {
+  if (c <= 0) return 0.0f;
+  const float tan2 = std::fmax(0.0f, 1.0f - c * c) / (c * c);
+  return 0.5f * (-1.0f + std::sqrt(1.0f + alpha * alpha * tan2));
+}
+// A visible normal for local view direction v (Heitz 2018, "Sampling the GGX distribution of
+// visible normals"): stretch the view to the unit-roughness configuration, sample the projected
+// hemisphere there, unstretch.
+VBL_HD inline Vec3 SampleGgxVisibleNormal(Vec3 v, float alpha, float u1, float u2) {
+  const Vec3 vh = Normalize(Vec3{alpha * v.x, alpha * v.y, v.z});
+  const float len2 = vh.x * vh.x + vh.y * vh.y;
+  const Vec3 t1 = len2 > 0 ? Vec3{-vh.y, vh.x, 0} / std::sqrt(len2) : Vec3{1, 0, 0};
+  const Vec3 t2 = Cross(vh, t1);
+  const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
+  const float p1 = r * std::cos(phi);
+  const float s = 0.5f * (1.0f + vh.z);
+  const float p2 = (1.0f - s) * std::sqrt(std::fmax(0.0f, 1.0f - p1 * p1)) + s * r * std::sin(phi);
+  const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(std::fmax(0.0f, 1.0f - p1 * p1 - p2 * p2));
+  return Normalize(Vec3{alpha * nh.x, alpha * nh.y, std::fmax(0.0f, nh.z)});
+}
 
 VBL_HD inline Vec3 Reflect(Vec3 w, Vec3 n) { return n * (2.0f * Dot(w, n)) - w; }
 
@@ -68,6 +103,11 @@ VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
       const float d = (m.exponent + 2.0f) / (2.0f * kPiF) * std::pow(std::fmax(0.0f, Dot(n, h)), m.exponent);
       return m.ks * (d / (4.0f * ci * co));
     }
+    case MaterialKind::kGgx: {
+      const Vec3 h = Normalize(wo + wi);
+      const float g2 = 1.0f / (1.0f + GgxLambda(co, m.roughness) + GgxLambda(ci, m.roughness));
+      return m.ks * (GgxD(Dot(n, h), m.roughness) * g2 / (4.0f * ci * co));
+    }
   }
   return {};
 }
@@ -87,6 +127,14 @@ VBL_HD inline float BsdfPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
       if (oh <= 0) return 0.0f;
       return (m.exponent + 1.0f) / (2.0f * kPiF) * std::pow(nh, m.exponent) / (4.0f * oh);
     }
+    case MaterialKind::kGgx: {
+      const float co = Dot(n, wo);
+      if (co <= 0) return 0.0f;
+      const Vec3 h = Normalize(wo + wi);
+      if (Dot(wo, h) <= 0) return 0.0f;
+      const float g1 = 1.0f / (1.0f + GgxLambda(co, m.roughness));
+      return g1 * GgxD(Dot(n, h), m.roughness) / (4.0f * co);
+    }
   }
   return 0.0f;
 }
@@ -101,8 +149,23 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
       const Vec3 h = SamplePowerCosine(n, m.exponent, u1, u2);
       return Reflect(wo, h);
     }
+    case MaterialKind::kGgx: {
+      const Frame f(n);
+      const Vec3 v = f.ToLocal(wo);
+      if (v.z <= 0) return n;  // viewed from below: density 0 (BsdfPdf agrees)
+      return Reflect(wo, f.ToWorld(SampleGgxVisibleNormal(v, m.roughness, u1, u2)));
+    }
   }
   return n;
+}
+
+// The angular width of the lobe (radians, about): the scale of SMC's local moves.
+VBL_HD inline float LobeWidth(const Material& m) {
+  switch (m.kind) {
+    case MaterialKind::kLambert: return 1.0f;
+    case MaterialKind::kGgx: return std::fmin(1.0f, m.roughness);
+    default: return std::fmin(1.0f, 1.0f / std::sqrt(m.exponent + 1.0f));
+  }
 }
 
 // Luminance of an RGB value (Rec.709), the scalar the samplers and resampling weights use.

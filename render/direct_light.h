@@ -33,6 +33,22 @@ VBL_HD inline float BalanceWeight(int n_a, float pdf_a, int n_b, float pdf_b) {
   return a + b > 0 ? a / (a + b) : 0.0f;
 }
 
+// The map's radiance toward d (piecewise constant over texels, as the samplers' densities are).
+VBL_HD inline Vec3 EnvRadiance(ImageView<const float> map, Vec3 d) {
+  const std::size_t t = EnvTexelIndex(d, map.width(), map.height());
+  const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
+  return {px[0], px[1], px[2]};
+}
+
+// The unoccluded integrand L(w) f(w) cos(w) toward wi (colour), 0 below the horizon.
+VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map, Vec3 wi) {
+  const float cos = Dot(sp.normal, wi);
+  if (cos <= 0) return {};
+  const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
+  if (f.x + f.y + f.z <= 0) return {};
+  return EnvRadiance(map, wi) * f * cos;
+}
+
 template <class Sampler, class Visible, class Rng>
 Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
                        const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr) {
@@ -43,10 +59,7 @@ Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const
     if (cos <= 0) return;
     const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
     if (f.x + f.y + f.z <= 0) return;
-    // The map is piecewise constant over texels, as the sampler's density is.
-    const std::size_t t = EnvTexelIndex(wi, map.width(), map.height());
-    const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
-    const Vec3 radiance{px[0], px[1], px[2]};
+    const Vec3 radiance = EnvRadiance(map, wi);
     if (radiance.x + radiance.y + radiance.z <= 0) return;
     const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * sampler.Pdf(wi);
     if (!(denom > 0)) return;
@@ -69,7 +82,9 @@ namespace vbl::render {
 // Bidirectional importance sampling = sampling importance resampling (ALGORITHMS.md §5; Burke,
 // Ghosh, Heidrich 2005; Talbot et al. 2005). Target g(w) = L_Y(w) f_Y(w) cos(w) (luminance);
 // M candidates from the BSDF, weights w_j = g(w_j) / q(w_j), Z = (1/M) sum w_j; N of them
-// resampled in proportion to w_j; only those N trace shadow rays;
+// resampled in proportion to w_j (systematically: one uniform, N evenly spaced points on the
+// weight CDF, so each pick still has probability w_j / sum w, with less variance than N
+// independent picks); only those N trace shadow rays;
 //   L = Z (1/N) sum_k L(w_k) f V cos / g(w_k)   (colour over luminance).
 // Unbiased for any M >= 1. `self_normalised` drops Z (the resampled samples are then weighted
 // as if the target were normalised): the biased variant ALGORITHMS.md names, kept for the
@@ -79,51 +94,74 @@ struct BisCounts {
   int resampled = 20;    // N
 };
 
+// The most candidates one shading point draws: they live in a fixed array on the stack (no
+// allocation in the hot path; a GPU back end keeps the same layout in local memory).
+inline constexpr int kMaxCandidates = 1024;
+
+struct CandidateSet {
+  int count = 0;
+  Vec3 dir[kMaxCandidates];
+  Vec3 value[kMaxCandidates];    // L f cos (colour)
+  float target[kMaxCandidates];  // its luminance g
+  double cdf[kMaxCandidates + 1];  // prefix sums of the weights g / q
+
+  double weight_sum() const { return cdf[count]; }
+  // The candidate whose CDF step holds u in [0, weight_sum()).
+  int Find(double u) const {
+    int lo = 0, hi = count;  // cdf[lo] <= u < cdf[hi]
+    while (hi - lo > 1) {
+      const int mid = (lo + hi) / 2;
+      (cdf[mid] <= u ? lo : hi) = mid;
+    }
+    return lo;
+  }
+  // n picks by systematic resampling with one uniform u0: out(k, j) for the k-th pick, candidate j.
+  template <class Out>
+  void Systematic(int n, float u0, Out&& out) const {
+    const double step = weight_sum() / n;
+    int j = 0;
+    for (int k = 0; k < n; ++k) {
+      const double u = (k + double(u0)) * step;
+      while (j + 1 < count && cdf[j + 1] <= u) ++j;
+      out(k, j);
+    }
+  }
+};
+
+// M candidates from the BSDF with their RIS weights.
+template <class Rng>
+void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, int m, Rng&& rng, CandidateSet* c) {
+  c->count = std::clamp(m, 1, kMaxCandidates);
+  c->cdf[0] = 0;
+  for (int j = 0; j < c->count; ++j) {
+    const float u1 = rng(), u2 = rng();
+    const Vec3 d = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+    const float q = BsdfPdf(sp.material, sp.normal, sp.wo, d);
+    const Vec3 v = q > 0 ? Integrand(sp, map, d) : Vec3{};
+    const float g = Luminance(v);
+    c->dir[j] = d;
+    c->value[j] = v;
+    c->target[j] = g;
+    c->cdf[j + 1] = c->cdf[j] + (g > 0 ? double(g) / q : 0.0);
+  }
+}
+
 template <class Visible, class Rng>
 Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const BisCounts& counts,
                        Visible&& visible, Rng&& rng, bool self_normalised = false,
                        int* shadow_rays = nullptr) {
-  const int m = counts.candidates;
-  // Candidates: direction, colour value, target; the running weight sum as a CDF for resampling.
-  // (The CPU path; a GPU back end keeps these in per-thread arrays of a fixed M.)
-  const std::size_t count = static_cast<std::size_t>(m);
-  std::vector<Vec3> wi(count);
-  std::vector<double> cdf(count + 1, 0.0);
-  std::vector<Vec3> value(count);  // L f cos (colour)
-  std::vector<float> target(count);
-  auto radiance = [&](Vec3 d) {
-    const std::size_t t = EnvTexelIndex(d, map.width(), map.height());
-    const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
-    return Vec3{px[0], px[1], px[2]};
-  };
-  for (int j = 0; j < m; ++j) {
-    const Vec3 d = SampleBsdf(sp.material, sp.normal, sp.wo, rng(), rng());
-    const float q = BsdfPdf(sp.material, sp.normal, sp.wo, d);
-    const float cos = Dot(sp.normal, d);
-    Vec3 v{};
-    float g = 0;
-    if (cos > 0 && q > 0) {
-      v = radiance(d) * EvalBsdf(sp.material, sp.normal, sp.wo, d) * cos;
-      g = Luminance(v);
-    }
-    wi[std::size_t(j)] = d;
-    value[std::size_t(j)] = v;
-    target[std::size_t(j)] = g;
-    cdf[std::size_t(j) + 1] = cdf[std::size_t(j)] + (g > 0 ? double(g) / q : 0.0);
-  }
-  const double sum_w = cdf[std::size_t(m)];
-  if (!(sum_w > 0)) return {};
-  const double z = sum_w / m;
+  CandidateSet c;
+  DrawCandidates(sp, map, counts.candidates, rng, &c);
+  const double sum_w = c.weight_sum();
+  if (!(sum_w > 0) || counts.resampled < 1) return {};
+  const double z = sum_w / c.count;
   Vec3 acc{};
-  for (int k = 0; k < counts.resampled; ++k) {
-    const double u = rng() * sum_w;
-    const auto it = std::upper_bound(cdf.begin() + 1, cdf.end(), u);
-    const std::size_t j = std::min(std::size_t(it - cdf.begin()) - 1, std::size_t(m - 1));
-    if (!(target[j] > 0)) continue;
+  c.Systematic(counts.resampled, rng(), [&](int, int j) {
+    if (!(c.target[j] > 0)) return;
     if (shadow_rays) ++*shadow_rays;
-    if (!visible(sp.position, wi[j])) continue;
-    acc = acc + value[j] / target[j];
-  }
+    if (!visible(sp.position, c.dir[j])) return;
+    acc = acc + c.value[j] / c.target[j];
+  });
   const float scale = (self_normalised ? 1.0f : float(z)) / float(counts.resampled);
   return acc * scale;
 }

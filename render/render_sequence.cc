@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <filesystem>
 
 #include "core/config.h"
@@ -50,13 +51,29 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       o.plate.empty() ? std::nullopt : std::optional<SequencePattern>(SequencePattern::Parse(o.plate));
   const EmbreeScene rt(o.scene);
   spdlog::info("Embree BVH of {} mesh(es) built in {:.1f} ms", o.scene.meshes.size(), 1e3 * rt.build_seconds());
-  const nlohmann::json params = {{"estimator", EstimatorName(o.render.estimator)},
-                                 {"mis", {o.render.mis.bsdf, o.render.mis.light}},
-                                 {"bis", {o.render.bis.candidates, o.render.bis.resampled}},
-                                 {"samples_per_pixel", o.render.samples_per_axis * o.render.samples_per_axis},
-                                 {"seed", o.render.seed}};
+  const RenderOptions& r = o.render;
+  const nlohmann::json params = {
+      {"estimator", EstimatorName(r.estimator)},
+      {"mis", {r.mis.bsdf, r.mis.light}},
+      {"bis", {r.bis.candidates, r.bis.resampled}},
+      {"smc", {{"particles", r.smc.particles}, {"intermediate", r.smc.intermediate},
+               {"ess_fraction", r.smc.ess_fraction}, {"nu", r.smc.local_probability},
+               {"step_rad", r.smc.step_rad}, {"reinit_ratio", r.smc.reinit_ratio},
+               {"candidates", r.smc.init_candidates}}},
+      {"reference_samples", r.reference_samples},
+      {"target_error", r.target_error},
+      {"max_rounds", r.max_rounds},
+      {"samples_per_pixel", r.samples_per_axis * r.samples_per_axis},
+      {"seed", r.seed}};
   EnvCdfSampler sampler;
   std::string sampler_hash;
+  // SMC: the particles and the previous frame's map.
+  SmcField smc;
+  ImageF prev_map;
+  int prev_frame = SmcField::kNoFrame;
+  double table_ms = 0;
+  int tables_built = 0;
+  std::int64_t rays = 0;
   ExrWriteOptions exr = o.output.ExrOptions();
   Progress progress("vbl-render", std::int64_t(plan.frames.size()));
   for (const FrameSource& f : plan.frames) {
@@ -82,13 +99,33 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     }
     // A map whose content did not change keeps its sampling tables.
     if (inputs["env"] != sampler_hash) {
+      const auto t0 = std::chrono::steady_clock::now();
       sampler.Build(map.pixels.view());
+      table_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      ++tables_built;
       sampler_hash = inputs["env"];
     }
     ImageF plate_img;
-    if (plate) plate_img = ReadExr(plate_path).pixels;
-    const FrameLayers layers = RenderFrame(o.scene, rt, map.pixels.view(), sampler,
-                                           plate ? plate_img.view() : ImageView<const float>(), o.render, f.frame);
+    if (plate) {
+      plate_img = ReadExr(plate_path).pixels;
+      if (plate_img.width() != o.scene.camera.width || plate_img.height() != o.scene.camera.height) {
+        Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, plate_img.width(),
+             plate_img.height(), o.scene.camera.width, o.scene.camera.height);
+      }
+    }
+    EnvFrame env_frame{map.pixels.view(), &sampler,
+                       prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>()};
+    const FrameLayers layers = RenderFrame(o.scene, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
+                                           o.render, f.frame, &smc);
+    rays += layers.shadow_rays;
+    if (r.estimator == Estimator::kSmc) {
+      spdlog::debug("frame {}: smc initialised {} (ratio/lost {}), resampled {}, accepted {:.0f}%, min ESS {:.2f} N",
+                    f.frame, layers.smc.initialised, layers.smc.reinit_ratio, layers.smc.resampled,
+                    layers.smc.moves ? 100.0 * layers.smc.accepted / layers.smc.moves : 0.0,
+                    layers.smc.min_ess_fraction);
+      prev_map = map.pixels;
+      prev_frame = f.frame;
+    }
     Metadata m;
     m.stage = "render";
     m.params = frame_params;
@@ -104,6 +141,10 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     progress.Advance();
   }
   progress.Finish();
+  if (tables_built > 0) {
+    spdlog::info("map tables built {} time(s), {:.1f} ms each; {:.1f} M shadow rays", tables_built,
+                 table_ms / tables_built, rays * 1e-6);
+  }
   return summary;
 }
 

@@ -108,13 +108,15 @@ Scene LoadScene(const std::string& path) {
                                          float(o.Number("rotate_y_deg", 0, -360, 360)));
     if (o.Has("material")) {
       ConfigNode mat = o.Object("material");
-      const std::string kind = mat.Choice("kind", "lambert", {"lambert", "modified-phong", "blinn-phong"});
-      m.material.kind = kind == "lambert" ? MaterialKind::kLambert
+      const std::string kind = mat.Choice("kind", "lambert", {"lambert", "modified-phong", "blinn-phong", "ggx"});
+      m.material.kind = kind == "lambert"          ? MaterialKind::kLambert
                         : kind == "modified-phong" ? MaterialKind::kModifiedPhong
+                        : kind == "ggx"            ? MaterialKind::kGgx
                                                    : MaterialKind::kBlinnPhong;
       m.material.kd = ReadColor(mat, "kd", m.material.kd);
       m.material.ks = ReadColor(mat, "ks", m.material.ks);
       m.material.exponent = float(mat.Number("exponent", 50, 1, 1e4));
+      m.material.roughness = float(mat.Number("roughness", 0.3, 1e-3, 1));
     }
     scene.meshes.push_back(std::move(m));
   }

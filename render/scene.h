@@ -5,8 +5,9 @@
 //    "camera": "plate_camera.json"            (a vbl.camera/1 file, relative to the scene file)
 //    "objects": [{"mesh": "bunny.ply" | "sphere", "radius": 0.5 (sphere only),
 //                 "translate": [x, y, z], "scale": 1, "rotate_y_deg": 0,
-//                 "material": {"kind": "lambert" | "modified-phong" | "blinn-phong",
-//                              "kd": [r, g, b], "ks": [r, g, b], "exponent": 50}}],
+//                 "material": {"kind": "lambert" | "modified-phong" | "blinn-phong" | "ggx",
+//                              "kd": [r, g, b], "ks": [r, g, b], "exponent": 50 (Phong forms),
+//                              "roughness": 0.3 (GGX alpha)}}],
 //    "ground": {"height_m": 0, "albedo": [r, g, b]}}   (optional shadow catcher)
 // Meshes load through assimp (glTF, OBJ, PLY, ...); a missing or empty mesh is an error naming
 // the file; degenerate triangles are dropped and counted.

@@ -14,7 +14,9 @@ Estimator ParseEstimator(const std::string& name) {
   if (name == "brdf" || name == "bsdf") return Estimator::kBsdf;
   if (name == "env") return Estimator::kEnv;
   if (name == "bis") return Estimator::kBis;
-  Fail("unknown estimator '{}' (allowed: mis, brdf, env, bis)", name);
+  if (name == "smc") return Estimator::kSmc;
+  if (name == "reference") return Estimator::kReference;
+  Fail("unknown estimator '{}' (allowed: mis, brdf, env, bis, smc, reference)", name);
 }
 
 const char* EstimatorName(Estimator e) {
@@ -23,73 +25,170 @@ const char* EstimatorName(Estimator e) {
     case Estimator::kBsdf: return "brdf";
     case Estimator::kEnv: return "env";
     case Estimator::kBis: return "bis";
+    case Estimator::kSmc: return "smc";
+    case Estimator::kReference: return "reference";
   }
   return "?";
 }
 
-FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, ImageView<const float> env,
-                        const EnvCdfSampler& sampler, ImageView<const float> plate,
-                        const RenderOptions& o, int frame) {
+namespace {
+
+struct ShadedSample {
+  Vec3 object, with, without;  // object radiance; ground with and without the objects' shadows
+  bool covered = false, hit = false;
+};
+
+void AddStats(SmcStats& a, const SmcStats& b) {
+  a.initialised += b.initialised;
+  a.reinit_ratio += b.reinit_ratio;
+  a.resampled += b.resampled;
+  a.moves += b.moves;
+  a.accepted += b.accepted;
+  a.min_ess_fraction = std::min(a.min_ess_fraction, b.min_ess_fraction);
+}
+
+}  // namespace
+
+FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
+                        ImageView<const float> plate, const RenderOptions& o, int frame, SmcField* smc) {
   const CameraCalibration& cam = scene.camera;
   const int w = cam.width, h = cam.height, n = o.samples_per_axis;
   if (!plate.empty() && (plate.width() != w || plate.height() != h)) {
     Fail("the plate is {}x{} but the camera is {}x{}", plate.width(), plate.height(), w, h);
+  }
+  if (env.sampler == nullptr) Fail("RenderFrame: no sampling tables for the map");
+  if (n < 1 || n > 16) Fail("camera samples per pixel {}: must be 1 .. 256 (n x n, n <= 16)", n * n);
+  const bool use_smc = o.estimator == Estimator::kSmc;
+  if (use_smc && smc == nullptr) Fail("RenderFrame: the smc estimator needs particle state");
+  if (use_smc && (o.smc.particles < 1 || o.smc.particles > kMaxSmcParticles)) {
+    Fail("smc particles {}: must be 1 .. {}", o.smc.particles, kMaxSmcParticles);
+  }
+  if (o.bis.candidates < 1 || o.bis.candidates > kMaxCandidates || o.smc.init_candidates < 1 ||
+      o.smc.init_candidates > kMaxCandidates) {
+    Fail("BIS candidates M must be 1 .. {}", kMaxCandidates);
   }
   const Vec3 origin{float(cam.position_m[0]), float(cam.position_m[1]), float(cam.position_m[2])};
   FrameLayers out;
   out.object = ImageF(w, h, 4, 0.0f);
   out.shadow = ImageF(w, h, 3, 0.0f);
   if (!plate.empty()) out.composite = ImageF(w, h, 3, 0.0f);
+
+  // SMC's state follows the frames; a gap, a new size or new light in black regions starts over.
+  bool smc_reinit_all = false;
+  if (use_smc) {
+    const std::size_t points = std::size_t(w) * h * n * n;
+    if (smc->size() != points || smc->particles() != o.smc.particles) smc->Reset(points, o.smc.particles);
+    smc_reinit_all = env.prev.empty() || smc->last_frame != frame - 1 ||
+                     NewSupportFraction(env.prev, env.map) > o.smc.new_light_fraction;
+    smc->last_frame = frame;
+  }
   MisCounts mis = o.mis;
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
-  tbb::combinable<std::int64_t> shaded, shadow_rays;
+  if (o.estimator == Estimator::kReference) mis = {o.reference_samples, o.reference_samples};
+  const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
+
+  tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
+  tbb::combinable<SmcStats> smc_stats;
   const auto visible = [&](Vec3 p, Vec3 d) { return rt.Visible(p, d); };
   const auto always = [](Vec3, Vec3) { return true; };
+  const ImageView<const float> map = env.map;
+  const EnvCdfSampler& sampler = *env.sampler;
+
+  // One estimate for the camera sample (i, j) of pixel (x, y).
+  auto shade = [&](const Hit& hit, Vec3 d, std::size_t point, Pcg32& rng, int& rays, SmcStats& stats) {
+    ShadedSample s;
+    s.hit = true;
+    ShadingPoint sp;
+    sp.position = hit.position + hit.normal * 1e-4f;
+    sp.normal = hit.normal;
+    sp.wo = -d;
+    const bool ground = hit.geometry == rt.ground_id();
+    if (ground) {
+      sp.material.kind = MaterialKind::kLambert;
+      sp.material.kd = scene.ground->albedo;
+    } else {
+      s.covered = true;
+      sp.material = scene.meshes[std::size_t(hit.geometry)].material;
+    }
+    if (use_smc) {
+      SmcPoint state = smc->Point(point);
+      const Vec3 moved = hit.position - *state.key;
+      const bool reinit = smc_reinit_all || Dot(moved, moved) > 1e-10f * (1 + Dot(hit.position, hit.position));
+      *state.key = hit.position;
+      const SmcResult r = EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays);
+      (ground ? s.with : s.object) = r.visible;
+      s.without = ground ? r.unoccluded : Vec3{};
+      return s;
+    }
+    if (ground) {
+      // The same random numbers for both terms: their difference (the shadow) is then free of
+      // the shading noise they share.
+      Pcg32 twin = rng;
+      s.with = EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
+      s.without = EstimateDirectMis(sp, map, sampler, mis, always, twin);
+    } else {
+      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, o.bis, visible, rng, false, &rays)
+                                                 : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
+    }
+    return s;
+  };
+
   tbb::parallel_for(tbb::blocked_range2d<int>(0, h, 16, 0, w, 16), [&](const tbb::blocked_range2d<int>& tile) {
+    SmcStats& stats = smc_stats.local();
+    Hit hits[16 * 16];
+    Vec3 dirs[16 * 16];
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
       for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
-        Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(frame),
+        Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
                   std::uint64_t(y) * std::uint64_t(w) + std::uint64_t(x));
-        Vec3 obj{}, with{}, without{};
-        int covered = 0, any = 0;
-        int rays = 0;
-        for (int j = 0; j < n; ++j) {
+        // Camera rays once per pixel; rounds reuse the hits.
+        int any = 0, covered = 0;
+        for (int j = 0; j < n; ++j)
           for (int i = 0; i < n; ++i) {
-            const Vec3 d = cam.PixelDirection(x + (i + 0.5) / n, y + (j + 0.5) / n);
-            const Hit hit = rt.Intersect(origin, d);
-            if (!hit.hit) continue;
-            ++any;
-            ShadingPoint sp;
-            sp.position = hit.position + hit.normal * 1e-4f;
-            sp.normal = hit.normal;
-            sp.wo = -d;
-            if (hit.geometry == rt.ground_id()) {
-              sp.material.kind = MaterialKind::kLambert;
-              sp.material.kd = scene.ground->albedo;
-              // The same random numbers for both terms: their difference (the shadow) is then
-              // free of the shading noise they share.
-              Pcg32 twin = rng;
-              with = with + EstimateDirectMis(sp, env, sampler, mis, visible, rng, &rays);
-              without = without + EstimateDirectMis(sp, env, sampler, mis, always, twin);
-            } else {
-              ++covered;
-              sp.material = scene.meshes[std::size_t(hit.geometry)].material;
-              obj = obj + (o.estimator == Estimator::kBis
-                               ? EstimateDirectBis(sp, env, o.bis, visible, rng, false, &rays)
-                               : EstimateDirectMis(sp, env, sampler, mis, visible, rng, &rays));
-            }
+            const int k = j * n + i;
+            dirs[k] = cam.PixelDirection(x + (i + 0.5) / n, y + (j + 0.5) / n);
+            hits[k] = rt.Intersect(origin, dirs[k]);
+            any += hits[k].hit;
+            covered += hits[k].hit && hits[k].geometry != rt.ground_id();
+          }
+        if (any == 0) continue;  // plate only: nothing to shade
+        Vec3 obj{}, with{}, without{};
+        double sum = 0, sum2 = 0;
+        int rays = 0, round = 0;
+        while (round < max_rounds) {
+          Vec3 r_obj{}, r_with{}, r_without{};
+          for (int k = 0; k < n * n; ++k) {
+            if (!hits[k].hit) continue;
+            const std::size_t point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n) + std::size_t(k);
+            const ShadedSample s = shade(hits[k], dirs[k], point, rng, rays, stats);
+            r_obj = r_obj + s.object;
+            r_with = r_with + s.with;
+            r_without = r_without + s.without;
+          }
+          obj = obj + r_obj;
+          with = with + r_with;
+          without = without + r_without;
+          ++round;
+          if (max_rounds == 1) break;
+          const double v = Luminance(r_obj + r_with);
+          sum += v;
+          sum2 += v * v;
+          if (round >= kMinRounds) {
+            const double mean = sum / round;
+            const double var = std::max(0.0, (sum2 - sum * mean) / (round - 1));
+            if (std::sqrt(var / round) <= o.target_error * std::fabs(mean)) break;
           }
         }
-        if (any == 0) continue;  // plate only: nothing to shade
         shaded.local() += 1;
         shadow_rays.local() += rays;
-        const float inv = 1.0f / float(n * n);
+        rounds_done.local() += round;
+        const float inv = 1.0f / float(n * n * round);
         float* po = out.object.view().Pixel(x, y);
         po[0] = obj.x * inv;
         po[1] = obj.y * inv;
         po[2] = obj.z * inv;
-        po[3] = covered * inv;
+        po[3] = float(covered) / float(n * n);
         float* ps = out.shadow.view().Pixel(x, y);
         ps[0] = (with.x - without.x) * inv;
         ps[1] = (with.y - without.y) * inv;
@@ -109,7 +208,9 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, ImageView<con
   }
   out.shaded_pixels = shaded.combine(std::plus<>());
   out.shadow_rays = shadow_rays.combine(std::plus<>());
+  out.rounds = rounds_done.combine(std::plus<>());
   out.camera_rays = std::int64_t(w) * h * n * n;
+  smc_stats.combine_each([&](const SmcStats& s) { AddStats(out.smc, s); });
   return out;
 }
 

@@ -5,6 +5,11 @@
 // rendering (ALGORITHMS.md §11):
 //   C = a L_obj + (1 - a) B + (L_ground_with - L_ground_without),   clamped at 0,
 // with a the pixel's object coverage and the ground terms averaged over the pixel's samples.
+// Estimators: mis, brdf, env (MIS with one technique), bis, smc (particles kept per camera sample
+// across frames in an SmcField), reference (MIS with `reference_samples` of each technique, for
+// benchmarks). With target_error E > 0 a pixel is shaded in rounds (each one estimate per camera
+// sample) until the standard error of its mean luminance is below E x the mean, at least
+// kMinRounds and at most max_rounds rounds.
 #pragma once
 
 #include <cstdint>
@@ -13,10 +18,11 @@
 #include "render/cpu/embree_scene.h"
 #include "render/direct_light.h"
 #include "render/envmap_sampling.h"
+#include "render/smc.h"
 
 namespace vbl::render {
 
-enum class Estimator { kMis, kBsdf, kEnv, kBis };
+enum class Estimator { kMis, kBsdf, kEnv, kBis, kSmc, kReference };
 Estimator ParseEstimator(const std::string& name);
 const char* EstimatorName(Estimator e);
 
@@ -24,6 +30,10 @@ struct RenderOptions {
   Estimator estimator = Estimator::kMis;
   MisCounts mis;                // N_rho, N_L (the paper's 15, 15)
   BisCounts bis;                // M, N (the paper's 400, 20)
+  SmcParams smc;                // N particles, K bridges, ... (the paper's 8, 3)
+  int reference_samples = 256;  // per technique, for `reference`
+  float target_error = 0;       // relative standard error per pixel; 0: one round
+  int max_rounds = 64;
   int samples_per_axis = 1;     // R = n^2 camera samples per pixel
   std::uint64_t seed = 1;
 };
@@ -32,11 +42,24 @@ struct FrameLayers {
   ImageF object;      // RGBA: the objects' radiance and coverage
   ImageF shadow;      // RGB: L_ground_with - L_ground_without (<= 0 in shadows)
   ImageF composite;   // RGB over the plate (empty without a plate)
-  std::int64_t shaded_pixels = 0, shadow_rays = 0, camera_rays = 0;
+  std::int64_t shaded_pixels = 0, shadow_rays = 0, camera_rays = 0, rounds = 0;
+  SmcStats smc;
 };
 
-FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, ImageView<const float> env,
-                        const EnvCdfSampler& sampler, ImageView<const float> plate,
-                        const RenderOptions& options, int frame);
+inline constexpr int kMinRounds = 16;
+
+// The environment of one frame: the map, its sampling tables and, for SMC, the previous frame's
+// map (empty when there is none: the particles are then drawn afresh).
+struct EnvFrame {
+  ImageView<const float> map;
+  const EnvCdfSampler* sampler = nullptr;
+  ImageView<const float> prev;
+};
+
+// `smc` carries the particles from frame to frame (needed for Estimator::kSmc; it is reset when
+// its size does not match the image or `frame` does not follow its last frame).
+FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
+                        ImageView<const float> plate, const RenderOptions& options, int frame,
+                        SmcField* smc = nullptr);
 
 }  // namespace vbl::render

@@ -17,25 +17,53 @@ int main(int argc, char** argv) {
   vbl::SetupTool(app, common,
                  {"vbl-render --scene scene.json --env 'env/env.####.exr' --plate 'plate/plate.####.exr' --out render",
                   "vbl-render --shot out/demo/shot          # a grey sphere on the shot's ground",
-                  "vbl-render --shot shot --estimator bis --bis-m 400 --bis-n 20 --spp 1"});
+                  "vbl-render --shot shot --estimator bis --bis-m 400 --bis-n 20 --spp 1",
+                  "vbl-render --shot shot --estimator smc --smc-n 8 --smc-k 3     # particles across frames",
+                  "vbl-render --shot shot --target-error 0.02 --max-rounds 32   # adaptive per pixel"});
   app.add_option("--scene", scene_file, "scene file (vbl.scene/1)");
   app.add_option("--shot", shot, "a vbl-fixture shot: its camera, env/, plate/; output render/");
   app.add_option("--env", o.env, "lat-long sequence");
   app.add_option("--plate", o.plate, "plate sequence to composite into");
   app.add_option("--out", o.out, "output folder");
-  app.add_option("--estimator", estimator, "mis, brdf, env or bis")
-      ->check(CLI::IsMember({"mis", "brdf", "env", "bis"}))->capture_default_str();
+  app.add_option("--estimator", estimator, "mis, brdf, env, bis, smc or reference (converged MIS)")
+      ->check(CLI::IsMember({"mis", "brdf", "env", "bis", "smc", "reference"}))->capture_default_str();
   app.add_option("--spp", spp, "camera samples per pixel (a square: 1, 4, 9, ...)")->capture_default_str();
   app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample")->capture_default_str();
   app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample")->capture_default_str();
-  app.add_option("--bis-m", o.render.bis.candidates, "BIS candidates M")->capture_default_str();
-  app.add_option("--bis-n", o.render.bis.resampled, "BIS resampled N (shadow rays)")->capture_default_str();
+  app.add_option("--bis-m", o.render.bis.candidates, "BIS candidates M")
+      ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
+  app.add_option("--bis-n", o.render.bis.resampled, "BIS resampled N (shadow rays)")
+      ->check(CLI::Range(1, 1 << 16))->capture_default_str();
+  vbl::render::SmcParams& smc = o.render.smc;
+  app.add_option("--smc-n", smc.particles, "SMC particles N per camera sample")
+      ->check(CLI::Range(1, vbl::render::kMaxSmcParticles))->capture_default_str();
+  app.add_option("--smc-k", smc.intermediate, "SMC intermediate (bridging) targets K per frame")
+      ->check(CLI::Range(1, 64))->capture_default_str();
+  app.add_option("--smc-ess", smc.ess_fraction, "resample when ESS < this x N")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--smc-nu", smc.local_probability, "probability of a local MH step (else an independent BSDF draw)")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--smc-step", smc.step_rad, "local step radius (rad) for a lobe 1 rad wide")
+      ->check(CLI::Range(1e-4, 3.2))->capture_default_str();
+  app.add_option("--smc-reinit", smc.reinit_ratio, "reinitialise when Z_t/Z_t-1 leaves [1/r, r]; 0: never")
+      ->check(CLI::Range(0.0, 1e30))->capture_default_str();
+  app.add_option("--smc-m", smc.init_candidates, "BIS candidates M when (re)initialising")
+      ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
+  app.add_option("--reference-samples", o.render.reference_samples, "samples of each technique for `reference`")
+      ->check(CLI::Range(1, 1 << 20))->capture_default_str();
+  app.add_option("--target-error", o.render.target_error,
+                 "stop shading a pixel once its relative standard error is below this (0: off)")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--max-rounds", o.render.max_rounds, "most estimator rounds per pixel with --target-error")
+      ->check(CLI::Range(vbl::render::kMinRounds, 4096))->capture_default_str();
   app.add_option("--seed", o.render.seed, "random seed")->capture_default_str();
   app.add_flag("--no-previews", [&](std::int64_t) { o.previews = false; }, "no PNG previews");
   vbl::AddFrameOptions(app, o.frames);
   vbl::AddOutputOptions(app, o.output);
   return vbl::RunTool(app, common, argc, argv, [&] {
     o.render.estimator = vbl::render::ParseEstimator(estimator);
+    if (o.render.target_error > 0 && o.render.estimator == vbl::render::Estimator::kSmc) {
+      vbl::Fail("--target-error does not combine with --estimator smc (its particles are one per sample)");
+    }
     o.render.samples_per_axis = int(std::lround(std::sqrt(double(spp))));
     if (o.render.samples_per_axis * o.render.samples_per_axis != spp || spp < 1) {
       vbl::Fail("--spp {}: must be a square (1, 4, 9, 16, ...)", spp);

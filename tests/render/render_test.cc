@@ -44,7 +44,7 @@ TEST(RenderFrame, ConstantMapLambertSphereIsFlat) {
   RenderOptions o;
   o.estimator = Estimator::kBsdf;
   o.mis.bsdf = 8;
-  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, {}, o, 1);
+  const FrameLayers f = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1);
   int covered = 0;
   for (int y = 0; y < 48; ++y)
     for (int x = 0; x < 64; ++x) {
@@ -64,7 +64,7 @@ TEST(RenderFrame, CompositeIsThePlateWhereNothingIsRendered) {
   const ImageF env(64, 32, 3, 1.0f);
   const EnvCdfSampler sampler(env.view());
   ImageF plate(64, 48, 3, 0.25f);
-  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, plate.view(), {}, 1);
+  const FrameLayers f = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, plate.view(), {}, 1);
   for (std::size_t i = 0; i < plate.pixels().size(); ++i) ASSERT_NEAR(f.composite.pixels()[i], 0.25f, 1e-6f);
 }
 
@@ -75,7 +75,7 @@ TEST(RenderFrame, TheSphereCastsAShadowOnTheGround) {
   const EnvCdfSampler sampler(env.view());
   RenderOptions o;
   o.samples_per_axis = 2;
-  const FrameLayers f = RenderFrame(scene, rt, env.view(), sampler, {}, o, 1);
+  const FrameLayers f = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1);
   // Just below the sphere (the contact region) the ground loses light; the ground's corners do not.
   double near = 0, far = 0;
   int n_near = 0, n_far = 0;
@@ -102,10 +102,83 @@ TEST(RenderFrame, SameSeedSameImage) {
   ImageF env(64, 32, 3, 1.0f);
   env(10, 8, 0) = env(10, 8, 1) = env(10, 8, 2) = 500.0f;
   const EnvCdfSampler sampler(env.view());
-  const FrameLayers a = RenderFrame(scene, rt, env.view(), sampler, {}, {}, 3);
-  const FrameLayers b = RenderFrame(scene, rt, env.view(), sampler, {}, {}, 3);
+  const FrameLayers a = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, {}, 3);
+  const FrameLayers b = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, {}, 3);
   EXPECT_EQ(a.object.pixels(), b.object.pixels());
   for (float v : a.object.pixels()) ASSERT_TRUE(std::isfinite(v));
+}
+
+// SMC through the renderer: the first frame draws every point's particles, a static map then
+// carries them (no redraw), a gap in the frames or a change of size redraws them; on a constant
+// map the Lambert sphere is a L everywhere (the colour/luminance ratio is exact).
+TEST(RenderFrame, SmcCarriesParticlesAcrossFrames) {
+  const Scene scene = SphereScene(false);
+  const EmbreeScene rt(scene);
+  const ImageF env(64, 32, 3, 2.0f);
+  const EnvCdfSampler sampler(env.view());
+  RenderOptions o;
+  o.estimator = Estimator::kSmc;
+  SmcField smc;
+  const FrameLayers f0 = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 10, &smc);
+  EXPECT_EQ(f0.smc.initialised, f0.shaded_pixels);
+  const FrameLayers f1 = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, env.view()}, {}, o, 11, &smc);
+  EXPECT_EQ(f1.smc.initialised, 0);
+  EXPECT_EQ(f1.smc.resampled, 0);
+  const FrameLayers f3 = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, env.view()}, {}, o, 13, &smc);
+  EXPECT_EQ(f3.smc.initialised, f3.shaded_pixels) << "a gap in the frames starts over";
+  int covered = 0;
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      if (f1.object(x, y, 3) < 1) continue;
+      ++covered;
+      ASSERT_NEAR(f1.object(x, y, 1), 1.0f, 1e-4f) << x << "," << y;
+    }
+  EXPECT_GT(covered, 100);
+  EXPECT_THROW(RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1), Error);
+}
+
+// --target-error: rounds until the pixel's relative standard error is below E. On a constant map
+// (a L exactly) the error of each pixel falls to about E, and pixels stop early where they can.
+TEST(RenderFrame, TargetErrorSamplesUntilThePixelIsGoodEnough) {
+  const Scene scene = SphereScene(false);
+  const EmbreeScene rt(scene);
+  ImageF env(64, 32, 3, 1.0f);
+  for (int x = 0; x < 64; ++x) env(x, 4, 0) = env(x, 4, 1) = env(x, 4, 2) = 30.0f;  // a bright band
+  const EnvCdfSampler sampler(env.view());
+  RenderOptions o;
+  o.mis = {1, 1};
+  o.seed = 5;
+  auto rms_error = [&](const FrameLayers& f, const FrameLayers& ref) {
+    double sq = 0;
+    int n = 0;
+    for (int y = 0; y < 48; ++y)
+      for (int x = 0; x < 64; ++x) {
+        if (ref.object(x, y, 3) < 1) continue;
+        const double r = (f.object(x, y, 1) - ref.object(x, y, 1)) / ref.object(x, y, 1);
+        sq += r * r;
+        ++n;
+      }
+    return std::sqrt(sq / n);
+  };
+  RenderOptions ref_o = o;
+  ref_o.estimator = Estimator::kReference;
+  ref_o.reference_samples = 2048;
+  const FrameLayers ref = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, ref_o, 1);
+  const FrameLayers plain = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1);
+  o.target_error = 0.03f;
+  o.max_rounds = 4096;
+  const FrameLayers adaptive = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1);
+  const double e_plain = rms_error(plain, ref), e_adaptive = rms_error(adaptive, ref);
+  const double mean_rounds = double(adaptive.rounds) / adaptive.shaded_pixels;
+  std::printf("relative rms: one round %.4f, target 0.03: %.4f in %.1f rounds on average\n", e_plain, e_adaptive,
+              mean_rounds);
+  EXPECT_EQ(plain.rounds, plain.shaded_pixels);
+  EXPECT_GT(mean_rounds, kMinRounds);
+  EXPECT_LT(mean_rounds, 4096);
+  // The stopping rule judges each pixel by its own variance estimate: about E, allowing for the
+  // noise in that estimate (and the small bias of stopping on it).
+  EXPECT_LT(e_adaptive, 1.5 * 0.03);
+  EXPECT_LT(e_adaptive, 0.5 * e_plain);
 }
 
 TEST(SceneFile, LoadsAndRejectsBadInput) {

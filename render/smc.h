@@ -1,0 +1,284 @@
+// Sequential Monte Carlo samplers for video environment maps (ALGORITHMS.md §6; Ghosh, Doucet,
+// Heidrich 2006; the paper's §6). Each shading point keeps N weighted particles {w^i, W^i} and
+// an estimate Z of the unoccluded luminance Z_t = integral of g_t, g_t(w) = L_Y,t f_Y cos (the
+// BIS target), from frame to frame:
+//  - (re)initialise by BIS: M candidates from the BSDF, N picked systematically, W = 1/N, Z = Z^;
+//  - propagate from frame t-1 to t through K geometric bridges g_k = g_{t-1}^(1-k/K) g_t^(k/K):
+//    incremental weights u^i = g_k / g_{k-1} = (g_t / g_{t-1})^(1/K) at the particles,
+//    Z <- Z sum W u, W <- W u / sum W u; systematic resampling when ESS = 1 / sum W^2 < 2N/3;
+//    one Metropolis-Hastings move per particle invariant to g_k, the proposal a mixture of a
+//    uniform step inside a cap of `step_rad` x the lobe width (probability nu) and an
+//    independent BSDF draw (1 - nu), accepted with min(1, g_k(y) q(y->x) / (g_k(x) q(x->y)))
+//    using the mixture's full density;
+//  - estimate L = Z sum_i W^i L_t f V cos / g_t at the particles (colour over luminance; one
+//    shadow ray per particle of non-zero weight); the same particles without V give the
+//    unoccluded value the shadow catcher needs.
+// Z sum W h is an unbiased estimate of the unnormalised integral at every frame (Del Moral), as
+// long as g_{t-1} > 0 wherever g_t > 0. Where that fails (a light appearing in a black region)
+// the incremental weights never see the new light: the renderer checks each new frame for it
+// (NewSupportFraction) and reinitialises, as it does when Z_t / Z_{t-1} leaves
+// [1/reinit_ratio, reinit_ratio] (the paper's fix for the growing variance of Z), when the
+// shading point moved (camera or geometry changed), and after a gap in the frames.
+// No virtual calls, exceptions or containers in the per-point code: a GPU back end shares it.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "render/direct_light.h"
+
+namespace vbl::render {
+
+inline constexpr int kMaxSmcParticles = 64;
+
+struct SmcParams {
+  int particles = 8;                 // N (the paper's setting)
+  int intermediate = 3;              // K bridging targets per frame (the paper's 3)
+  float ess_fraction = 2.0f / 3.0f;  // resample when ESS < fraction x N
+  float local_probability = 0.8f;    // nu: local step vs independent BSDF draw (unverified; tuned)
+  float step_rad = 0.05f;            // cap radius of a local step for a lobe 1 rad wide
+  float reinit_ratio = 4.0f;         // reinitialise when Z_t / Z_{t-1} leaves [1/r, r]; 0: never
+  int init_candidates = 400;         // M of the BIS draw that (re)initialises
+  float new_light_fraction = 1e-3f;  // reinitialise all when more of a frame's light than this
+                                     // falls where the previous frame was black; 1: never
+};
+
+// Counters over the points of a frame (summed by the caller).
+struct SmcStats {
+  std::int64_t initialised = 0;  // drawn fresh by BIS (first frame, reinit, moved point)
+  std::int64_t reinit_ratio = 0; // of those: because Z_t / Z_{t-1} jumped or all weight was lost
+  std::int64_t resampled = 0;    // resampling steps (ESS below the threshold)
+  std::int64_t moves = 0, accepted = 0;
+  double min_ess_fraction = 1;   // lowest ESS / N seen
+};
+
+// One shading point's state, pointers into an SmcField.
+struct SmcPoint {
+  Vec3* dir;
+  float* weight;
+  float* z;
+  Vec3* key;          // where the point was (a change reinitialises)
+  std::uint8_t* valid;
+};
+
+// The state of every shading point of an image (pixel x camera sample), flat arrays.
+class SmcField {
+ public:
+  void Reset(std::size_t points, int particles) {
+    particles_ = particles;
+    dir_.assign(points * std::size_t(particles), Vec3{});
+    weight_.assign(points * std::size_t(particles), 0.0f);
+    z_.assign(points, 0.0f);
+    key_.assign(points, Vec3{});
+    valid_.assign(points, 0);
+    last_frame = kNoFrame;
+  }
+  std::size_t size() const { return z_.size(); }
+  int particles() const { return particles_; }
+  SmcPoint Point(std::size_t i) {
+    const std::size_t o = i * std::size_t(particles_);
+    return {&dir_[o], &weight_[o], &z_[i], &key_[i], &valid_[i]};
+  }
+  static constexpr int kNoFrame = -2147483647;
+  int last_frame = kNoFrame;  // the frame the state describes
+
+ private:
+  int particles_ = 0;
+  std::vector<Vec3> dir_;
+  std::vector<float> weight_, z_;
+  std::vector<Vec3> key_;
+  std::vector<std::uint8_t> valid_;
+};
+
+// The share of frame t's light (luminance x sin theta) in texels that were black at t-1; > 0
+// means SMC's incremental weights miss light. Maps of different sizes give 1.
+inline double NewSupportFraction(ImageView<const float> prev, ImageView<const float> cur) {
+  if (prev.width() != cur.width() || prev.height() != cur.height()) return 1.0;
+  double fresh = 0, total = 0;
+  for (int y = 0; y < cur.height(); ++y) {
+    const double s = std::sin(kPi * (y + 0.5) / cur.height());
+    for (int x = 0; x < cur.width(); ++x) {
+      const float* c = cur.Pixel(x, y);
+      const float* p = prev.Pixel(x, y);
+      const double lc = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+      const double lp = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+      if (!(lc > 0)) continue;
+      total += lc * s;
+      if (!(lp > 0)) fresh += lc * s;
+    }
+  }
+  return total > 0 ? fresh / total : 0.0;
+}
+
+namespace smc_detail {
+
+VBL_HD inline float Target(const ShadingPoint& sp, ImageView<const float> map, Vec3 d) {
+  return Luminance(Integrand(sp, map, d));
+}
+
+// log of the bridge g_prev^(1-a) g_cur^a; -inf where it is 0.
+VBL_HD inline double LogBridge(float g_prev, float g_cur, double a) {
+  if (a < 1 && !(g_prev > 0)) return -INFINITY;
+  if (a > 0 && !(g_cur > 0)) return -INFINITY;
+  return (a < 1 ? (1 - a) * std::log(double(g_prev)) : 0.0) + (a > 0 ? a * std::log(double(g_cur)) : 0.0);
+}
+
+// Density of the MH proposal from x to y: nu x uniform cap of radius delta + (1 - nu) x BSDF.
+VBL_HD inline double ProposalPdf(const ShadingPoint& sp, Vec3 x, Vec3 y, double nu, float cos_delta) {
+  const double cap = Dot(x, y) >= cos_delta ? 1.0 / (2 * kPi * (1.0 - cos_delta)) : 0.0;
+  return nu * cap + (1 - nu) * BsdfPdf(sp.material, sp.normal, sp.wo, y);
+}
+
+// Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur follow.
+template <class Rng>
+void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, Rng&& rng) {
+  Vec3 d[kMaxSmcParticles];
+  float gp[kMaxSmcParticles], gc[kMaxSmcParticles];
+  const double u0 = rng();
+  double acc = weight[0];
+  int j = 0;
+  for (int k = 0; k < n; ++k) {
+    const double u = (k + u0) / n;
+    while (j + 1 < n && acc <= u) acc += weight[++j];
+    d[k] = dir[j];
+    gp[k] = g_prev[j];
+    gc[k] = g_cur[j];
+  }
+  for (int k = 0; k < n; ++k) {
+    dir[k] = d[k];
+    g_prev[k] = gp[k];
+    g_cur[k] = gc[k];
+    weight[k] = 1.0f / n;
+  }
+}
+
+// BIS draw of the particles; false when the point receives no light (nothing to track).
+template <class Rng>
+bool Initialise(const ShadingPoint& sp, ImageView<const float> map, SmcPoint s, const SmcParams& p, Rng&& rng) {
+  CandidateSet c;
+  DrawCandidates(sp, map, p.init_candidates, rng, &c);
+  const double sum = c.weight_sum();
+  *s.valid = 0;
+  *s.z = 0;
+  for (int i = 0; i < p.particles; ++i) s.weight[i] = 0;
+  if (!(sum > 0)) return false;
+  *s.z = float(sum / c.count);
+  c.Systematic(p.particles, rng(), [&](int k, int j) {
+    s.dir[k] = c.dir[j];
+    s.weight[k] = 1.0f / p.particles;
+  });
+  *s.valid = 1;
+  return true;
+}
+
+// Frame t-1 -> t; false when the state must be reinitialised.
+template <class Rng>
+bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, SmcPoint s,
+               const SmcParams& p, Rng&& rng, SmcStats* stats) {
+  const int n = p.particles, k_steps = std::max(1, p.intermediate);
+  float gp[kMaxSmcParticles], gc[kMaxSmcParticles];
+  for (int i = 0; i < n; ++i) {
+    gp[i] = Target(sp, prev, s.dir[i]);
+    gc[i] = Target(sp, map, s.dir[i]);
+  }
+  const double z_prev = *s.z;
+  double z = z_prev;
+  const double nu = p.local_probability;
+  const float delta = std::fmin(kPiF, p.step_rad * LobeWidth(sp.material));
+  const float cos_delta = std::cos(delta);
+  for (int k = 1; k <= k_steps; ++k) {
+    const double a = double(k) / k_steps;
+    // Incremental weights: the ratio of consecutive bridges at a fixed point, exactly 1 for a
+    // static map.
+    double sum = 0;
+    for (int i = 0; i < n; ++i) {
+      const double u = gp[i] > 0 && gc[i] > 0 ? std::pow(double(gc[i]) / gp[i], 1.0 / k_steps) : 0.0;
+      s.weight[i] = float(s.weight[i] * u);
+      sum += s.weight[i];
+    }
+    if (!(sum > 0) || !std::isfinite(sum)) return false;
+    z *= sum;
+    double sq = 0;
+    for (int i = 0; i < n; ++i) {
+      s.weight[i] = float(s.weight[i] / sum);
+      sq += double(s.weight[i]) * s.weight[i];
+    }
+    const double ess = sq > 0 ? 1.0 / sq : 0.0;
+    if (stats) stats->min_ess_fraction = std::min(stats->min_ess_fraction, ess / n);
+    if (ess < p.ess_fraction * n) {
+      Resample(n, s.dir, s.weight, gp, gc, rng);
+      if (stats) ++stats->resampled;
+    }
+    // One MH move per particle, invariant to the bridge g_k.
+    for (int i = 0; i < n; ++i) {
+      const Vec3 x = s.dir[i];
+      Vec3 y;
+      const float u1 = rng(), u2 = rng(), choose = rng();
+      if (choose < nu) {
+        const float c = 1.0f - u1 * (1.0f - cos_delta), sn = std::sqrt(std::fmax(0.0f, 1.0f - c * c));
+        const float phi = 2.0f * kPiF * u2;
+        y = Normalize(Frame(x).ToWorld({sn * std::cos(phi), sn * std::sin(phi), c}));
+      } else {
+        y = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+      }
+      if (stats) ++stats->moves;
+      const float gpy = a < 1 ? Target(sp, prev, y) : 0.0f;
+      const float gcy = Target(sp, map, y);
+      const double log_ty = LogBridge(gpy, gcy, a);
+      if (!std::isfinite(log_ty)) continue;
+      const double fwd = ProposalPdf(sp, x, y, nu, cos_delta), back = ProposalPdf(sp, y, x, nu, cos_delta);
+      if (!(fwd > 0)) continue;
+      const double log_tx = LogBridge(gp[i], gc[i], a);
+      const double log_ratio = log_ty - log_tx + std::log(back) - std::log(fwd);
+      if (std::isfinite(log_tx) && !(std::log(std::fmax(double(rng()), 1e-300)) < log_ratio)) continue;
+      s.dir[i] = y;
+      gp[i] = a < 1 ? gpy : Target(sp, prev, y);
+      gc[i] = gcy;
+      if (stats) ++stats->accepted;
+    }
+  }
+  if (p.reinit_ratio > 0 && z_prev > 0) {
+    const double r = z / z_prev;
+    if (!(r <= p.reinit_ratio && r >= 1.0 / p.reinit_ratio)) return false;
+  }
+  *s.z = float(z);
+  return std::isfinite(z) && z > 0;
+}
+
+}  // namespace smc_detail
+
+struct SmcResult {
+  Vec3 visible, unoccluded;
+};
+
+// Frame t at one shading point. `prev` is map t-1 (empty, or `reinit`, draws afresh).
+template <class Visible, class Rng>
+SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
+                            SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
+                            SmcStats* stats = nullptr, int* shadow_rays = nullptr) {
+  bool fresh = reinit || !*s.valid || prev.empty();
+  if (!fresh && !smc_detail::Propagate(sp, map, prev, s, p, rng, stats)) {
+    fresh = true;
+    if (stats) ++stats->reinit_ratio;
+  }
+  if (fresh) {
+    if (stats) ++stats->initialised;
+    if (!smc_detail::Initialise(sp, map, s, p, rng)) return {};
+  }
+  Vec3 vis{}, unocc{};
+  for (int i = 0; i < p.particles; ++i) {
+    if (!(s.weight[i] > 0)) continue;
+    const Vec3 v = Integrand(sp, map, s.dir[i]);
+    const float g = Luminance(v);
+    if (!(g > 0)) continue;
+    const Vec3 h = v * (s.weight[i] / g);
+    unocc = unocc + h;
+    if (shadow_rays) ++*shadow_rays;
+    if (visible(sp.position, s.dir[i])) vis = vis + h;
+  }
+  return {vis * *s.z, unocc * *s.z};
+}
+
+}  // namespace vbl::render

@@ -1,0 +1,77 @@
+// Helpers of the render oracle tests (ALGORITHMS.md §12): a seeded uniform source, maps from
+// a radiance function, the exact integral over a piecewise-constant map, mean and its standard
+// error over repeats.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "core/envmap.h"
+#include "core/image.h"
+#include "render/bsdf.h"
+#include "render/direct_light.h"
+
+namespace vbl::render {
+
+struct Uniform {
+  std::mt19937 rng;
+  std::uniform_real_distribution<float> u{0.0f, 1.0f};
+  explicit Uniform(unsigned seed) : rng(seed) {}
+  float operator()() { return std::min(u(rng), 0.99999994f); }
+};
+
+inline ImageF MapOf(int w, int h, const std::function<Vec3(Vec3)>& radiance) {
+  ImageF m(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Vec3 l = radiance(LatLongPixelDirection(x, y, w, h));
+      m(x, y, 0) = l.x;
+      m(x, y, 1) = l.y;
+      m(x, y, 2) = l.z;
+    }
+  return m;
+}
+
+// Exact integral of L f cos over the piecewise-constant map, by quadrature over sub-texels.
+inline double Quadrature(const ImageF& map, const ShadingPoint& sp, int sub = 4) {
+  double sum = 0;
+  for (int y = 0; y < map.height(); ++y)
+    for (int j = 0; j < sub; ++j) {
+      const double c0 = std::cos(kPi * (y + double(j) / sub) / map.height());
+      const double c1 = std::cos(kPi * (y + double(j + 1) / sub) / map.height());
+      const double d_omega = (2 * kPi / (map.width() * sub)) * (c0 - c1);
+      for (int x = 0; x < map.width(); ++x)
+        for (int i = 0; i < sub; ++i) {
+          const Vec3 d = LatLongToDirection(float((x + (i + 0.5) / sub) / map.width()),
+                                            float((y + (j + 0.5) / sub) / map.height()));
+          const double cos = Dot(sp.normal, d);
+          if (cos <= 0) continue;
+          sum += map(x, y, 1) * EvalBsdf(sp.material, sp.normal, sp.wo, d).y * cos * d_omega;
+        }
+    }
+  return sum;
+}
+
+struct Stats {
+  double mean = 0, sd_mean = 0;
+};
+
+template <class F>
+Stats Repeat(int k, F&& estimate) {
+  double s = 0, s2 = 0;
+  for (int i = 0; i < k; ++i) {
+    const double v = estimate(i);
+    s += v;
+    s2 += v * v;
+  }
+  Stats st;
+  st.mean = s / k;
+  st.sd_mean = std::sqrt(std::max(0.0, s2 / k - st.mean * st.mean) / (k - 1));
+  return st;
+}
+
+inline const auto kAlwaysVisible = [](Vec3, Vec3) { return true; };
+
+}  // namespace vbl::render
