@@ -81,7 +81,7 @@ namespace vbl::render {
 
 // Bidirectional importance sampling = sampling importance resampling (ALGORITHMS.md §5; Burke,
 // Ghosh, Heidrich 2005; Talbot et al. 2005). Target g(w) = L_Y(w) f_Y(w) cos(w) (luminance);
-// M candidates from the BSDF, weights w_j = g(w_j) / q(w_j), Z = (1/M) sum w_j; N of them
+// M candidates from a proposal q (the BSDF by default), weights w_j = g(w_j) / q(w_j), Z = (1/M) sum w_j; N of them
 // resampled in proportion to w_j (systematically: one uniform, N evenly spaced points on the
 // weight CDF, so each pick still has probability w_j / sum w, with less variance than N
 // independent picks); only those N trace shadow rays;
@@ -89,10 +89,43 @@ namespace vbl::render {
 // Unbiased for any M >= 1. `self_normalised` drops Z (the resampled samples are then weighted
 // as if the target were normalised): the biased variant ALGORITHMS.md names, kept for the
 // negative test.
+// Where candidates come from (and SMC's independent moves): the BSDF (the paper's choice, best
+// for glossy lobes), the map's tables (best for small bright lights on diffuse surfaces), or the
+// even mixture of both (defensive: q = (q_rho + q_L) / 2 covers both cases).
+enum class CandidateSource { kBsdf, kEnv, kMix };
+
 struct BisCounts {
   int candidates = 400;  // M (the paper's setting)
   int resampled = 20;    // N
+  CandidateSource source = CandidateSource::kBsdf;
 };
+
+// The candidates' density; without map tables it is the BSDF's whatever the source says.
+struct Proposal {
+  CandidateSource source = CandidateSource::kBsdf;
+  const EnvCdfSampler* env = nullptr;
+
+  CandidateSource effective() const { return env ? source : CandidateSource::kBsdf; }
+  template <class Rng>
+  Vec3 Sample(const ShadingPoint& sp, Rng&& rng) const {
+    const CandidateSource s = effective();
+    const float u1 = rng(), u2 = rng();
+    const bool use_env = s == CandidateSource::kEnv || (s == CandidateSource::kMix && rng() < 0.5f);
+    return use_env ? env->Sample(u1, u2).direction : SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+  }
+  float Pdf(const ShadingPoint& sp, Vec3 d) const {
+    switch (effective()) {
+      case CandidateSource::kBsdf: return BsdfPdf(sp.material, sp.normal, sp.wo, d);
+      case CandidateSource::kEnv: return env->Pdf(d);
+      case CandidateSource::kMix: return 0.5f * (BsdfPdf(sp.material, sp.normal, sp.wo, d) + env->Pdf(d));
+    }
+    return 0.0f;
+  }
+};
+
+inline const char* CandidateSourceName(CandidateSource s) {
+  return s == CandidateSource::kBsdf ? "brdf" : s == CandidateSource::kEnv ? "env" : "mix";
+}
 
 // The most candidates one shading point draws: they live in a fixed array on the stack (no
 // allocation in the hot path; a GPU back end keeps the same layout in local memory).
@@ -128,15 +161,15 @@ struct CandidateSet {
   }
 };
 
-// M candidates from the BSDF with their RIS weights.
+// M candidates from the proposal with their RIS weights.
 template <class Rng>
-void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, int m, Rng&& rng, CandidateSet* c) {
+void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Proposal& proposal, int m, Rng&& rng,
+                    CandidateSet* c) {
   c->count = std::clamp(m, 1, kMaxCandidates);
   c->cdf[0] = 0;
   for (int j = 0; j < c->count; ++j) {
-    const float u1 = rng(), u2 = rng();
-    const Vec3 d = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
-    const float q = BsdfPdf(sp.material, sp.normal, sp.wo, d);
+    const Vec3 d = proposal.Sample(sp, rng);
+    const float q = proposal.Pdf(sp, d);
     const Vec3 v = q > 0 ? Integrand(sp, map, d) : Vec3{};
     const float g = Luminance(v);
     c->dir[j] = d;
@@ -146,12 +179,13 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, int m, R
   }
 }
 
+// `env` (the map's tables) is needed for candidates from the map or the mixture.
 template <class Visible, class Rng>
-Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const BisCounts& counts,
-                       Visible&& visible, Rng&& rng, bool self_normalised = false,
+Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const EnvCdfSampler* env,
+                       const BisCounts& counts, Visible&& visible, Rng&& rng, bool self_normalised = false,
                        int* shadow_rays = nullptr) {
   CandidateSet c;
-  DrawCandidates(sp, map, counts.candidates, rng, &c);
+  DrawCandidates(sp, map, Proposal{counts.source, env}, counts.candidates, rng, &c);
   const double sum_w = c.weight_sum();
   if (!(sum_w > 0) || counts.resampled < 1) return {};
   const double z = sum_w / c.count;
@@ -164,6 +198,13 @@ Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const
   });
   const float scale = (self_normalised ? 1.0f : float(z)) / float(counts.resampled);
   return acc * scale;
+}
+
+// BIS with candidates from the BSDF.
+template <class Visible, class Rng>
+Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const BisCounts& counts,
+                       Visible&& visible, Rng&& rng, bool self_normalised = false, int* shadow_rays = nullptr) {
+  return EstimateDirectBis(sp, map, nullptr, counts, visible, rng, self_normalised, shadow_rays);
 }
 
 }  // namespace vbl::render

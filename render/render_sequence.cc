@@ -55,11 +55,11 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   const nlohmann::json params = {
       {"estimator", EstimatorName(r.estimator)},
       {"mis", {r.mis.bsdf, r.mis.light}},
-      {"bis", {r.bis.candidates, r.bis.resampled}},
+      {"bis", {r.bis.candidates, r.bis.resampled, CandidateSourceName(r.bis.source)}},
       {"smc", {{"particles", r.smc.particles}, {"intermediate", r.smc.intermediate},
                {"ess_fraction", r.smc.ess_fraction}, {"nu", r.smc.local_probability},
                {"step_rad", r.smc.step_rad}, {"reinit_ratio", r.smc.reinit_ratio},
-               {"candidates", r.smc.init_candidates}}},
+               {"candidates", r.smc.init_candidates}, {"source", CandidateSourceName(r.smc.source)}}},
       {"reference_samples", r.reference_samples},
       {"target_error", r.target_error},
       {"max_rounds", r.max_rounds},

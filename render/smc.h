@@ -41,6 +41,7 @@ struct SmcParams {
   float step_rad = 0.05f;            // cap radius of a local step for a lobe 1 rad wide
   float reinit_ratio = 4.0f;         // reinitialise when Z_t / Z_{t-1} leaves [1/r, r]; 0: never
   int init_candidates = 400;         // M of the BIS draw that (re)initialises
+  CandidateSource source = CandidateSource::kBsdf;  // of the BIS draw and the independent moves
   float new_light_fraction = 1e-3f;  // reinitialise all when more of a frame's light than this
                                      // falls where the previous frame was black; 1: never
 };
@@ -125,10 +126,11 @@ VBL_HD inline double LogBridge(float g_prev, float g_cur, double a) {
   return (a < 1 ? (1 - a) * std::log(double(g_prev)) : 0.0) + (a > 0 ? a * std::log(double(g_cur)) : 0.0);
 }
 
-// Density of the MH proposal from x to y: nu x uniform cap of radius delta + (1 - nu) x BSDF.
-VBL_HD inline double ProposalPdf(const ShadingPoint& sp, Vec3 x, Vec3 y, double nu, float cos_delta) {
+// Density of the MH proposal from x to y: nu x uniform cap of radius delta + (1 - nu) x the
+// independent proposal q.
+VBL_HD inline double ProposalPdf(const ShadingPoint& sp, const Proposal& q, Vec3 x, Vec3 y, double nu, float cos_delta) {
   const double cap = Dot(x, y) >= cos_delta ? 1.0 / (2 * kPi * (1.0 - cos_delta)) : 0.0;
-  return nu * cap + (1 - nu) * BsdfPdf(sp.material, sp.normal, sp.wo, y);
+  return nu * cap + (nu < 1 ? (1 - nu) * q.Pdf(sp, y) : 0.0);
 }
 
 // Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur follow.
@@ -156,9 +158,10 @@ void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, Rng&
 
 // BIS draw of the particles; false when the point receives no light (nothing to track).
 template <class Rng>
-bool Initialise(const ShadingPoint& sp, ImageView<const float> map, SmcPoint s, const SmcParams& p, Rng&& rng) {
+bool Initialise(const ShadingPoint& sp, ImageView<const float> map, const Proposal& q, SmcPoint s,
+                const SmcParams& p, Rng&& rng) {
   CandidateSet c;
-  DrawCandidates(sp, map, p.init_candidates, rng, &c);
+  DrawCandidates(sp, map, q, p.init_candidates, rng, &c);
   const double sum = c.weight_sum();
   *s.valid = 0;
   *s.z = 0;
@@ -175,8 +178,8 @@ bool Initialise(const ShadingPoint& sp, ImageView<const float> map, SmcPoint s, 
 
 // Frame t-1 -> t; false when the state must be reinitialised.
 template <class Rng>
-bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, SmcPoint s,
-               const SmcParams& p, Rng&& rng, SmcStats* stats) {
+bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, const Proposal& q,
+               SmcPoint s, const SmcParams& p, Rng&& rng, SmcStats* stats) {
   const int n = p.particles, k_steps = std::max(1, p.intermediate);
   float gp[kMaxSmcParticles], gc[kMaxSmcParticles];
   for (int i = 0; i < n; ++i) {
@@ -215,20 +218,20 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
     for (int i = 0; i < n; ++i) {
       const Vec3 x = s.dir[i];
       Vec3 y;
-      const float u1 = rng(), u2 = rng(), choose = rng();
-      if (choose < nu) {
+      if (rng() < nu) {
+        const float u1 = rng(), u2 = rng();
         const float c = 1.0f - u1 * (1.0f - cos_delta), sn = std::sqrt(std::fmax(0.0f, 1.0f - c * c));
         const float phi = 2.0f * kPiF * u2;
         y = Normalize(Frame(x).ToWorld({sn * std::cos(phi), sn * std::sin(phi), c}));
       } else {
-        y = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+        y = q.Sample(sp, rng);
       }
       if (stats) ++stats->moves;
       const float gpy = a < 1 ? Target(sp, prev, y) : 0.0f;
       const float gcy = Target(sp, map, y);
       const double log_ty = LogBridge(gpy, gcy, a);
       if (!std::isfinite(log_ty)) continue;
-      const double fwd = ProposalPdf(sp, x, y, nu, cos_delta), back = ProposalPdf(sp, y, x, nu, cos_delta);
+      const double fwd = ProposalPdf(sp, q, x, y, nu, cos_delta), back = ProposalPdf(sp, q, y, x, nu, cos_delta);
       if (!(fwd > 0)) continue;
       const double log_tx = LogBridge(gp[i], gc[i], a);
       const double log_ratio = log_ty - log_tx + std::log(back) - std::log(fwd);
@@ -253,19 +256,21 @@ struct SmcResult {
   Vec3 visible, unoccluded;
 };
 
-// Frame t at one shading point. `prev` is map t-1 (empty, or `reinit`, draws afresh).
+// Frame t at one shading point. `prev` is map t-1 (empty, or `reinit`, draws afresh); `env`, the
+// tables of map t, serves candidates from the map (SmcParams::source).
 template <class Visible, class Rng>
 SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
                             SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
-                            SmcStats* stats = nullptr, int* shadow_rays = nullptr) {
+                            SmcStats* stats = nullptr, int* shadow_rays = nullptr, const EnvCdfSampler* env = nullptr) {
+  const Proposal q{p.source, env};
   bool fresh = reinit || !*s.valid || prev.empty();
-  if (!fresh && !smc_detail::Propagate(sp, map, prev, s, p, rng, stats)) {
+  if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats)) {
     fresh = true;
     if (stats) ++stats->reinit_ratio;
   }
   if (fresh) {
     if (stats) ++stats->initialised;
-    if (!smc_detail::Initialise(sp, map, s, p, rng)) return {};
+    if (!smc_detail::Initialise(sp, map, q, s, p, rng)) return {};
   }
   Vec3 vis{}, unocc{};
   for (int i = 0; i < p.particles; ++i) {

@@ -29,6 +29,7 @@ class EmbreeScene {
   bool Visible(Vec3 origin, Vec3 direction, float epsilon = 1e-4f) const;
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }
+  RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput
 
  private:
   const Scene& scene_;

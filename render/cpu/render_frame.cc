@@ -31,6 +31,13 @@ const char* EstimatorName(Estimator e) {
   return "?";
 }
 
+CandidateSource ParseCandidateSource(const std::string& name) {
+  if (name == "brdf" || name == "bsdf") return CandidateSource::kBsdf;
+  if (name == "env") return CandidateSource::kEnv;
+  if (name == "mix") return CandidateSource::kMix;
+  Fail("unknown candidate source '{}' (allowed: brdf, env, mix)", name);
+}
+
 namespace {
 
 struct ShadedSample {
@@ -116,7 +123,8 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       const Vec3 moved = hit.position - *state.key;
       const bool reinit = smc_reinit_all || Dot(moved, moved) > 1e-10f * (1 + Dot(hit.position, hit.position));
       *state.key = hit.position;
-      const SmcResult r = EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays);
+      const SmcResult r =
+          EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays, &sampler);
       (ground ? s.with : s.object) = r.visible;
       s.without = ground ? r.unoccluded : Vec3{};
       return s;
@@ -128,7 +136,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       s.with = EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
       s.without = EstimateDirectMis(sp, map, sampler, mis, always, twin);
     } else {
-      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, o.bis, visible, rng, false, &rays)
+      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, &sampler, o.bis, visible, rng, false, &rays)
                                                  : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
     }
     return s;

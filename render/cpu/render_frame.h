@@ -25,6 +25,7 @@ namespace vbl::render {
 enum class Estimator { kMis, kBsdf, kEnv, kBis, kSmc, kReference };
 Estimator ParseEstimator(const std::string& name);
 const char* EstimatorName(Estimator e);
+CandidateSource ParseCandidateSource(const std::string& name);  // brdf, env, mix
 
 struct RenderOptions {
   Estimator estimator = Estimator::kMis;

@@ -34,7 +34,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
   app.add_option("--bis-n", o.render.bis.resampled, "BIS resampled N (shadow rays)")
       ->check(CLI::Range(1, 1 << 16))->capture_default_str();
+  std::string bis_source = "brdf", smc_source = "brdf";
+  const std::vector<std::string> sources{"brdf", "env", "mix"};
+  app.add_option("--bis-source", bis_source, "where BIS candidates come from: brdf (the paper's), env or mix")
+      ->check(CLI::IsMember(sources))->capture_default_str();
   vbl::render::SmcParams& smc = o.render.smc;
+  app.add_option("--smc-source", smc_source, "SMC's initial candidates and independent moves: brdf, env or mix")
+      ->check(CLI::IsMember(sources))->capture_default_str();
   app.add_option("--smc-n", smc.particles, "SMC particles N per camera sample")
       ->check(CLI::Range(1, vbl::render::kMaxSmcParticles))->capture_default_str();
   app.add_option("--smc-k", smc.intermediate, "SMC intermediate (bridging) targets K per frame")
@@ -61,6 +67,8 @@ int main(int argc, char** argv) {
   vbl::AddOutputOptions(app, o.output);
   return vbl::RunTool(app, common, argc, argv, [&] {
     o.render.estimator = vbl::render::ParseEstimator(estimator);
+    o.render.bis.source = vbl::render::ParseCandidateSource(bis_source);
+    o.render.smc.source = vbl::render::ParseCandidateSource(smc_source);
     if (o.render.target_error > 0 && o.render.estimator == vbl::render::Estimator::kSmc) {
       vbl::Fail("--target-error does not combine with --estimator smc (its particles are one per sample)");
     }

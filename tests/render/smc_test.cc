@@ -103,6 +103,28 @@ TEST(Ggx, SampledDensityIntegratesToOneAndMatchesQuadrature) {
   }
 }
 
+// ---- Candidate sources ----
+
+// RIS stays unbiased for every candidate source (q > 0 wherever the target is), at any M.
+TEST(Bis, UnbiasedForEveryCandidateSource) {
+  const ImageF map = SunSky(128, 64, Normalize(Vec3{0.5f, 0.6f, 0.2f}), 300, 1, 0.05f);
+  const EnvCdfSampler sampler(map.view());
+  for (MaterialKind kind : {MaterialKind::kLambert, MaterialKind::kBlinnPhong}) {
+    const ShadingPoint sp = Point(kind);
+    const double ref = Quadrature(map, sp, 4);
+    for (CandidateSource src : {CandidateSource::kBsdf, CandidateSource::kEnv, CandidateSource::kMix}) {
+      for (int m : {1, 8}) {
+        SCOPED_TRACE(::testing::Message() << int(kind) << " " << CandidateSourceName(src) << " M=" << m);
+        Uniform u(40 + m);
+        const Stats s = Repeat(2000, [&](int) {
+          return EstimateDirectBis(sp, map.view(), &sampler, {m, 4, src}, kAlwaysVisible, u).y;
+        });
+        EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+      }
+    }
+  }
+}
+
 // ---- SMC ----
 
 // Oracle 8: on a static sequence the incremental weights are all 1, ESS stays N, Z_t = Z_0.
@@ -165,6 +187,22 @@ TEST(Smc, UnbiasedOnStaticAndRotatingSequences) {
       SmcStats stats;
       const Stats s = Repeat(300, [&](int i) { return RunSequence(sp, maps, p, 1000 + i, true, &stats); });
       EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean) << "kind " << int(kind);
+      // Candidates and independent moves from the mixture of BSDF and map.
+      const EnvCdfSampler last(maps.back().view());
+      SmcParams pm;
+      pm.source = CandidateSource::kMix;
+      const Stats sm = Repeat(300, [&](int i) {
+        OnePoint state(pm.particles);
+        Uniform u(7000 + i);
+        SmcResult r;
+        for (std::size_t t = 0; t < maps.size(); ++t) {
+          const EnvCdfSampler tables(maps[t].view());
+          r = EstimateDirectSmc(sp, maps[t].view(), t ? maps[t - 1].view() : ImageView<const float>(), state.get(), pm,
+                                false, kAlwaysVisible, u, nullptr, nullptr, &tables);
+        }
+        return double(r.visible.y);
+      });
+      EXPECT_NEAR(sm.mean, ref, 4 * sm.sd_mean) << "mix, kind " << int(kind);
       EXPECT_LT(s.sd_mean, 0.05 * ref);
       // The particles were carried, not redrawn every frame.
       EXPECT_LT(stats.initialised, 300 * 2);

@@ -1,0 +1,534 @@
+// bench/render: every estimator at several budgets — time per frame beside its error (RMSE and
+// relative MSE against `reference`, a converged MIS) — on fixed scenes: a sphere and the bunny on
+// a ground plane, Lambert and Blinn-Phong n = 50, under a sun map and a soft map (../shared/data,
+// or the fixtures' procedural maps without it) and the fixtures' moving-light sequence. Also the
+// map tables' build time, raw Embree occlusion throughput (single rays and 16-ray packets) on the
+// same shading points, and — where Blender is installed — Cycles on the same sphere scene, all in
+// one run so the ratios hold on a noisy machine. Writes out/bench/render.json and error-against-
+// time plots out/bench/render-<config>.png (the paper's Fig. 3 comparison).
+#include <embree3/rtcore.h>
+#include <fmt/format.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include "bench/common/bench_report.h"
+#include "bench/common/plot.h"
+#include "core/exr_read.h"
+#include "core/exr_write.h"
+#include "core/image_io.h"
+#include "fixtures/fixture.h"
+#include "render/cpu/embree_scene.h"
+#include "render/cpu/render_frame.h"
+#include "render/random.h"
+#include "render/scene.h"
+
+namespace fs = std::filesystem;
+using namespace vbl;
+using namespace vbl::render;
+
+namespace {
+
+constexpr Vec3 kSphereCentre{0, 0.5f, -1.7f};
+constexpr float kSphereRadius = 0.5f;
+
+Scene MakeScene(const std::string& kind, const std::string& material, int w, int h, const std::string& data) {
+  Scene s;
+  s.camera.width = w;
+  s.camera.height = h;
+  s.camera.fov_y_deg = 40;
+  s.camera.position_m[1] = 0.5;  // looking along -Z, level: the lower half of the image is ground
+  Mesh m;
+  if (kind == "sphere") {
+    m = MakeSphere(kSphereCentre, kSphereRadius, 128);
+  } else {
+    m = LoadMesh(data + "/models/bun_zipper_res2.ply", {0, 0, 0}, 6.0f, 20.0f);
+    Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+    for (const Vec3& p : m.positions) {
+      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+    }
+    const Vec3 shift = Vec3{0, 0, -1.9f} - Vec3{(lo.x + hi.x) / 2, lo.y, (lo.z + hi.z) / 2};
+    for (Vec3& p : m.positions) p = p + shift;
+  }
+  if (material == "lambert") {
+    m.material.kind = MaterialKind::kLambert;
+    m.material.kd = {0.7f, 0.7f, 0.7f};
+  } else {
+    m.material.kind = MaterialKind::kBlinnPhong;
+    m.material.ks = {0.8f, 0.8f, 0.8f};
+    m.material.exponent = 50;
+  }
+  s.meshes.push_back(std::move(m));
+  s.ground = Ground{0.0f, {0.5f, 0.5f, 0.5f}};
+  return s;
+}
+
+// The maps: real ones from ../shared/data when present, else the fixtures' procedural ones.
+ImageF LoadMap(const std::string& name, const std::string& data) {
+  if (!data.empty()) {
+    const std::string file = name == "sun" ? "pedestrian_overpass_1k.hdr" : "royal_esplanade_1k.hdr";
+    return LoadImage(data + "/envmaps/" + file).pixels;
+  }
+  nlohmann::json j = fixtures::PresetJson("demo");
+  j["env"]["width"] = 1024;
+  j["env"]["height"] = 512;
+  if (name == "soft") j["env"]["sun_radiance"] = 0;
+  return fixtures::Fixture(fixtures::FromJson(j, "bench")).TruthEnv(0);
+}
+
+struct Error {
+  double rmse = 0, relmse = 0;
+};
+
+// Over the pixels that were shaded (object or ground): luminance of object + shadow layer.
+Error Compare(const FrameLayers& f, const FrameLayers& ref, const std::vector<std::uint8_t>& mask) {
+  double sq = 0, rel = 0;
+  int n = 0;
+  const int w = ref.object.width();
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (!mask[i]) continue;
+    const int x = int(i % std::size_t(w)), y = int(i / std::size_t(w));
+    auto value = [&](const FrameLayers& l) {
+      const float* o = l.object.view().Pixel(x, y);
+      const float* s = l.shadow.view().Pixel(x, y);
+      return double(Luminance({o[0] + s[0], o[1] + s[1], o[2] + s[2]}));
+    };
+    const double a = value(f), r = value(ref);
+    sq += (a - r) * (a - r);
+    rel += (a - r) * (a - r) / (r * r + 1e-2);
+    ++n;
+  }
+  return {std::sqrt(sq / std::max(n, 1)), rel / std::max(n, 1)};
+}
+
+std::vector<std::uint8_t> HitMask(const Scene& scene, const EmbreeScene& rt) {
+  const CameraCalibration& c = scene.camera;
+  std::vector<std::uint8_t> mask(std::size_t(c.width) * c.height);
+  const Vec3 o{float(c.position_m[0]), float(c.position_m[1]), float(c.position_m[2])};
+  for (int y = 0; y < c.height; ++y)
+    for (int x = 0; x < c.width; ++x) mask[std::size_t(y) * c.width + x] = rt.Intersect(o, c.PixelDirection(x + 0.5, y + 0.5)).hit;
+  return mask;
+}
+
+struct Budget {
+  Estimator estimator;
+  std::string label;
+  RenderOptions options;
+};
+
+std::vector<Budget> Budgets(const RenderOptions& base) {
+  std::vector<Budget> b;
+  auto add = [&](Estimator e, const std::string& label, auto&& set) {
+    RenderOptions o = base;
+    o.estimator = e;
+    set(o);
+    b.push_back({e, label, o});
+  };
+  for (int n : {4, 16, 64}) add(Estimator::kBsdf, fmt::format("N_rho={}", n), [&](RenderOptions& o) { o.mis = {n, 0}; });
+  for (int n : {4, 16, 64}) add(Estimator::kEnv, fmt::format("N_L={}", n), [&](RenderOptions& o) { o.mis = {0, n}; });
+  for (int n : {1, 4, 15, 32}) add(Estimator::kMis, fmt::format("N_rho=N_L={}", n), [&](RenderOptions& o) { o.mis = {n, n}; });
+  for (auto [m, n] : {std::pair{100, 4}, {400, 8}, {400, 20}})
+    add(Estimator::kBis, fmt::format("M={} N={}", m, n), [&](RenderOptions& o) { o.bis = {m, n}; });
+  for (auto [m, n] : {std::pair{32, 4}, {100, 8}, {400, 20}})
+    add(Estimator::kBis, fmt::format("M={} N={} mix", m, n),
+        [&](RenderOptions& o) { o.bis = {m, n, CandidateSource::kMix}; });
+  for (int n : {4, 8, 16})
+    add(Estimator::kSmc, fmt::format("N={} K=3", n), [&](RenderOptions& o) { o.smc.particles = n; });
+  for (int n : {4, 8, 16})
+    add(Estimator::kSmc, fmt::format("N={} K=3 mix", n), [&](RenderOptions& o) {
+      o.smc.particles = n;
+      o.smc.source = CandidateSource::kMix;
+    });
+  return b;
+}
+
+struct Measured {
+  double seconds = 0;
+  FrameLayers layers;
+};
+
+// One estimator on a static map. SMC is timed on the frames after the first (its steady state:
+// propagation, not initialisation), averaged over `smc_frames`.
+Measured Run(const Scene& scene, const EmbreeScene& rt, const ImageF& map, const EnvCdfSampler& sampler,
+             const RenderOptions& o, int repeats, int smc_frames) {
+  Measured m;
+  const EnvFrame env{map.view(), &sampler, {}};
+  if (o.estimator == Estimator::kSmc) {
+    SmcField smc;
+    RenderFrame(scene, rt, env, {}, o, 0, &smc);
+    const EnvFrame next{map.view(), &sampler, map.view()};
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int t = 1; t <= smc_frames; ++t) m.layers = RenderFrame(scene, rt, next, {}, o, t, &smc);
+    m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / smc_frames;
+    return m;
+  }
+  m.seconds = bench::BestSeconds(repeats, [&] { m.layers = RenderFrame(scene, rt, env, {}, o, 0); });
+  return m;
+}
+
+// Raw Embree: occlusion rays from the scene's shading points in cosine-distributed directions,
+// one at a time and as 16-ray packets — the ceiling for the estimators' ray rate.
+std::pair<double, double> RawEmbreeMrays(const Scene& scene, const EmbreeScene& rt, int rays_per_point) {
+  const CameraCalibration& c = scene.camera;
+  const Vec3 o{float(c.position_m[0]), float(c.position_m[1]), float(c.position_m[2])};
+  std::vector<Hit> points;
+  for (int y = 0; y < c.height; ++y)
+    for (int x = 0; x < c.width; ++x) {
+      const Hit h = rt.Intersect(o, c.PixelDirection(x + 0.5, y + 0.5));
+      if (h.hit) points.push_back(h);
+    }
+  const std::int64_t total = std::int64_t(points.size()) * rays_per_point;
+  std::atomic<std::int64_t> blocked{0};
+  const double single = bench::BestSeconds(2, [&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 256), [&](const auto& r) {
+      std::int64_t b = 0;
+      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+        Pcg32 rng(7, i);
+        const Hit& h = points[i];
+        for (int k = 0; k < rays_per_point; ++k) {
+          const Vec3 d = SampleCosine(h.normal, rng(), rng());
+          RTCIntersectContext ctx;
+          rtcInitIntersectContext(&ctx);
+          RTCRay ray{};
+          const Vec3 p = h.position + h.normal * 1e-4f;
+          ray.org_x = p.x, ray.org_y = p.y, ray.org_z = p.z;
+          ray.dir_x = d.x, ray.dir_y = d.y, ray.dir_z = d.z;
+          ray.tnear = 1e-4f, ray.tfar = INFINITY, ray.mask = 0xFFFFFFFF;
+          rtcOccluded1(rt.handle(), &ctx, &ray);
+          b += ray.tfar < 0;
+        }
+      }
+      blocked += b;
+    });
+  });
+  const double packets = bench::BestSeconds(2, [&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 256), [&](const auto& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+        Pcg32 rng(7, i);
+        const Hit& h = points[i];
+        const Vec3 p = h.position + h.normal * 1e-4f;
+        for (int k0 = 0; k0 < rays_per_point; k0 += 16) {
+          alignas(64) RTCRay16 ray;
+          alignas(64) int valid[16];
+          for (int l = 0; l < 16; ++l) {
+            const Vec3 d = SampleCosine(h.normal, rng(), rng());
+            valid[l] = k0 + l < rays_per_point ? -1 : 0;
+            ray.org_x[l] = p.x, ray.org_y[l] = p.y, ray.org_z[l] = p.z;
+            ray.dir_x[l] = d.x, ray.dir_y[l] = d.y, ray.dir_z[l] = d.z;
+            ray.tnear[l] = 1e-4f, ray.tfar[l] = INFINITY, ray.mask[l] = 0xFFFFFFFF, ray.time[l] = 0;
+            ray.flags[l] = 0;
+          }
+          RTCIntersectContext ctx;
+          rtcInitIntersectContext(&ctx);
+          rtcOccluded16(valid, rt.handle(), &ctx, &ray);
+        }
+      }
+    });
+  });
+  return {total / single * 1e-6, total / packets * 1e-6};
+}
+
+// log-log interpolation of a series' error at time t (nullopt outside its range).
+std::optional<double> ErrorAt(const bench::Series& s, double t) {
+  for (std::size_t i = 1; i < s.x.size(); ++i) {
+    const double a = std::min(s.x[i - 1], s.x[i]), b = std::max(s.x[i - 1], s.x[i]);
+    if (t < a || t > b || !(s.y[i] > 0) || !(s.y[i - 1] > 0)) continue;
+    const double f = b > a ? (std::log(t) - std::log(s.x[i - 1])) / (std::log(s.x[i]) - std::log(s.x[i - 1])) : 0;
+    return std::exp(std::log(s.y[i - 1]) + f * (std::log(s.y[i]) - std::log(s.y[i - 1])));
+  }
+  return std::nullopt;
+}
+
+// ---- Cycles (Blender) on the sphere scene ----
+
+// Our frame (Y up, lat-long u = 0.5 - atan2(x, z) / 2 pi) in Blender's (Z up, equirectangular
+// u = 0.5 - atan2(y, x) / 2 pi): (X, Y, Z)_blender = (z, x, y), a cyclic permutation (handedness
+// kept). The script checks the mapping on the sky pixels before anything is compared.
+std::string CyclesScript(const Scene& s, const std::string& map_path, const std::string& out_prefix,
+                         const std::vector<int>& spp, int threads) {
+  const Mesh& m = s.meshes[0];
+  (void)m;
+  std::string spp_list;
+  for (int v : spp) spp_list += fmt::format("{},", v);
+  return fmt::format(R"PY(
+import bpy, math, time, mathutils
+scene = bpy.context.scene
+for o in list(bpy.data.objects): bpy.data.objects.remove(o, do_unlink=True)
+def to_b(x, y, z): return (z, x, y)
+bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64, radius={r}, location=to_b({cx}, {cy}, {cz}))
+sphere = bpy.context.active_object
+bpy.ops.object.shade_smooth()
+mat = bpy.data.materials.new("grey"); mat.use_nodes = True
+bsdf = mat.node_tree.nodes["Principled BSDF"]; mat.node_tree.nodes.remove(bsdf)
+diff = mat.node_tree.nodes.new("ShaderNodeBsdfDiffuse"); diff.inputs["Color"].default_value = ({kd}, {kd}, {kd}, 1)
+diff.inputs["Roughness"].default_value = 0.0
+mat.node_tree.links.new(diff.outputs[0], mat.node_tree.nodes["Material Output"].inputs["Surface"])
+sphere.data.materials.append(mat)
+bpy.ops.mesh.primitive_plane_add(size=2e4, location=(0, 0, 0))
+ground = bpy.context.active_object
+gm = bpy.data.materials.new("ground"); gm.use_nodes = True
+gm.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.5, 0.5, 0.5, 1)
+ground.data.materials.append(gm)
+cam_data = bpy.data.cameras.new("cam"); cam_data.sensor_fit = "VERTICAL"; cam_data.angle = math.radians({fov})
+cam = bpy.data.objects.new("cam", cam_data); scene.collection.objects.link(cam)
+# ours: camera at (0, {py}, 0) looking along -Z with +Y up; in Blender axes: looking along -X, +Z up.
+cam.matrix_world = mathutils.Matrix(((0, 0, 1, 0), (1, 0, 0, 0), (0, 1, 0, {py}), (0, 0, 0, 1)))
+scene.camera = cam
+world = bpy.data.worlds.new("env"); scene.world = world; world.use_nodes = True
+env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+env.image = bpy.data.images.load("{map}"); env.image.colorspace_settings.name = "Linear"
+env.interpolation = "Closest"
+world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+scene.render.engine = "CYCLES"; scene.cycles.device = "CPU"
+scene.cycles.max_bounces = 0; scene.cycles.use_denoising = False; scene.cycles.use_adaptive_sampling = False
+scene.cycles.filter_width = 0.01; scene.cycles.seed = 1
+scene.render.threads_mode = "FIXED"; scene.render.threads = {threads}
+scene.render.resolution_x = {w}; scene.render.resolution_y = {h}; scene.render.resolution_percentage = 100
+scene.view_settings.view_transform = "Standard"; scene.view_settings.look = "None"
+scene.render.image_settings.file_format = "OPEN_EXR"; scene.render.image_settings.color_depth = "32"
+scene.render.film_transparent = False
+for spp in [{spp}]:
+    scene.cycles.samples = spp
+    scene.render.filepath = "{out}%d.exr" % spp
+    t0 = time.time(); bpy.ops.render.render(write_still=True); t1 = time.time()
+    print("VBLTIME %d %.4f" % (spp, t1 - t0), flush=True)
+)PY",
+                     fmt::arg("r", kSphereRadius), fmt::arg("cx", kSphereCentre.x), fmt::arg("cy", kSphereCentre.y),
+                     fmt::arg("cz", kSphereCentre.z), fmt::arg("kd", 0.7), fmt::arg("fov", s.camera.fov_y_deg),
+                     fmt::arg("py", s.camera.position_m[1]), fmt::arg("map", map_path), fmt::arg("threads", threads),
+                     fmt::arg("w", s.camera.width), fmt::arg("h", s.camera.height), fmt::arg("spp", spp_list),
+                     fmt::arg("out", out_prefix));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"render: time per frame against error for every estimator, beside raw Embree and Cycles"};
+  int threads = 2, repeats = 1, smc_frames = 3, reference_samples = 256, seq_frames = 6;
+  bool full = false, quick = false, no_cycles = false;
+  std::string data = "../shared/data", scratch = "out/bench/tmp-render";
+  app.add_option("--threads", threads)->capture_default_str();
+  app.add_option("--repeats", repeats, "best of N for timings")->capture_default_str();
+  app.add_option("--data", data, "the shared data folder (real maps, the bunny); empty: fixtures only")->capture_default_str();
+  app.add_option("--reference-samples", reference_samples, "MIS samples of each technique for the reference")
+      ->capture_default_str();
+  app.add_flag("--full", full, "also the bunny with Blinn-Phong, the soft map on the bunny, and 1280x720");
+  app.add_flag("--quick", quick, "160x90, one scene (a smoke test)");
+  app.add_flag("--no-cycles", no_cycles, "skip Blender Cycles even where installed");
+  CLI11_PARSE(app, argc, argv);
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  if (!data.empty() && !fs::exists(data + "/envmaps/pedestrian_overpass_1k.hdr")) {
+    fmt::print("no shared data at {}: procedural maps only, no bunny\n", data);
+    data.clear();
+  }
+  fs::create_directories(scratch);
+  bench::Report report("render");
+
+  struct Config {
+    std::string scene, material, map;
+    int w, h;
+  };
+  std::vector<Config> configs;
+  const int w = quick ? 160 : 640, h = quick ? 90 : 360;
+  configs.push_back({"sphere", "lambert", "sun", w, h});
+  if (!quick) {
+    configs.push_back({"sphere", "blinn-phong-50", "sun", w, h});
+    configs.push_back({"sphere", "lambert", "soft", w, h});
+    configs.push_back({"sphere", "blinn-phong-50", "soft", w, h});
+    if (!data.empty()) configs.push_back({"bunny", "lambert", "sun", w, h});
+    if (full) {
+      if (!data.empty()) {
+        configs.push_back({"bunny", "blinn-phong-50", "sun", w, h});
+        configs.push_back({"bunny", "lambert", "soft", w, h});
+      }
+      configs.push_back({"sphere", "lambert", "sun", 1280, 720});
+    }
+  }
+  std::map<std::string, ImageF> maps;
+  RenderOptions base;
+  base.seed = 3;
+
+  for (const Config& c : configs) {
+    const std::string tag = fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h);
+    fmt::print("=== {}\n", tag);
+    if (!maps.count(c.map)) maps[c.map] = LoadMap(c.map, data);
+    const ImageF& map = maps[c.map];
+    const Scene scene = MakeScene(c.scene, c.material, c.w, c.h, data);
+    const EmbreeScene rt(scene);
+    const std::vector<std::uint8_t> mask = HitMask(scene, rt);
+    EnvCdfSampler sampler;
+    const double table_s = bench::BestSeconds(5, [&] { sampler.Build(map.view()); });
+    EnvAliasSampler alias;
+    const double alias_s = bench::BestSeconds(3, [&] { alias.Build(map.view()); });
+    const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
+                                   {"resolution", fmt::format("{}x{}", c.w, c.h)}};
+    RenderOptions ref_o = base;
+    ref_o.estimator = Estimator::kReference;
+    ref_o.reference_samples = reference_samples;
+    ref_o.seed = 99;
+    const Measured ref = Run(scene, rt, map, sampler, ref_o, 1, 1);
+    nlohmann::json p = params;
+    p["budget"] = fmt::format("N_rho=N_L={}", reference_samples);
+    report.Add("reference", false, p, ref.seconds,
+               {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
+                {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s}});
+    std::map<std::string, bench::Series> series;
+    double mis_paper_s = 0;
+    for (const Budget& b : Budgets(base)) {
+      const Measured m = Run(scene, rt, map, sampler, b.options, repeats, smc_frames);
+      const Error e = Compare(m.layers, ref.layers, mask);
+      const double mrays = (m.layers.shadow_rays + m.layers.camera_rays) / m.seconds * 1e-6;
+      nlohmann::json bp = params;
+      bp["budget"] = b.label;
+      report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, m.seconds,
+                 {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse}, {"mrays_per_s", mrays},
+                  {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
+                  {"table_build_ms", 1e3 * table_s}});
+      const bool mix = b.label.find("mix") != std::string::npos;
+      const std::string key = std::string(EstimatorName(b.estimator)) + (mix ? "-mix" : "");
+      bench::Series& s = series[key];
+      s.name = key;
+      s.x.push_back(m.seconds);
+      s.y.push_back(e.relmse);
+      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15) mis_paper_s = m.seconds;
+    }
+    const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
+    report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
+    // Equal time: every estimator's error at the time MIS takes with the paper's 15 + 15.
+    fmt::print("equal time ({:.3f} s, MIS 15+15) relMSE:", mis_paper_s);
+    for (auto& [name, s] : series) {
+      const auto e = ErrorAt(s, mis_paper_s);
+      fmt::print("  {} {}", name, e ? fmt::format("{:.3g}", *e) : std::string("-"));
+    }
+    fmt::print("\n");
+    std::vector<bench::Series> plot;
+    for (auto& [name, s] : series) plot.push_back(s);
+    bench::WriteLogLogPlot(fmt::format("out/bench/render-{}.png", tag), tag + ": relMSE against time per frame",
+                           "seconds per frame", "relMSE", plot);
+
+    // Cycles on the Lambert sphere under the sun map, at equal time.
+    if (c.scene == "sphere" && c.material == "lambert" && c.map == "sun" && !no_cycles &&
+        std::system("command -v blender >/dev/null 2>&1") == 0) {
+      const std::string map_path = fs::absolute(scratch + "/map.exr").string();
+      ExrWriteOptions fo;
+      fo.pixel_type = ExrPixelType::kFloat;
+      WriteExr(map_path, map.view(), {}, fo);
+      const std::vector<int> spp = quick ? std::vector<int>{1, 4} : std::vector<int>{1, 16, 64};
+      const std::string prefix = fs::absolute(scratch + "/cycles_").string();
+      std::ofstream(scratch + "/cycles.py") << CyclesScript(scene, map_path, prefix, spp, threads);
+      const std::string log = scratch + "/cycles.log";
+      const int rc = std::system(fmt::format("blender -b --factory-startup -noaudio -P {}/cycles.py > {} 2>&1",
+                                             scratch, log).c_str());
+      std::map<int, double> seconds;
+      std::ifstream in(log);
+      for (std::string line; std::getline(in, line);) {
+        int s = 0;
+        double t = 0;
+        if (std::sscanf(line.c_str(), "VBLTIME %d %lf", &s, &t) == 2) seconds[s] = t;
+      }
+      if (rc != 0 || seconds.size() != spp.size()) {
+        fmt::print("cycles: blender failed (exit {}), see {}\n", rc, log);
+      } else {
+        // Sky pixels first: they check that the map is oriented as ours before comparing shading.
+        const ImageF sky_check = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;
+        double sky_err = 0, sky_ref = 0;
+        for (int y = 0; y < c.h; y += 3)
+          for (int x = 0; x < c.w; x += 3) {
+            if (mask[std::size_t(y) * c.w + x]) continue;
+            const double ours = Luminance(EnvRadiance(map.view(), scene.camera.PixelDirection(x + 0.5, y + 0.5)));
+            const float* cy = sky_check.view().Pixel(x, y);
+            sky_err += std::fabs(Luminance({cy[0], cy[1], cy[2]}) - ours);
+            sky_ref += ours;
+          }
+        const double sky_rel = sky_ref > 0 ? sky_err / sky_ref : 1;
+        fmt::print("cycles: sky pixels differ from our map lookup by {:.2f}% (orientation check)\n", 100 * sky_rel);
+        if (sky_rel > 0.02) fmt::print("cycles: WARNING the map is not oriented as ours; its errors below mean nothing\n");
+        // The sphere's pixels: fully covered in our reference, compared as luminance.
+        bench::Series cs{"cycles", {}, {}};
+        for (int s : spp) {
+          const ImageF img = ReadExr(prefix + std::to_string(s) + ".exr").pixels;
+          double sq = 0, rel = 0;
+          int n = 0;
+          for (int y = 0; y < c.h; ++y)
+            for (int x = 0; x < c.w; ++x) {
+              if (ref.layers.object(x, y, 3) < 1) continue;
+              const float* r = ref.layers.object.view().Pixel(x, y);
+              const float* q = img.view().Pixel(x, y);
+              const double a = Luminance({q[0], q[1], q[2]}), b = Luminance({r[0], r[1], r[2]});
+              sq += (a - b) * (a - b);
+              rel += (a - b) * (a - b) / (b * b + 1e-2);
+              ++n;
+            }
+          const double sampling = seconds[s] - seconds[spp.front()] * (s == spp.front() ? 0 : 1);
+          nlohmann::json cp = params;
+          cp["budget"] = fmt::format("{} spp", s);
+          report.Add("cycles", true, cp, seconds[s],
+                     {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling},
+                      {"rmse", std::sqrt(sq / std::max(n, 1))}, {"relmse", rel / std::max(n, 1)},
+                      {"sky_orientation_rel_err", sky_rel}, {"object_pixels", n}});
+          cs.x.push_back(seconds[s]);
+          cs.y.push_back(rel / std::max(n, 1));
+        }
+        fmt::print("cycles relMSE at MIS 15+15's time: {}\n",
+                   ErrorAt(cs, mis_paper_s) ? fmt::format("{:.3g}", *ErrorAt(cs, mis_paper_s)) : "- (outside its range)");
+      }
+    }
+  }
+
+  // The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its
+  // particles through light changes — errors on the last frame against its reference.
+  {
+    nlohmann::json j = fixtures::PresetJson("demo");
+    j["env"]["width"] = quick ? 256 : 1024;
+    j["env"]["height"] = quick ? 128 : 512;
+    j["frames"] = seq_frames;
+    const fixtures::Fixture fx(fixtures::FromJson(j, "bench"));
+    const Scene scene = MakeScene("sphere", "lambert", w, h, data);
+    const EmbreeScene rt(scene);
+    const std::vector<std::uint8_t> mask = HitMask(scene, rt);
+    std::vector<ImageF> frames;
+    for (int t = 0; t < seq_frames; ++t) frames.push_back(fx.TruthEnv(t));
+    std::vector<EnvCdfSampler> samplers(frames.size());
+    double build = 0;
+    for (std::size_t t = 0; t < frames.size(); ++t) {
+      build += bench::BestSeconds(1, [&] { samplers[t].Build(frames[t].view()); });
+    }
+    const double table_ms = 1e3 * build / seq_frames;
+    RenderOptions ref_o = base;
+    ref_o.estimator = Estimator::kReference;
+    ref_o.reference_samples = reference_samples;
+    ref_o.seed = 99;
+    const FrameLayers ref = RenderFrame(scene, rt, EnvFrame{frames.back().view(), &samplers.back(), {}}, {}, ref_o, 0);
+    const nlohmann::json params = {{"scene", "sphere"}, {"material", "lambert"}, {"map", "fixture-moving-lights"},
+                                   {"resolution", fmt::format("{}x{}", w, h)}, {"frames", seq_frames}};
+    for (const Budget& b : Budgets(base)) {
+      if (b.estimator != Estimator::kMis && b.estimator != Estimator::kBis && b.estimator != Estimator::kSmc) continue;
+      SmcField smc;
+      FrameLayers last;
+      double seconds = 0;
+      for (int t = 0; t < seq_frames; ++t) {
+        const EnvFrame env{frames[t].view(), &samplers[t], t ? frames[t - 1].view() : ImageView<const float>()};
+        const auto t0 = std::chrono::steady_clock::now();
+        last = RenderFrame(scene, rt, env, {}, b.options, t, &smc);
+        if (t > 0) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      }
+      seconds /= seq_frames - 1;
+      const Error e = Compare(last, ref, mask);
+      nlohmann::json bp = params;
+      bp["budget"] = b.label;
+      report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, seconds,
+                 {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
+                  {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
+                  {"table_build_ms", table_ms}, {"smc_initialised_last_frame", last.smc.initialised}});
+    }
+  }
+  report.Finish();
+  return 0;
+}
