@@ -10,41 +10,27 @@
 
 #include "core/cli.h"
 #include "core/info.h"
+#include "core/atomic_file.h"
+#include "core/demo_report.h"
+#include "core/error.h"
+#include "core/shot_run.h"
 #include "core/tool_paths.h"
+
+#include <nlohmann/json.hpp>
 
 namespace fs = std::filesystem;
 
 namespace vbl {
 namespace {
 
-struct DemoStep {
-  std::string stage;
-  std::string what;
-  std::vector<std::string> args;  // "{out}" is replaced by the demo folder
-};
-
-// The demo, in pipeline order. A stage issue adds its steps here as it lands.
-std::vector<DemoStep> DemoSteps() {
-  return {
-      {"fixture", "generate the synthetic demo shot",
-       {"--preset", "{preset}", "--seed", "1", "--out", "{out}/shot"}},
-      {"calibrate", "calibrate sensors, registration and the ball",
-       {"all", "--shot", "{out}/shot", "--yaw-deg", "90"}},
-      {"capture", "merge the raw sensor frames to HDR with that calibration",
-       {"merge", "--shot", "{out}/shot"}},
-      {"preprocess", "mirror ball to lat-long, no colour yet (for the colour fit)",
-       {"--shot", "{out}/shot", "--input", "{out}/shot/hdr/probe.####.exr", "--probe",
-        "{out}/shot/calib/probe.json", "--no-color", "--output", "{out}/shot/env_nocolor/env.####.exr"}},
-      {"calibrate", "fit the colour transform to the plate (Ceres)",
-       {"color", "--env", "{out}/shot/env_nocolor/env.####.exr", "--plate",
-        "{out}/shot/plate/plate.####.exr", "--camera", "{out}/shot/truth/calib/plate_camera.json",
-        "--color", "{out}/shot/calib/color.json"}},
-      {"preprocess", "mirror ball to colour-matched lat-long maps",
-       {"--shot", "{out}/shot", "--input", "{out}/shot/hdr/probe.####.exr", "--probe",
-        "{out}/shot/calib/probe.json", "--color", "{out}/shot/calib/color.json"}},
-      {"render", "render a sphere lit by the maps and composite it into the plate",
-       {"--shot", "{out}/shot", "--spp", "1", "--mis-brdf", "4", "--mis-light", "4"}},
-  };
+// The demo's shot file: every stage on the fixture's demo shot, the probe facing the plate
+// camera (yaw 90), the colour fitted to the plate, a grey sphere rendered with MIS 4 + 4.
+nlohmann::json DemoShotJson() {
+  return {{"schema", "vbl.shot/1"},
+          {"folder", "shot"},
+          {"calibrate", {{"yaw_deg", 90}}},
+          {"color", {{"camera", "truth/calib/plate_camera.json"}}},
+          {"render", {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}}}};
 }
 
 }  // namespace
@@ -60,39 +46,30 @@ int RunDemoCommand(int argc, char** argv) {
   app.add_option("--preset", preset, "fixture preset of the shot (tiny: a quick check)")
       ->check(CLI::IsMember({"tiny", "demo", "camera"}))
       ->capture_default_str();
+  bool no_report = false;
+  app.add_flag("--no-report", no_report, "skip report.html");
   return RunTool(app, common, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
     fs::create_directories(out);
-    int ran = 0;
-    std::vector<std::string> not_built;
-    for (const DemoStep& step : DemoSteps()) {
-      const auto exe = StageExecutable(step.stage);
-      if (!exe) {
-        fmt::print("demo: {:<10} not built yet ({})\n", step.stage, step.what);
-        if (std::find(not_built.begin(), not_built.end(), step.stage) == not_built.end()) {
-          not_built.push_back(step.stage);
-        }
-        continue;
-      }
-      std::vector<std::string> args;
-      for (std::string a : step.args) {
-        for (auto p = a.find("{out}"); p != std::string::npos; p = a.find("{out}")) a.replace(p, 5, out);
-        if (a == "{preset}") a = preset;
-        args.push_back(a);
-      }
-      fmt::print("demo: {:<10} {}\n", step.stage, step.what);
-      std::fflush(stdout);
-      const int rc = RunProcess(*exe, args);
-      if (rc != 0) {
-        fmt::print(stderr, "demo: vbl-{} failed with exit code {}\n", step.stage, rc);
-        return rc;
-      }
-      ++ran;
+    const auto fixture = StageExecutable("fixture");
+    if (!fixture) Fail("vbl-fixture: not built; run scripts/build");
+    fmt::print("demo: fixture    generate the synthetic {} shot\n", preset);
+    std::fflush(stdout);
+    if (const int rc = RunProcess(*fixture, {"--preset", preset, "--seed", "1", "--out", out + "/shot"}); rc != 0) {
+      fmt::print(stderr, "demo: vbl-fixture failed with exit code {}\n", rc);
+      return rc;
     }
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    fmt::print("demo: {} stage(s) ran, {} not built yet; {:.1f} s; output in {}\n", ran,
-               not_built.size(), seconds, fs::absolute(out).string());
+    const std::string shot_file = out + "/shot.json";
+    WriteTextAtomically(shot_file, DemoShotJson().dump(2) + "\n");
+    fmt::print("demo: running {} (the same as: vbl run {})\n", shot_file, shot_file);
+    ShotRunOptions run;
+    run.shot_file = shot_file;
+    if (const int rc = RunShot(PlanShot(run), run); rc != 0) return rc;
+    std::string report;
+    if (!no_report) report = WriteDemoReport(out);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    fmt::print("demo: done in {:.1f} s; output in {}{}\n", seconds, fs::absolute(out).string(),
+               report.empty() ? "" : "; report: " + fs::absolute(report).string());
     return 0;
   });
 }

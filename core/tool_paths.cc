@@ -25,7 +25,6 @@ const std::vector<StageInfo>& KnownStages() {
       {"calibrate", "sensor noise, registration, mirror ball, colour to the plate"},
       {"preprocess", "stabilise, mirror ball to lat-long, blur the hidden region, colour"},
       {"render", "render CG objects lit by the maps, composited into the plate"},
-      {"run", "run a whole shot file end to end"},
   };
   return stages;
 }

@@ -14,6 +14,7 @@
 #include "core/demo.h"
 #include "core/error.h"
 #include "core/info.h"
+#include "core/shot_run.h"
 #include "core/tool_paths.h"
 #include "core/version.h"
 
@@ -44,6 +45,7 @@ int Help() {
   fmt::print("usage: vbl <command> [options]   (vbl <command> --help for each)\n\n");
   fmt::print("  {:<12} {}\n", "info", "describe an EXR file or sequence");
   fmt::print("  {:<12} {}\n", "demo", "run every built stage on the synthetic demo shot");
+  fmt::print("  {:<12} {}\n", "run", "run a take end to end from a shot file (vbl.shot/1)");
   for (const auto& stage : vbl::KnownStages()) {
     const auto path = vbl::StageExecutable(stage.name);
     fmt::print("  {:<12} {}{}\n", stage.name, stage.summary,
@@ -68,6 +70,7 @@ int main(int argc, char** argv) {
   }
   if (command == "info") return Info(argc - 1, argv + 1);
   if (command == "demo") return vbl::RunDemoCommand(argc - 1, argv + 1);
+  if (command == "run") return vbl::RunShotCommand(argc - 1, argv + 1);
   const auto exe = vbl::StageExecutable(command);
   if (!exe) {
     std::fprintf(stderr, "vbl: unknown command '%s' (vbl help lists the commands)\n",

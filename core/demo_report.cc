@@ -1,0 +1,343 @@
+#include "core/demo_report.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <optional>
+
+#include "core/atomic_file.h"
+#include "core/calibration_files.h"
+#include "core/config.h"
+#include "core/envmap.h"
+#include "core/exr_read.h"
+#include "core/image_io.h"
+#include "core/sequence.h"
+
+namespace fs = std::filesystem;
+
+namespace vbl {
+namespace {
+
+double Luma(const float* p) { return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]; }
+
+// The exposure that puts the median positive luminance at 0.18 (mid grey) in a preview.
+float AutoExposure(ImageView<const float> img) {
+  std::vector<float> l;
+  for (int y = 0; y < img.height(); y += 2)
+    for (int x = 0; x < img.width(); x += 2) {
+      const double v = Luma(img.Pixel(x, y));
+      if (v > 0 && std::isfinite(v)) l.push_back(float(v));
+    }
+  if (l.empty()) return 1.0f;
+  std::nth_element(l.begin(), l.begin() + l.size() / 2, l.end());
+  return 0.18f / l[l.size() / 2];
+}
+
+// Box-downsampled copy at most `width` wide.
+ImageF Thumbnail(ImageView<const float> img, int width) {
+  const int f = std::max(1, (img.width() + width - 1) / width);
+  ImageF t(img.width() / f, img.height() / f, 3, 0.0f);
+  for (int y = 0; y < t.height(); ++y)
+    for (int x = 0; x < t.width(); ++x)
+      for (int j = 0; j < f; ++j)
+        for (int i = 0; i < f; ++i) {
+          const float* p = img.Pixel(x * f + i, y * f + j);
+          for (int c = 0; c < 3; ++c) t(x, y, c) += p[std::min(c, img.channels() - 1)] / float(f * f);
+        }
+  return t;
+}
+
+// Median over texels of |s e - t| / t, s the least-squares scale of e onto t (the maps' units
+// differ: the probe's are the merge's), t looked up bilinearly at each texel of e (the sizes may
+// differ); truth texels at or below 0 are left out. Robust to the hidden cone, a small part of
+// the sphere.
+std::pair<double, double> ScaledMedianRelError(ImageView<const float> e, ImageView<const float> t) {
+  std::vector<std::pair<double, double>> v;  // (estimate, truth) luminance
+  v.reserve(std::size_t(e.width()) * e.height());
+  double et = 0, ee = 0;
+  for (int y = 0; y < e.height(); ++y)
+    for (int x = 0; x < e.width(); ++x) {
+      float rgb[4] = {0, 0, 0, 0};
+      LatLongBilinear(t, LatLongPixelDirection(x, y, e.width(), e.height()), rgb);
+      const double a = Luma(e.Pixel(x, y)), b = Luma(rgb);
+      v.push_back({a, b});
+      et += a * b;
+      ee += a * a;
+    }
+  if (!(ee > 0)) return {NAN, NAN};
+  const double s = et / ee;
+  std::vector<double> rel;
+  for (const auto& [a, b] : v)
+    if (b > 0) rel.push_back(std::fabs(s * a - b) / b);
+  if (rel.empty()) return {NAN, s};
+  std::nth_element(rel.begin(), rel.begin() + rel.size() / 2, rel.end());
+  return {rel[rel.size() / 2], s};
+}
+
+std::string Html(const std::string& s) {
+  std::string o;
+  for (char c : s) o += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
+  return o;
+}
+
+// A small inline SVG line chart of y against frame.
+std::string SvgCurve(const std::string& title, const std::vector<std::pair<int, double>>& pts, const std::string& unit,
+                     std::optional<double> target) {
+  const int w = 520, h = 180, l = 50, b = 25;
+  double y1 = target.value_or(0);
+  for (auto& p : pts) y1 = std::max(y1, std::isfinite(p.second) ? p.second : 0.0);
+  if (!(y1 > 0)) y1 = 1;
+  y1 *= 1.1;
+  const int x0 = pts.empty() ? 0 : pts.front().first, x1 = pts.empty() ? 1 : std::max(pts.back().first, x0 + 1);
+  auto X = [&](double f) { return l + (f - x0) / (x1 - x0) * (w - l - 10); };
+  auto Y = [&](double v) { return h - b - v / y1 * (h - b - 20); };
+  std::string s = fmt::format(R"(<svg width="{}" height="{}" style="background:#fff;border:1px solid #ccc">)", w, h);
+  s += fmt::format(R"(<text x="{}" y="14" font-size="12">{}</text>)", l, Html(title));
+  s += fmt::format(R"(<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#000"/>)", l, h - b, w - 10, h - b);
+  s += fmt::format(R"(<line x1="{}" y1="20" x2="{}" y2="{}" stroke="#000"/>)", l, l, h - b);
+  s += fmt::format(R"(<text x="2" y="{}" font-size="10">{:.3g}</text><text x="2" y="{}" font-size="10">0 {}</text>)", Y(y1 / 1.1) + 4,
+                   y1 / 1.1, h - b, Html(unit));
+  s += fmt::format(R"(<text x="{}" y="{}" font-size="10">frame {}</text><text x="{}" y="{}" font-size="10">{}</text>)", l,
+                   h - 8, x0, w - 40, h - 8, x1);
+  if (target) {
+    s += fmt::format(R"(<line x1="{}" y1="{:.1f}" x2="{}" y2="{:.1f}" stroke="#c00" stroke-dasharray="4"/>)", l, Y(*target),
+                     w - 10, Y(*target));
+  }
+  std::string path;
+  for (auto& p : pts)
+    if (std::isfinite(p.second)) path += fmt::format("{:.1f},{:.1f} ", X(p.first), Y(p.second));
+  s += fmt::format(R"(<polyline fill="none" stroke="#1565c0" stroke-width="1.5" points="{}"/></svg>)", path);
+  return s;
+}
+
+struct Row {
+  std::string stage, quantity;
+  double value;
+  std::string unit;
+  double target;  // NaN: no target
+};
+
+double RelFrobenius(const Mat3& a, const Mat3& b) {
+  double d = 0, n = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      d += (a.m[i][j] - b.m[i][j]) * (a.m[i][j] - b.m[i][j]);
+      n += b.m[i][j] * b.m[i][j];
+    }
+  return n > 0 ? std::sqrt(d / n) : NAN;
+}
+
+// The first number named `key` anywhere in a JSON tree.
+std::optional<double> FindNumber(const nlohmann::json& j, const std::string& key) {
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if (it.key() == key && it.value().is_number()) return it.value().get<double>();
+      if (auto v = FindNumber(it.value(), key)) return v;
+    }
+  } else if (j.is_array()) {
+    for (const auto& v : j)
+      if (auto r = FindNumber(v, key)) return r;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string WriteDemoReport(const std::string& out, const std::string& bench_folder) {
+  const fs::path shot = fs::path(out) / "shot";
+  const fs::path dir = fs::path(out) / "report";
+  fs::create_directories(dir);
+  const nlohmann::json answers = ParseJsonFile((shot / "truth/answers.json").string());
+  std::vector<Row> rows;
+  const double nan = NAN;
+
+  // Calibration against the truth.
+  if (fs::exists(shot / "calib/rig.json")) {
+    const RigCalibration rig = LoadRigCalibration((shot / "calib/rig.json").string());
+    double gain = 0, noise = 0, ratio = 0, reg = 0;
+    const int pw = answers["probe"]["width"].get<int>(), ph = answers["probe"]["height"].get<int>();
+    for (std::size_t k = 0; k < rig.sensors.size() && k < answers["sensors"].size(); ++k) {
+      const auto& t = answers["sensors"][k];
+      const SensorCalibration& s = rig.sensors[k];
+      gain = std::max(gain, std::fabs(s.gain_dn_per_e / t["gain_dn_per_e"].get<double>() - 1));
+      noise = std::max(noise, std::fabs(s.read_noise_e / t["read_noise_e"].get<double>() - 1));
+      ratio = std::max(ratio, std::fabs(s.exposure_ratio / t["exposure_ratio"].get<double>() - 1));
+      const auto h = t["homography_to_reference"].get<std::vector<double>>();
+      const Mat3 ht = Mat3::FromRowMajor(h.data());
+      double sq = 0;
+      int n = 0;
+      for (int j = 0; j <= 8; ++j)
+        for (int i = 0; i <= 8; ++i) {
+          const double x = pw * (0.1 + 0.1 * i), y = ph * (0.1 + 0.1 * j);
+          const Point2 a = ApplyHomography(s.homography_to_reference, x, y), b = ApplyHomography(ht, x, y);
+          sq += (a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y);
+          ++n;
+        }
+      reg = std::max(reg, std::sqrt(sq / n));
+    }
+    rows.push_back({"calibrate sensors", "gain, worst sensor", 100 * gain, "%", 2});
+    rows.push_back({"calibrate sensors", "read noise, worst sensor", 100 * noise, "%", 2});
+    rows.push_back({"calibrate sensors", "exposure ratio, worst sensor", 100 * ratio, "%", 0.5});
+    rows.push_back({"calibrate register", "homography RMS over the image, worst sensor", reg, "px", 0.05});
+  }
+  if (fs::exists(shot / "calib/probe.json")) {
+    const ProbeCalibration p = LoadProbeCalibration((shot / "calib/probe.json").string());
+    const auto c = answers["probe"]["reference_center_px"].get<std::vector<double>>();
+    rows.push_back({"calibrate probe", "ball centre", std::hypot(p.ball.cx - c[0], p.ball.cy - c[1]), "px", 0.1});
+    rows.push_back({"calibrate probe", "ball radius", std::fabs(p.ball.radius - answers["probe"]["radius_px"].get<double>()), "px", 0.1});
+  }
+  if (fs::exists(shot / "calib/color.json")) {
+    const nlohmann::json cj = ParseJsonFile((shot / "calib/color.json").string());
+    if (fs::exists(shot / "truth/calib/color.json")) {
+      // The fit maps the probe's units (reference-sensor electrons in camera-native RGB) to the
+      // plate; the truth maps scene radiance. Expected: M_true C^-1 / (k t), C the colour filters'
+      // response, k photons per unit radiance and second, t the reference exposure.
+      Mat3 expected = LoadColorTransform((shot / "truth/calib/color.json").string()).matrix;
+      const auto& pr = answers["probe"];
+      if (pr.contains("cfa_response") && pr.contains("photons_per_unit_radiance_s")) {
+        const auto c = pr["cfa_response"].get<std::vector<double>>();
+        const double kt = pr["photons_per_unit_radiance_s"].get<double>() * answers["sensors"][0]["exposure_s"].get<double>();
+        expected = expected * Inverse(Mat3::FromRowMajor(c.data()));
+        for (auto& row : expected.m)
+          for (double& v : row) v /= kt;
+      }
+      rows.push_back({"calibrate color", "matrix (relative Frobenius, in the probe's units)",
+                      100 * RelFrobenius(LoadColorTransform((shot / "calib/color.json").string()).matrix, expected), "%", 1});
+    }
+    if (auto de = FindNumber(cj, "delta_e2000_median")) rows.push_back({"calibrate color", "median ΔE2000, held-out pixels", *de, "", 1});
+  }
+
+  // Per frame: the tracked centre against the true one, the maps against the truth.
+  std::vector<std::pair<int, double>> centre_err, env_err;
+  std::map<int, std::pair<double, double>> true_centres;
+  for (const auto& c : answers["probe"]["centers_px"]) true_centres[c[0].get<int>()] = {c[1].get<double>(), c[2].get<double>()};
+  for (const char* track : {"env/track.json", "env_nocolor/track.json"}) {
+    if (!fs::exists(shot / track)) continue;
+    const nlohmann::json tracked = ParseJsonFile((shot / track).string());  // (kept alive for the loop)
+    for (const auto& f : tracked["frames"]) {
+      const int frame = f["frame"].get<int>();
+      if (!true_centres.count(frame)) continue;
+      const auto c = f["center_px"].get<std::vector<double>>();
+      centre_err.push_back({frame, std::hypot(c[0] - true_centres[frame].first, c[1] - true_centres[frame].second)});
+    }
+    break;
+  }
+  const SequencePattern env = SequencePattern::Parse((shot / "env/env.####.exr").string());
+  const SequencePattern env_raw = SequencePattern::Parse((shot / "env_nocolor/env.####.exr").string());
+  const SequencePattern truth = SequencePattern::Parse((shot / "truth/env.####.exr").string());
+  const std::vector<int> env_frames = env.FramesOnDisk();
+  for (int f : env_frames) {
+    const std::string e = fs::exists(env_raw.PathFor(f)) ? env_raw.PathFor(f) : env.PathFor(f);
+    if (!fs::exists(truth.PathFor(f))) continue;
+    env_err.push_back({f, ScaledMedianRelError(ReadExr(e).pixels.view(), ReadExr(truth.PathFor(f)).pixels.view()).first});
+  }
+  if (!centre_err.empty()) {
+    double sq = 0;
+    for (auto& p : centre_err) sq += p.second * p.second;
+    rows.push_back({"preprocess", "tracked ball centre, RMS over frames", std::sqrt(sq / centre_err.size()), "px", 0.1});
+  }
+  if (!env_err.empty()) {
+    std::vector<double> v;
+    for (auto& p : env_err) v.push_back(p.second);
+    std::sort(v.begin(), v.end());
+    rows.push_back({"preprocess", "lat-long map, median texel error (scale fitted), median frame", 100 * v[v.size() / 2], "%", nan});
+  }
+
+  // Images: probe, map and truth, composite at the first, middle and last frame.
+  std::string images;
+  const SequencePattern probe = SequencePattern::Parse((shot / "hdr/probe.####.exr").string());
+  const SequencePattern comp = SequencePattern::Parse((shot / "render/comp.####.exr").string());
+  std::vector<int> picks;
+  if (!env_frames.empty()) picks = {env_frames.front(), env_frames[env_frames.size() / 2], env_frames.back()};
+  picks.erase(std::unique(picks.begin(), picks.end()), picks.end());
+  for (int f : picks) {
+    images += fmt::format("<h3>Frame {}</h3><div class=row>", f);
+    auto add = [&](const std::string& src, const std::string& name, const std::string& caption, int width) {
+      if (!fs::exists(src)) return;
+      const ImageF img = ReadExr(src).pixels;
+      const ImageF t = Thumbnail(img.view(), width);
+      WritePreview((dir / name).string(), t.view(), AutoExposure(t.view()));
+      images += fmt::format(R"(<figure><img src="report/{}"><figcaption>{}</figcaption></figure>)", name, Html(caption));
+    };
+    add(probe.PathFor(f), fmt::format("probe.{:04d}.png", f), "merged HDR probe (auto exposure)", 256);
+    add(env.PathFor(f), fmt::format("env.{:04d}.png", f), "lat-long map, colour matched to the plate", 512);
+    add(truth.PathFor(f), fmt::format("truth.{:04d}.png", f), "true environment (scene radiance)", 512);
+    add(comp.PathFor(f), fmt::format("comp.{:04d}.png", f), "composite: the sphere rendered into the plate", 480);
+    images += "</div>";
+  }
+  // Contact sheet of the composites.
+  const std::vector<int> comp_frames = comp.FramesOnDisk();
+  std::string sheet;
+  if (!comp_frames.empty()) {
+    const int cols = 5, want = 20, step = std::max<int>(1, int(comp_frames.size() + want - 1) / want);
+    std::vector<ImageF> thumbs;
+    for (std::size_t i = 0; i < comp_frames.size(); i += std::size_t(step))
+      thumbs.push_back(Thumbnail(ReadExr(comp.PathFor(comp_frames[i])).pixels.view(), 192));
+    const int tw = thumbs[0].width(), th = thumbs[0].height(), rows_n = (int(thumbs.size()) + cols - 1) / cols;
+    ImageF grid(cols * tw, rows_n * th, 3, 0.0f);
+    for (std::size_t k = 0; k < thumbs.size(); ++k)
+      for (int y = 0; y < th && y < thumbs[k].height(); ++y)
+        for (int x = 0; x < tw && x < thumbs[k].width(); ++x)
+          for (int c = 0; c < 3; ++c) grid(int(k % cols) * tw + x, int(k / cols) * th + y, c) = thumbs[k](x, y, c);
+    WritePreview((dir / "contact_sheet.png").string(), grid.view(), AutoExposure(thumbs[0].view()));
+    sheet = fmt::format(R"(<h2>Contact sheet</h2><p>Every {} frame(s) of {} composites.</p><img src="report/contact_sheet.png">)",
+                        step == 1 ? std::string("") : fmt::format("{}th", step), comp_frames.size());
+  }
+  // Benchmarks: the error-against-time plots and a line per row, where they were run.
+  std::string bench;
+  if (fs::is_directory(bench_folder)) {
+    for (const auto& e : fs::directory_iterator(bench_folder)) {
+      if (e.path().extension() == ".png") {
+        fs::copy_file(e.path(), dir / e.path().filename(), fs::copy_options::overwrite_existing);
+        bench += fmt::format(R"(<figure><img src="report/{}" width="600"><figcaption>{}</figcaption></figure>)",
+                             e.path().filename().string(), e.path().stem().string());
+      }
+    }
+    for (const auto& e : fs::directory_iterator(bench_folder)) {
+      if (e.path().extension() != ".json") continue;
+      try {
+        const nlohmann::json j = ParseJsonFile(e.path().string());
+        bench += fmt::format("<details><summary>bench {} — {}, {} ({} rows)</summary><table><tr><th>method</th><th>params</th><th>s</th><th>metrics</th></tr>",
+                             Html(j.value("bench", "")), Html(j.value("date", "")), Html(j.value("machine", "")), j["rows"].size());
+        for (const auto& r : j["rows"])
+          bench += fmt::format("<tr><td>{}</td><td>{}</td><td>{:.4g}</td><td>{}</td></tr>", Html(r.value("method", "")),
+                               Html(r["params"].dump()), r.value("seconds", 0.0), Html(r["metrics"].dump()));
+        bench += "</table></details>";
+      } catch (const std::exception& ex) {
+        spdlog::warn("report: {}: {}", e.path().string(), ex.what());
+      }
+    }
+  }
+  if (bench.empty()) bench = "<p>No benchmark results in " + Html(bench_folder) + " (run <code>bench/run</code>).</p>";
+
+  std::string table = "<table><tr><th>stage</th><th>quantity (error against the truth)</th><th>measured</th><th>target</th><th></th></tr>";
+  for (const Row& r : rows) {
+    const bool has_target = std::isfinite(r.target);
+    const bool ok = has_target && r.value <= r.target;
+    table += fmt::format("<tr><td>{}</td><td>{}</td><td>{:.3g} {}</td><td>{}</td><td class={}>{}</td></tr>", Html(r.stage),
+                         Html(r.quantity), r.value, r.unit, has_target ? fmt::format("≤ {} {}", r.target, r.unit) : "",
+                         has_target ? (ok ? "ok" : "miss") : "", has_target ? (ok ? "met" : "missed") : "");
+  }
+  table += "</table>";
+
+  std::string html = R"(<!doctype html><html><head><meta charset="utf-8"><title>vbl demo report</title><style>
+body{font-family:sans-serif;margin:2em;max-width:1500px} table{border-collapse:collapse;margin:1em 0}
+td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left} .ok{color:#080}.miss{color:#c00}
+.row{display:flex;gap:12px;flex-wrap:wrap} figure{margin:0} figcaption{font-size:12px;color:#555}</style></head><body>)";
+  html += fmt::format("<h1>vbl demo: {}</h1><p>Shot <code>{}</code>, {} frames; seed {}.</p>", Html(answers.value("preset", "")),
+                      Html(fs::absolute(shot).string()), env_frames.size(), answers.value("seed", 0));
+  html += "<h2>Accuracy against the truth</h2>" + table;
+  html += "<h2>Per frame</h2><div class=row>";
+  html += SvgCurve("tracked ball centre error", centre_err, "px", 0.1);
+  html += SvgCurve("lat-long map: median texel relative error (scale fitted)", env_err, "", std::nullopt);
+  html += "</div><h2>Frames</h2>" + images + sheet + "<h2>Benchmarks</h2>" + bench + "</body></html>\n";
+  const std::string path = (fs::path(out) / "report.html").string();
+  WriteTextAtomically(path, html);
+  return path;
+}
+
+}  // namespace vbl

@@ -1,0 +1,287 @@
+#include "core/shot_run.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+
+#include "core/atomic_file.h"
+#include "core/cli.h"
+#include "core/config.h"
+#include "core/content_hash.h"
+#include "core/error.h"
+#include "core/sequence.h"
+#include "core/tool_paths.h"
+
+namespace fs = std::filesystem;
+
+namespace vbl {
+
+const std::vector<std::string>& ShotStepNames() {
+  static const std::vector<std::string> names = {"calibrate", "capture", "preprocess", "color", "preprocess-color", "render"};
+  return names;
+}
+
+namespace {
+
+std::vector<std::string> ExtraArgs(ConfigNode& n) {
+  return n.Optional<std::vector<std::string>>("args", {});
+}
+
+// Every regular file under `dir`, sorted (the inputs of a calibration step).
+std::vector<std::string> FilesUnder(const fs::path& dir) {
+  std::vector<std::string> files;
+  if (!fs::is_directory(dir)) return files;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+std::vector<std::string> SequenceFiles(const std::string& pattern) {
+  const SequencePattern p = SequencePattern::Parse(pattern);
+  std::vector<std::string> files;
+  for (int f : p.FramesOnDisk()) files.push_back(p.PathFor(f));
+  return files;
+}
+
+// A section that may be false (left out) or an object; returns whether the step runs.
+bool Section(ConfigNode& root, const std::string& key, std::optional<ConfigNode>* node) {
+  static const nlohmann::json kEmpty = nlohmann::json::object();  // a section not given: defaults
+  if (!root.Has(key)) {
+    *node = ConfigNode(kEmpty, root.file(), root.pointer() + "/" + key);
+    return true;
+  }
+  const nlohmann::json& v = root.json()[key];
+  if (v.is_boolean()) {
+    root.Allow(key);
+    if (v.get<bool>()) *node = ConfigNode(kEmpty, root.file(), root.pointer() + "/" + key);
+    return v.get<bool>();
+  }
+  *node = root.Object(key);
+  return true;
+}
+
+void RequireSequence(const std::string& pattern, const std::string& why) {
+  if (SequenceFiles(pattern).empty()) Fail("{}: no frames on disk ({})", pattern, why);
+}
+
+}  // namespace
+
+ShotPlan PlanShot(const ShotRunOptions& o) {
+  ConfigFile file(o.shot_file, "vbl.shot", 1);
+  ConfigNode& r = file.root();
+  const fs::path base = fs::absolute(o.shot_file).parent_path();
+  const std::string folder_field = r.Required<std::string>("folder");
+  const fs::path folder = (base / folder_field).lexically_normal();
+  if (!fs::is_directory(folder)) r.FailAt("folder", fmt::format("{}: no such folder", folder.string()));
+  std::string frames = o.frames.empty() ? r.Optional<std::string>("frames", "") : o.frames;
+  if (!frames.empty()) {
+    try {
+      ParseFrameRange(frames);
+    } catch (const Error& e) {
+      r.FailAt("frames", e.what());
+    }
+  }
+  const std::string F = folder.string();
+  auto frame_args = [&](std::vector<std::string> a) {
+    if (!frames.empty()) a.insert(a.end(), {"--frames", frames});
+    if (o.force) a.push_back("--force");
+    return a;
+  };
+  ShotPlan plan;
+  plan.folder = F;
+  std::optional<ConfigNode> cal, cap, pre, col, ren;
+  const bool do_cal = Section(r, "calibrate", &cal), do_cap = Section(r, "capture", &cap),
+             do_pre = Section(r, "preprocess", &pre), do_col = Section(r, "color", &col),
+             do_ren = Section(r, "render", &ren);
+
+  if (do_cal) {
+    ShotStep s{"calibrate", "calibrate", "calibrate sensors, registration and the ball", {}, {}, {}};
+    s.args = {"all", "--shot", F, "--yaw-deg", fmt::format("{}", cal->Number("yaw_deg", 0, -360, 360)),
+              "--pitch-deg", fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))};
+    for (const auto& a : ExtraArgs(*cal)) s.args.push_back(a);
+    for (const char* sub : {"dark", "flat", "checkerboard", "ball"}) {
+      const auto files = FilesUnder(folder / "calib" / sub);
+      if (files.empty()) Fail("{}: no calibration captures in calib/{}/ (needed by the calibrate step)", F, sub);
+      s.inputs.insert(s.inputs.end(), files.begin(), files.end());
+    }
+    s.outputs = {F + "/calib/rig.json", F + "/calib/probe.json"};
+    plan.steps.push_back(s);
+  }
+  const std::string rig = F + "/calib/rig.json", probe = F + "/calib/probe.json";
+  if (do_cap) {
+    ShotStep s{"capture", "capture", "merge the raw sensor frames to HDR", {}, {}, {}};
+    s.args = frame_args({"merge", "--rig", rig, "--raw", F + "/raw/{sensor}.####.exr", "--output", F + "/hdr/probe.####.exr"});
+    for (const auto& a : ExtraArgs(*cap)) s.args.push_back(a);
+    if (!do_cal && !fs::exists(rig)) Fail("{}: missing (the calibrate step is off)", rig);
+    if (FilesUnder(folder / "raw").empty()) Fail("{}/raw: no raw sensor frames (needed by the capture step)", F);
+    plan.steps.push_back(s);
+  } else if (do_pre) {
+    RequireSequence(F + "/hdr/probe.####.exr", "the capture step is off");
+  }
+  const std::string plate = F + "/plate/plate.####.exr";
+  if (do_pre) {
+    if (!do_cal && !fs::exists(probe)) Fail("{}: missing (the calibrate step is off)", probe);
+    const std::string out = do_col ? F + "/env_nocolor/env.####.exr" : F + "/env/env.####.exr";
+    ShotStep s{"preprocess", "preprocess", do_col ? "mirror ball to lat-long, no colour yet (for the colour fit)"
+                                                  : "mirror ball to lat-long",
+               {}, {}, {}};
+    s.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--no-color", "--output", out});
+    for (const auto& a : ExtraArgs(*pre)) s.args.push_back(a);
+    plan.steps.push_back(s);
+  }
+  if (do_col) {
+    if (!do_pre) Fail("{}: /color needs the preprocess step (the fit reads its maps without colour)", o.shot_file);
+    RequireSequence(plate, "the colour fit's target");
+    const std::string camera_field = col->Optional<std::string>("camera", "truth/calib/plate_camera.json");
+    const std::string camera = (folder / camera_field).string();
+    if (!fs::exists(camera)) col->FailAt("camera", fmt::format("{}: no such plate camera file", camera));
+    ShotStep s{"color", "calibrate", "fit the colour transform to the plate (Ceres)", {}, {}, {}};
+    s.args = {"color", "--env", F + "/env_nocolor/env.####.exr", "--plate", plate, "--camera", camera,
+              "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
+    for (const auto& a : ExtraArgs(*col)) s.args.push_back(a);
+    s.inputs = {camera};
+    s.outputs = {F + "/calib/color.json"};
+    plan.steps.push_back(s);
+    ShotStep p{"preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps", {}, {}, {}};
+    p.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--color", F + "/calib/color.json",
+                         "--output", F + "/env/env.####.exr"});
+    for (const auto& a : ExtraArgs(*pre)) p.args.push_back(a);
+    plan.steps.push_back(p);
+  }
+  if (do_ren) {
+    ShotStep s{"render", "render", "render the objects lit by the maps and composite them into the plate", {}, {}, {}};
+    const auto scene = ren->Maybe<std::string>("scene");
+    const int spp = ren->Integer("spp", 1, 1, 256);
+    if (scene) {
+      const std::string path = (base / *scene).string();
+      if (!fs::exists(path)) ren->FailAt("scene", fmt::format("{}: no such scene file", path));
+      s.args = {"--scene", path, "--env", F + "/env/env.####.exr", "--plate", plate, "--out", F + "/render"};
+    } else {
+      if (!fs::exists(F + "/truth/calib/plate_camera.json")) {
+        ren->FailAt("scene", "required: this folder has no truth/calib/plate_camera.json for the default scene");
+      }
+      s.args = {"--shot", F};
+    }
+    s.args.insert(s.args.end(), {"--estimator", ren->Choice("estimator", "mis", {"mis", "brdf", "env", "bis", "smc", "reference"}),
+                                 "--spp", std::to_string(spp)});
+    s.args = frame_args(s.args);
+    for (const auto& a : ExtraArgs(*ren)) s.args.push_back(a);
+    if (!do_pre) RequireSequence(F + "/env/env.####.exr", "the preprocess step is off");
+    plan.steps.push_back(s);
+  }
+  r.Finish();  // unknown fields, in every section
+
+  // --from / --to, then every stage must be built.
+  const auto& names = ShotStepNames();
+  auto index = [&](const std::string& name, const char* flag) {
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end()) Fail("{} {}: not a step (steps: {})", flag, name, fmt::join(names, ", "));
+    return int(it - names.begin());
+  };
+  const int from = o.from.empty() ? 0 : index(o.from, "--from");
+  const int to = o.to.empty() ? int(names.size()) - 1 : index(o.to, "--to");
+  if (from > to) Fail("--from {} comes after --to {}", o.from, o.to);
+  std::vector<ShotStep> kept;
+  for (ShotStep& s : plan.steps) {
+    const int i = index(s.name, "step");
+    if (i >= from && i <= to) kept.push_back(std::move(s));
+  }
+  plan.steps = std::move(kept);
+  for (const ShotStep& s : plan.steps)
+    if (!StageExecutable(s.stage)) Fail("vbl-{}: not built (needed by the {} step); run scripts/build", s.stage, s.name);
+  return plan;
+}
+
+namespace {
+
+// The record of a finished calibration step: the hashes of its inputs, its arguments and the
+// hashes of what it wrote.
+nlohmann::json StepRecord(const ShotStep& s) {
+  nlohmann::json in = nlohmann::json::object(), out = nlohmann::json::object();
+  for (const auto& f : s.inputs) in[f] = HashFile(f);
+  for (const auto& f : s.outputs) out[f] = fs::exists(f) ? HashFile(f) : "";
+  return {{"args", s.args}, {"inputs", in}, {"outputs", out}};
+}
+
+fs::path RecordPath(const ShotPlan& plan, const ShotStep& s) { return fs::path(plan.folder) / ".vbl-run" / (s.name + ".json"); }
+
+bool StepUpToDate(const ShotPlan& plan, const ShotStep& s) {
+  if (s.outputs.empty()) return false;
+  const fs::path rec = RecordPath(plan, s);
+  if (!fs::exists(rec)) return false;
+  try {
+    return ParseJsonFile(rec.string()) == StepRecord(s);
+  } catch (const Error&) {
+    return false;  // an unreadable record: redo the step
+  }
+}
+
+}  // namespace
+
+int RunShot(const ShotPlan& plan, const ShotRunOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  int ran = 0, skipped = 0;
+  std::vector<std::pair<std::string, double>> times;
+  for (const ShotStep& s : plan.steps) {
+    const auto exe = StageExecutable(s.stage);
+    if (o.dry_run) {
+      fmt::print("vbl-{} {}\n", s.stage, fmt::join(s.args, " "));
+      continue;
+    }
+    if (!o.force && StepUpToDate(plan, s)) {
+      fmt::print("run: {:<16} up to date (inputs, arguments and outputs unchanged)\n", s.name);
+      ++skipped;
+      continue;
+    }
+    fmt::print("run: {:<16} {}\n", s.name, s.what);
+    std::fflush(stdout);
+    const auto t0 = std::chrono::steady_clock::now();
+    const int rc = RunProcess(*exe, s.args);
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    times.emplace_back(s.name, sec);
+    if (rc != 0) {
+      fmt::print(stderr, "run: step {} (vbl-{}) failed with exit code {}; later steps not run\n", s.name, s.stage, rc);
+      return rc;
+    }
+    if (!s.outputs.empty()) {
+      const fs::path rec = RecordPath(plan, s);
+      fs::create_directories(rec.parent_path());
+      WriteTextAtomically(rec, StepRecord(s).dump(2) + "\n");
+    }
+    ++ran;
+  }
+  if (o.dry_run) return 0;
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::string per_step;
+  for (const auto& [name, sec] : times) per_step += fmt::format(" {} {:.1f} s;", name, sec);
+  fmt::print("run: {} step(s) ran, {} up to date, {:.1f} s;{}\n", ran, skipped, total, per_step);
+  return 0;
+}
+
+int RunShotCommand(int argc, char** argv) {
+  CLI::App app{"Run a take end to end from a shot file (vbl.shot/1): every stage in order, each "
+               "skipping what is up to date.",
+               "vbl run"};
+  CommonOptions common;
+  ShotRunOptions o;
+  SetupTool(app, common,
+            {"vbl run shot.json", "vbl run shot.json --from preprocess --to render --frames 1-24",
+             "vbl run shot.json --dry-run          # print the stage commands", "vbl run shot.json --force"});
+  app.add_option("shot", o.shot_file, "the shot file (vbl.shot/1)")->required();
+  app.add_option("--from", o.from, fmt::format("first step ({})", fmt::join(ShotStepNames(), ", ")));
+  app.add_option("--to", o.to, "last step");
+  app.add_option("--frames", o.frames, "frames for the frame stages (overrides the shot file)");
+  app.add_flag("--force", o.force, "redo every step and frame");
+  app.add_flag("--dry-run", o.dry_run, "print the commands, run nothing");
+  return RunTool(app, common, argc, argv, [&] {
+    const ShotPlan plan = PlanShot(o);
+    return RunShot(plan, o);
+  });
+}
+
+}  // namespace vbl

@@ -1,0 +1,69 @@
+// `vbl run shot.json`: a whole take end to end — the stages as separate processes in pipeline
+// order, connected by the files on disk. A shot file (schema vbl.shot/1):
+//   {"schema": "vbl.shot/1",
+//    "folder": "shot",            the take's folder (relative to the shot file), laid out as a
+//                                 vbl-fixture shot: raw/<sensor>.####.exr, calib/{dark,flat,
+//                                 checkerboard,ball}/, plate/plate.####.exr
+//    "frames": "1-60",            optional; default every frame on disk
+//    "calibrate": {"yaw_deg": 90, "pitch_deg": 0, "args": [...]},
+//    "capture":   {"args": [...]},
+//    "preprocess": {"args": [...]},
+//    "color":     {"camera": "truth/calib/plate_camera.json", "loss": "cauchy", "args": [...]},
+//    "render":    {"scene": "scene.json" (else a grey sphere on the shot's ground),
+//                  "estimator": "mis", "spp": 1, "args": [...]}}
+// A stage set to false is left out (its outputs must then be on disk already); "args" are
+// passed to the stage as they are. Steps, in order (names for --from/--to):
+//   calibrate         sensors, registration, ball              -> calib/{rig,probe}.json
+//   capture           merge the raw sensors to HDR             -> hdr/probe.####.exr
+//   preprocess        mirror ball -> lat-long, no colour       -> env_nocolor/env.####.exr
+//   color             Ceres fit of probe -> plate colour       -> calib/color.json
+//   preprocess-color  lat-long with the colour applied         -> env/env.####.exr
+//   render            objects lit by env/, composited          -> render/comp.####.exr
+// Without "color" the single preprocess step writes env/ directly. Frame stages skip frames that
+// are up to date themselves; the calibration steps are skipped here when a record of their
+// inputs (content hashes), arguments and outputs under <folder>/.vbl-run/ still matches — so a
+// rerun after a kill -9 redoes only what was not finished. Everything is checked (schema,
+// unknown fields, inputs on disk, stages built) before the first step runs.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace vbl {
+
+struct ShotStep {
+  std::string name;   // calibrate, capture, ...
+  std::string stage;  // the executable: vbl-<stage>
+  std::string what;   // one line for the log
+  std::vector<std::string> args;
+  // For steps without per-frame skipping: the files whose content decides whether to rerun,
+  // and the files the step writes. Empty `outputs`: the stage skips up-to-date frames itself.
+  std::vector<std::string> inputs, outputs;
+};
+
+struct ShotPlan {
+  std::string folder;  // absolute
+  std::vector<ShotStep> steps;
+};
+
+struct ShotRunOptions {
+  std::string shot_file;
+  std::string from, to;  // step names; empty: the first, the last
+  std::string frames;    // overrides the shot file's
+  bool force = false;    // redo everything
+  bool dry_run = false;  // print the commands only
+};
+
+// Reads and checks the shot file; throws Error naming the file and field, or the missing input.
+ShotPlan PlanShot(const ShotRunOptions& options);
+
+// The step names in order (for --from / --to and help).
+const std::vector<std::string>& ShotStepNames();
+
+// Runs the plan; returns 0, or the exit code of the first failing stage.
+int RunShot(const ShotPlan& plan, const ShotRunOptions& options);
+
+// `vbl run ...`
+int RunShotCommand(int argc, char** argv);
+
+}  // namespace vbl
