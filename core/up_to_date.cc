@@ -3,7 +3,13 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfMultiPartInputFile.h>
 
+#include <spdlog/spdlog.h>
+
 #include <filesystem>
+#include <mutex>
+#include <set>
+
+#include "core/atomic_file.h"
 
 #include "core/content_hash.h"
 #include "core/exr_metadata.h"
@@ -38,8 +44,26 @@ OutputState CheckOutput(const std::string& path, const nlohmann::json& params,
   }
 }
 
+namespace {
+
+// The first time a run looks at an output folder it removes the temporaries that writers killed
+// before their rename left there (a kill -9 leaves one per writer), so a resumed run ends clean.
+void CleanFolderOnce(const std::filesystem::path& folder) {
+  static std::mutex mutex;
+  static std::set<std::string> cleaned;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (!cleaned.insert(folder.string()).second) return;
+  if (const int n = RemoveStaleTemporaries(folder); n > 0) {
+    spdlog::info("{}: removed {} temporary file(s) left by an interrupted run", folder.string(), n);
+  }
+}
+
+}  // namespace
+
 bool NeedsWrite(const std::string& path, const nlohmann::json& params, const nlohmann::json& inputs,
                 bool force) {
+  CleanFolderOnce(std::filesystem::path(path).parent_path().empty() ? std::filesystem::path(".")
+                                                                    : std::filesystem::path(path).parent_path());
   return force || CheckOutput(path, params, inputs) != OutputState::kUpToDate;
 }
 

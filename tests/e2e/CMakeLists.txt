@@ -78,3 +78,17 @@ vbl_cli_test(cli.render_help COMMAND ${VBL_BIN}/vbl-render --help PASS "--estima
 vbl_cli_test(cli.render_bad_spp
   COMMAND ${EXPECT} 1 "--spp 3: must be a square" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --spp 3)
 vbl_cli_test(cli.render_no_scene COMMAND ${EXPECT} 1 "--scene or --shot is required" -- ${VBL_BIN}/vbl-render --env "e.####.exr")
+vbl_cli_test(cli.render_smc_no_target_error
+  COMMAND ${EXPECT} 1 "--target-error does not combine with --estimator smc" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --estimator smc --target-error 0.1)
+vbl_cli_test(cli.render_bad_smc_n COMMAND ${EXPECT} 2 "--smc-n" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --smc-n 0)
+vbl_cli_test(cli.render_bad_source COMMAND ${EXPECT} 2 "--bis-source" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --bis-source sky)
+# SMC across a short sequence, candidates from the mixture, then a rerun that skips every frame.
+add_test(NAME cli.render_smc_shot
+  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=3 --out ${CMAKE_CURRENT_BINARY_DIR}/smc && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4 && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4")
+set_tests_properties(cli.render_smc_shot PROPERTIES PASS_REGULAR_EXPRESSION "3 frames: 0 written, 3 skipped" TIMEOUT 120)
+
+# vbl run: a whole take, its rerun, kill -9 and resume, bad shot files, a failing stage.
+add_test(NAME cli.run_shot COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_shot.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/run_shot)
+set_tests_properties(cli.run_shot PROPERTIES PASS_REGULAR_EXPRESSION "vbl run: all checks passed" TIMEOUT 300)
+vbl_cli_test(cli.run_help COMMAND ${VBL_BIN}/vbl run --help PASS "--from")
+vbl_cli_test(cli.run_missing_file COMMAND ${EXPECT} 1 "nope.json: cannot open" -- ${VBL_BIN}/vbl run nope.json)

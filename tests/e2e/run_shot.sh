@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# vbl run end to end on a tiny fixture shot: a full run; a rerun that redoes nothing; a kill -9
+# mid-run and a rerun that finishes, keeping every frame finished before the kill untouched and
+# leaving no temporary file; bad shot files and a failing stage stopping the run.
+# usage: run_shot.sh BIN_DIR WORK_DIR
+set -euo pipefail
+bin=$1 work=$2
+rm -rf "$work"
+mkdir -p "$work"
+fail() { echo "FAIL: $*"; exit 1; }
+
+"$bin/vbl" fixture --preset tiny --set frames=12 --out "$work/shot" >/dev/null
+cat >"$work/shot.json" <<JSON
+{"schema": "vbl.shot/1", "folder": "shot",
+ "calibrate": {"yaw_deg": 90},
+ "color": {"camera": "truth/calib/plate_camera.json"},
+ "render": {"spp": 1, "args": ["--mis-brdf", "2", "--mis-light", "2"]}}
+JSON
+
+# 1. The whole take.
+"$bin/vbl" run "$work/shot.json" >"$work/run1.log" 2>&1 || { cat "$work/run1.log"; fail "first run"; }
+for f in $(seq -f %04g 1 12); do
+  [[ -f $work/shot/render/comp.$f.exr ]] || fail "render/comp.$f.exr missing"
+done
+grep -q "6 step(s) ran" "$work/run1.log" || fail "not every step ran"
+
+# 2. A rerun redoes nothing.
+"$bin/vbl" run "$work/shot.json" >"$work/run2.log" 2>&1 || { cat "$work/run2.log"; fail "second run"; }
+grep -q "calibrate *up to date" "$work/run2.log" || fail "calibrate redone"
+grep -q "color *up to date" "$work/run2.log" || fail "color redone"
+if grep -E "[1-9][0-9]* written" "$work/run2.log"; then fail "a frame stage rewrote frames"; fi
+
+# 3. kill -9 in the middle, then resume.
+rm -rf "$work/shot/env" "$work/shot/env_nocolor" "$work/shot/render" "$work/shot/hdr"
+setsid "$bin/vbl" run "$work/shot.json" >"$work/run3.log" 2>&1 &
+pid=$!
+for _ in $(seq 1 400); do
+  [[ -f $work/shot/hdr/probe.0004.exr ]] && break
+  sleep 0.02
+done
+kill -9 -- -"$pid" 2>/dev/null || true
+wait "$pid" 2>/dev/null || true
+before=$(cd "$work/shot" && find hdr env_nocolor env render -name '*.exr' ! -name '.*' -printf '%p %T@\n' 2>/dev/null | sort || true)
+[[ -n $before ]] || fail "the kill came before any frame was written"
+"$bin/vbl" run "$work/shot.json" >"$work/run4.log" 2>&1 || { cat "$work/run4.log"; fail "resumed run"; }
+for f in $(seq -f %04g 1 12); do
+  [[ -f $work/shot/render/comp.$f.exr ]] || fail "render/comp.$f.exr missing after resume"
+done
+while read -r path mtime; do
+  now=$(cd "$work/shot" && find "$path" -printf '%T@\n')
+  [[ $now == "$mtime" ]] || fail "$path was rewritten after the resume (done before the kill)"
+done <<<"$before"
+if find "$work/shot" -name '*.vbl-tmp-*' | grep -q .; then fail "temporary files left behind"; fi
+
+# 4. Bad input: one clear line, nothing run.
+cat >"$work/bad_field.json" <<JSON
+{"schema": "vbl.shot/1", "folder": "shot", "rendr": {}}
+JSON
+expect_error() {  # expect_error REGEX ARGS...: vbl run fails with one line matching REGEX
+  local regex=$1 out
+  shift
+  out=$("$bin/vbl" run "$@" 2>&1) && fail "vbl run $* succeeded"
+  [[ $(wc -l <<<"$out") -eq 1 ]] || fail "more than one line: $out"
+  grep -Eq -- "$regex" <<<"$out" || fail "'$out' does not match '$regex'"
+}
+expect_error "/rendr: unknown field" "$work/bad_field.json"
+cat >"$work/bad_folder.json" <<JSON
+{"schema": "vbl.shot/1", "folder": "nowhere"}
+JSON
+expect_error "/folder: .*nowhere: no such folder" "$work/bad_folder.json"
+expect_error "from bogus: not a step" "$work/shot.json" --from bogus
+mv "$work/shot/plate" "$work/plate.away"
+expect_error "plate/plate.####.exr: no frames on disk" "$work/shot.json"
+mv "$work/plate.away" "$work/shot/plate"
+# A failing stage stops the run with its exit code.
+cp "$work/shot/calib/probe.json" "$work/probe.json.bak"
+echo '{"schema": "vbl.probe/1"}' >"$work/shot/calib/probe.json"
+set +e
+"$bin/vbl" run "$work/shot.json" --from preprocess --force >"$work/run5.log" 2>&1
+rc=$?
+set -e
+[[ $rc -ne 0 ]] || fail "a failing stage did not fail the run"
+grep -q "run: step preprocess (vbl-preprocess) failed with exit code $rc" "$work/run5.log" || { cat "$work/run5.log"; fail "failure not reported"; }
+if grep -q "run: color" "$work/run5.log"; then fail "steps after the failure ran"; fi
+cp "$work/probe.json.bak" "$work/shot/calib/probe.json"
+echo "vbl run: all checks passed"
