@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <map>
 
 #include "core/atomic_file.h"
 #include "core/cli.h"
@@ -94,6 +95,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
   };
   ShotPlan plan;
   plan.folder = F;
+  plan.frames = frames;
   std::optional<ConfigNode> cal, cap, pre, col, ren;
   const bool do_cal = Section(r, "calibrate", &cal), do_cap = Section(r, "capture", &cap),
              do_pre = Section(r, "preprocess", &pre), do_col = Section(r, "color", &col),
@@ -263,6 +265,134 @@ int RunShot(const ShotPlan& plan, const ShotRunOptions& o) {
   return 0;
 }
 
+
+namespace {
+
+struct Phase {
+  std::string first, last;           // steps
+  bool per_frame = false;            // a job array over frame chunks
+};
+
+std::vector<Phase> SlurmPhases(const ShotPlan& plan) {
+  std::vector<Phase> phases;
+  for (const ShotStep& s : plan.steps) {
+    const bool global = s.name == "calibrate" || s.name == "color";
+    if (global || phases.empty() || !phases.back().per_frame) {
+      phases.push_back({s.name, s.name, !global});
+    } else {
+      phases.back().last = s.name;
+    }
+  }
+  return phases;
+}
+
+// The frames a farm run splits: the shot's or --frames, else what is on disk for the first
+// frame stage's input.
+std::vector<int> FarmFrames(const ShotPlan& plan) {
+  if (!plan.frames.empty()) return ParseFrameRange(plan.frames);
+  for (const char* pattern : {"/raw/sensor0.####.exr", "/hdr/probe.####.exr", "/env/env.####.exr"}) {
+    const auto f = SequencePattern::Parse(plan.folder + pattern).FramesOnDisk();
+    if (!f.empty()) return f;
+  }
+  Fail("{}: no frames on disk to split into farm tasks", plan.folder);
+}
+
+std::string ShellQuote(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return o + "'";
+}
+
+}  // namespace
+
+int RunShotOnSlurm(const ShotPlan& plan, const ShotRunOptions& o, const SlurmOptions& so) {
+  const auto sbatch = FindOnPath("sbatch");
+  if (!sbatch && !o.dry_run) Fail("--slurm: sbatch not found on PATH (Debian package slurm-client)");
+  if (so.chunk < 1) Fail("--chunk {}: must be at least 1", so.chunk);
+  const fs::path dir = fs::path(plan.folder) / ".vbl-run" / "slurm";
+  fs::create_directories(dir);
+  const std::string vbl = (ToolFolder() / "vbl").string();
+  const std::string shot = fs::absolute(o.shot_file).string();
+  const std::vector<int> frames = FarmFrames(plan);
+  std::vector<std::string> chunks;
+  for (std::size_t i = 0; i < frames.size(); i += std::size_t(so.chunk)) {
+    chunks.push_back(FormatFrameRange(std::vector<int>(frames.begin() + long(i),
+                                                       frames.begin() + long(std::min(frames.size(), i + std::size_t(so.chunk))))));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  int failed_phases = 0;
+  for (const Phase& ph : SlurmPhases(plan)) {
+    const std::string name = ph.first == ph.last ? ph.first : ph.first + ".." + ph.last;
+    const int tasks = ph.per_frame ? int(chunks.size()) : 1;
+    // The task script: its chunk by array index, the same shot file, its exit code recorded.
+    std::string script = "#!/bin/sh\n# written by vbl run --slurm\ncase \"${SLURM_ARRAY_TASK_ID:-0}\" in\n";
+    for (int t = 0; t < tasks; ++t) script += fmt::format("  {}) frames={} ;;\n", t, ph.per_frame ? chunks[std::size_t(t)] : "");
+    script += "esac\n";
+    script += fmt::format("{} run {} --from {} --to {}{}{}\n", ShellQuote(vbl), ShellQuote(shot), ph.first, ph.last,
+                          ph.per_frame ? " --frames \"$frames\"" : "", o.force ? " --force" : "");
+    script += fmt::format("rc=$?\necho $rc > {}/{}.\"${{SLURM_ARRAY_TASK_ID:-0}}\".rc\nexit $rc\n", ShellQuote(dir.string()), name);
+    const fs::path script_path = dir / (name + ".sh");
+    WriteTextAtomically(script_path, script);
+    fs::permissions(script_path, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
+    std::vector<int> pending(static_cast<std::size_t>(tasks));
+    for (int t = 0; t < tasks; ++t) pending[std::size_t(t)] = t;
+    std::map<int, int> rc_of;
+    std::map<int, int> attempts;
+    for (int attempt = 0; attempt <= so.retries && !pending.empty(); ++attempt) {
+      std::vector<std::string> args = {"--parsable", "--wait", "--job-name=vbl-" + name,
+                                       "--output=" + (dir / (name + "-%a.log")).string(),
+                                       "--chdir=" + fs::current_path().string(), "--array=" + fmt::format("{}", fmt::join(pending, ","))};
+      if (!so.partition.empty()) args.push_back("--partition=" + so.partition);
+      args.insert(args.end(), so.sbatch_args.begin(), so.sbatch_args.end());
+      args.push_back(script_path.string());
+      if (o.dry_run) {
+        fmt::print("sbatch {}\n", fmt::join(args, " "));
+        pending.clear();
+        break;
+      }
+      for (int t : pending) fs::remove(dir / fmt::format("{}.{}.rc", name, t));
+      fmt::print("slurm: {:<24} {} task(s){}\n", name, pending.size(), attempt ? fmt::format(" (retry {})", attempt) : "");
+      std::fflush(stdout);
+      RunProcess(*sbatch, args, true);  // its exit code says "some task failed": each task's own file says which
+      std::vector<int> still;
+      for (int t : pending) {
+        ++attempts[t];
+        int rc = -1;
+        if (std::FILE* f = std::fopen((dir / fmt::format("{}.{}.rc", name, t)).c_str(), "r")) {
+          if (std::fscanf(f, "%d", &rc) != 1) rc = -1;
+          std::fclose(f);
+        }
+        rc_of[t] = rc;
+        if (rc != 0) still.push_back(t);
+      }
+      pending = still;
+    }
+    if (o.dry_run) continue;
+    for (int t = 0; t < tasks; ++t) {
+      const int rc = rc_of[t];
+      const std::string what = ph.per_frame ? "frames " + chunks[std::size_t(t)] : "whole shot";
+      const std::string log = (dir / fmt::format("{}-{}.log", name, t)).string();
+      if (rc == 0) {
+        fmt::print("slurm: {:<24} task {:>3} ({}): ok{}\n", name, t, what, attempts[t] > 1 ? fmt::format(" after {} attempts", attempts[t]) : "");
+      } else {
+        fmt::print("slurm: {:<24} task {:>3} ({}): FAILED ({}), {} attempt(s); log {}\n", name, t, what,
+                   rc < 0 ? std::string("no exit code: killed or never ran") : fmt::format("exit {}", rc), attempts[t], log);
+      }
+    }
+    if (!pending.empty()) {
+      ++failed_phases;
+      fmt::print(stderr, "run: --slurm: {} task(s) of {} failed after {} retr{}; later steps not run\n", pending.size(), name,
+                 so.retries, so.retries == 1 ? "y" : "ies");
+      return 1;
+    }
+  }
+  if (!o.dry_run) {
+    fmt::print("run: --slurm: every task done in {:.1f} s ({} frame chunk(s) of up to {})\n",
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), chunks.size(), so.chunk);
+  }
+  return failed_phases ? 1 : 0;
+}
+
 int RunShotCommand(int argc, char** argv) {
   CLI::App app{"Run a take end to end from a shot file (vbl.shot/1): every stage in order, each "
                "skipping what is up to date.",
@@ -271,6 +401,7 @@ int RunShotCommand(int argc, char** argv) {
   ShotRunOptions o;
   SetupTool(app, common,
             {"vbl run shot.json", "vbl run shot.json --from preprocess --to render --frames 1-24",
+             "vbl run shot.json --slurm --chunk 20 --partition gpu --retries 2",
              "vbl run shot.json --dry-run          # print the stage commands", "vbl run shot.json --force"});
   app.add_option("shot", o.shot_file, "the shot file (vbl.shot/1)")->required();
   app.add_option("--from", o.from, fmt::format("first step ({})", fmt::join(ShotStepNames(), ", ")));
@@ -278,9 +409,15 @@ int RunShotCommand(int argc, char** argv) {
   app.add_option("--frames", o.frames, "frames for the frame stages (overrides the shot file)");
   app.add_flag("--force", o.force, "redo every step and frame");
   app.add_flag("--dry-run", o.dry_run, "print the commands, run nothing");
+  SlurmOptions slurm;
+  app.add_flag("--slurm", slurm.enabled, "run on a Slurm farm: job arrays of frame chunks (sbatch --wait)");
+  app.add_option("--chunk", slurm.chunk, "frames per farm task")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--retries", slurm.retries, "resubmissions of a failed farm task")->check(CLI::Range(0, 10))->capture_default_str();
+  app.add_option("--partition", slurm.partition, "Slurm partition");
+  app.add_option("--sbatch-arg", slurm.sbatch_args, "an extra sbatch argument (repeatable), e.g. --sbatch-arg=--mem=8G");
   return RunTool(app, common, argc, argv, [&] {
     const ShotPlan plan = PlanShot(o);
-    return RunShot(plan, o);
+    return slurm.enabled ? RunShotOnSlurm(plan, o, slurm) : RunShot(plan, o);
   });
 }
 

@@ -43,6 +43,7 @@ struct ShotStep {
 
 struct ShotPlan {
   std::string folder;  // absolute
+  std::string frames;  // the frames to run ("" : every frame on disk)
   std::vector<ShotStep> steps;
 };
 
@@ -62,6 +63,23 @@ const std::vector<std::string>& ShotStepNames();
 
 // Runs the plan; returns 0, or the exit code of the first failing stage.
 int RunShot(const ShotPlan& plan, const ShotRunOptions& options);
+
+// The farm: `vbl run --slurm`. The calibration steps (calibrate, color: they need every frame)
+// run as single jobs; each run of frame steps between them is a job array of `chunk` frames per
+// task (sbatch --array --wait), each task a `vbl run --from A --to B --frames CHUNK` on the same
+// shot file. SMC reinitialises its particles at each task's first frame (as after any gap), so
+// chunks are independent; the ball track is merged across tasks (preprocess locks track.json).
+// A failed task is resubmitted up to `retries` times; every task's state is reported, with its
+// log under <folder>/.vbl-run/slurm/.
+struct SlurmOptions {
+  bool enabled = false;
+  int chunk = 10;
+  int retries = 1;
+  std::string partition;
+  std::vector<std::string> sbatch_args;  // passed to every sbatch
+};
+
+int RunShotOnSlurm(const ShotPlan& plan, const ShotRunOptions& options, const SlurmOptions& slurm);
 
 // `vbl run ...`
 int RunShotCommand(int argc, char** argv);

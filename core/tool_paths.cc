@@ -1,5 +1,6 @@
 #include "core/tool_paths.h"
 
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -45,7 +46,19 @@ std::optional<fs::path> StageExecutable(const std::string& stage) {
   return std::nullopt;
 }
 
-int RunProcess(const fs::path& program, const std::vector<std::string>& args) {
+std::optional<fs::path> FindOnPath(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (std::size_t start = 0; start <= dirs.size();) {
+    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
+    const fs::path candidate = fs::path(dirs.substr(start, end - start)) / name;
+    if (end > start && access(candidate.c_str(), X_OK) == 0) return candidate;
+    start = end + 1;
+  }
+  return std::nullopt;
+}
+
+int RunProcess(const fs::path& program, const std::vector<std::string>& args, bool discard_stdout) {
   std::vector<std::string> storage;
   storage.push_back(program.string());
   storage.insert(storage.end(), args.begin(), args.end());
@@ -53,9 +66,12 @@ int RunProcess(const fs::path& program, const std::vector<std::string>& args) {
   for (auto& s : storage) argv.push_back(s.data());
   argv.push_back(nullptr);
   pid_t pid = 0;
-  if (posix_spawn(&pid, program.c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
-    Fail("{}: cannot start", program.string());
-  }
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  if (discard_stdout) posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  const int spawned = posix_spawn(&pid, program.c_str(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0) Fail("{}: cannot start", program.string());
   int status = 0;
   while (waitpid(pid, &status, 0) < 0) {
     if (errno != EINTR) Fail("{}: wait failed", program.string());

@@ -24,7 +24,12 @@ std::filesystem::path ToolFolder();
 // vbl-<stage> beside the running executable, if it exists and is executable.
 std::optional<std::filesystem::path> StageExecutable(const std::string& stage);
 
+// A program on PATH (sbatch, blender, ...), if there is one.
+std::optional<std::filesystem::path> FindOnPath(const std::string& name);
+
 // Runs a program with arguments, waits, returns its exit code (128 + signal if killed).
-int RunProcess(const std::filesystem::path& program, const std::vector<std::string>& args);
+// With `discard_stdout` its standard output goes to /dev/null (sbatch --parsable's job id).
+int RunProcess(const std::filesystem::path& program, const std::vector<std::string>& args,
+               bool discard_stdout = false);
 
 }  // namespace vbl

@@ -3,10 +3,17 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <filesystem>
+#include <set>
 
 #include "core/atomic_file.h"
 #include "core/calibration_files.h"
+#include "core/config.h"
 #include "core/content_hash.h"
 #include "core/error.h"
 #include "core/exr_read.h"
@@ -35,6 +42,43 @@ ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame
   sanitized->nan += img.nan_count;
   sanitized->inf += img.inf_count;
   return img.pixels;
+}
+
+// Writes the track, keeping the frames of an earlier run on other frames (a run over --frames
+// 1-10 and one over 11-20, or farm tasks side by side, leave one file with all 20) unless it was
+// made for another reference centre or radius. An exclusive lock (flock on <track>.lock) keeps
+// concurrent tasks from losing each other's frames.
+void MergeTrackFile(const std::string& path, nlohmann::json track) {
+  const std::string lock_path = path + ".lock";
+  if (fs::path(path).has_parent_path()) fs::create_directories(fs::path(path).parent_path());
+  const int fd = ::open(lock_path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
+  if (fd < 0) Fail("{}: cannot create the lock file", lock_path);
+  while (::flock(fd, LOCK_EX) != 0 && errno == EINTR) {
+  }
+  try {
+    if (fs::exists(path)) {
+      nlohmann::json old;
+      try {
+        old = ParseJsonFile(path);
+      } catch (const Error& e) {
+        spdlog::warn("{}: unreadable ({}); replaced", path, e.what());
+      }
+      if (old.is_object() && old.value("reference_center_px", nlohmann::json()) == track["reference_center_px"] &&
+          old.value("radius_px", nlohmann::json()) == track["radius_px"] && old["frames"].is_array()) {
+        std::set<int> fresh;
+        for (const auto& f : track["frames"]) fresh.insert(f["frame"].get<int>());
+        for (const auto& f : old["frames"])
+          if (!fresh.count(f["frame"].get<int>())) track["frames"].push_back(f);
+        std::sort(track["frames"].begin(), track["frames"].end(),
+                  [](const nlohmann::json& a, const nlohmann::json& b) { return a["frame"].get<int>() < b["frame"].get<int>(); });
+      }
+    }
+    WriteTextAtomically(path, track.dump(2) + "\n");
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  ::close(fd);  // releases the lock
 }
 
 nlohmann::json TrackJson(const std::vector<TrackPoint>& track, const ProbeCalibration& cal) {
@@ -125,7 +169,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
       o.track_file.empty()
           ? (fs::path(output.text()).parent_path() / "track.json").string()
           : o.track_file;
-  WriteTextAtomically(track_file, TrackJson(track, cal).dump(2) + "\n");
+  MergeTrackFile(track_file, TrackJson(track, cal));
 
   // 2-4. Lat-long, hidden region, colour.
   const LatLongRemap remap(cal, width, height, o.max_taps_per_axis);

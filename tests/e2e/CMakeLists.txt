@@ -92,3 +92,7 @@ add_test(NAME cli.run_shot COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_shot.sh 
 set_tests_properties(cli.run_shot PROPERTIES PASS_REGULAR_EXPRESSION "vbl run: all checks passed" TIMEOUT 300)
 vbl_cli_test(cli.run_help COMMAND ${VBL_BIN}/vbl run --help PASS "--from")
 vbl_cli_test(cli.run_missing_file COMMAND ${EXPECT} 1 "nope.json: cannot open" -- ${VBL_BIN}/vbl run nope.json)
+
+# vbl run --slurm against a single-node Slurm the test starts (skipped where it cannot).
+add_test(NAME cli.run_slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_run.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/slurm_run ${PROJECT_SOURCE_DIR}/scripts)
+set_tests_properties(cli.run_slurm PROPERTIES PASS_REGULAR_EXPRESSION "all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 400 RUN_SERIAL TRUE)
