@@ -1,3 +1,6 @@
-# vbl-capture: the multi-sensor HDR merge (camera recording through Aravis/V4L2 comes later).
-vbl_add_library(vbl_capture SOURCES hdr_merge.cc merge.cc DEPS vbl_core TBB::tbb)
+# vbl-capture: recording from camera streams (Aravis, replay) and the multi-sensor HDR merge.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+vbl_add_library(vbl_capture SOURCES frame_source.cc frame_sync.cc hdr_merge.cc merge.cc recorder.cc
+  DEPS vbl_core TBB::tbb PkgConfig::ARAVIS)
 vbl_add_tool(vbl-capture SOURCES tools/capture_main.cc DEPS vbl_capture)

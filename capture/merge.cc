@@ -30,6 +30,9 @@ std::string ForSensor(const std::string& pattern, const std::string& id) {
 RunSummary RunMerge(const MergeOptions& o) {
   RunSummary summary;
   const RigCalibration rig = LoadRigCalibration(o.rig);
+  for (const SensorCalibration& s : rig.sensors) {
+    if (!s.calibrated) Fail("{}: sensor {} is not calibrated (no gain_dn_per_e): run vbl-calibrate sensors first", o.rig, s.id);
+  }
   std::vector<SequencePattern> inputs;
   for (const auto& s : rig.sensors) inputs.push_back(SequencePattern::Parse(ForSensor(o.raw, s.id)));
   const SequencePattern output = SequencePattern::Parse(o.output);

@@ -145,11 +145,28 @@ RigCalibration LoadRigCalibration(const std::string& path) {
   RigCalibration rig;
   rig.cfa = r.Choice("cfa", "RGGB", {"RGGB", "BGGR", "GRBG", "GBRG"});
   rig.bits = r.Integer("bits", 12, 8, 32);
+  rig.fps = r.Number("fps", 30, 1e-3, 1e5);
   for (ConfigNode& s : r.Array("sensors")) {
     SensorCalibration c;
     c.id = s.Required<std::string>("id");
     c.black_level_dn = s.Number("black_level_dn", 0, 0, 1e9);
-    c.gain_dn_per_e = s.RequiredNumber("gain_dn_per_e", 1e-6, 1e6);
+    c.calibrated = s.Has("gain_dn_per_e");
+    c.gain_dn_per_e = s.Number("gain_dn_per_e", 1, 1e-6, 1e6);
+    if (s.Has("acquisition")) {
+      ConfigNode a = s.Object("acquisition");
+      SensorAcquisition& q = c.acquisition;
+      q.source = a.Required<std::string>("source");
+      if (q.source.rfind("aravis:", 0) != 0 && q.source.rfind("v4l2:", 0) != 0 && q.source.rfind("replay:", 0) != 0) {
+        a.FailAt("source", fmt::format("'{}': expected aravis:<id>, v4l2:/dev/videoN or replay:<pattern>", q.source));
+      }
+      q.pixel_format = a.Optional<std::string>("pixel_format", q.pixel_format);
+      const auto roi = a.Optional<std::vector<int>>("roi", {0, 0, 0, 0});
+      if (roi.size() != 4 || roi[0] < 0 || roi[1] < 0 || roi[2] < 0 || roi[3] < 0) a.FailAt("roi", "expected [x, y, width, height], none negative");
+      for (int i = 0; i < 4; ++i) q.roi[i] = roi[std::size_t(i)];
+      q.exposure_us = a.Number("exposure_us", 0, 0, 1e9);
+      q.gain = a.Number("gain", -1, -1, 1e6);
+      q.trigger = a.Choice("trigger", "free", {"free", "software"});
+    }
     c.read_noise_e = s.Number("read_noise_e", 0, 0, 1e6);
     s.Allow("read_noise_dn");
     c.saturation_dn = s.Number("saturation_dn", std::pow(2.0, rig.bits) - 1, 1, 1e10);
@@ -175,10 +192,18 @@ void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
                        {"saturation_dn", c.saturation_dn},
                        {"exposure_ratio", c.exposure_ratio},
                        {"homography_to_reference", RowMajor(c.homography_to_reference)}});
+    if (!c.acquisition.source.empty()) {
+      const SensorAcquisition& q = c.acquisition;
+      sensors.back()["acquisition"] = {{"source", q.source},           {"pixel_format", q.pixel_format},
+                                       {"roi", {q.roi[0], q.roi[1], q.roi[2], q.roi[3]}},
+                                       {"exposure_us", q.exposure_us}, {"gain", q.gain},
+                                       {"trigger", q.trigger}};
+    }
   }
   const nlohmann::json j = {{"schema", "vbl.rig/1"},
                             {"cfa", rig.cfa},
                             {"bits", rig.bits},
+                            {"fps", rig.fps},
                             {"sensors", sensors},
                             {"report", nlohmann::json::parse(report_json)}};
   WriteTextAtomically(path, j.dump(2) + "\n");

@@ -41,7 +41,19 @@ void SaveColorTransform(const std::string& path, const ColorTransform& transform
 
 namespace vbl {
 
-// calib/rig.json (vbl.rig/1): what the merge needs of each sensor, as calibrate measures it.
+// How vbl-capture record acquires a sensor (optional in rig.json: a rig that is only merged
+// needs none of it).
+struct SensorAcquisition {
+  std::string source;             // aravis:<device id>, v4l2:/dev/videoN or replay:<pattern>
+  std::string pixel_format = "Mono16";
+  int roi[4] = {0, 0, 0, 0};      // x, y, width, height; width 0: the whole sensor
+  double exposure_us = 0;         // 0: as the camera is
+  double gain = -1;               // < 0: as the camera is
+  std::string trigger = "free";   // free (free-running at the rig's fps) or software
+};
+
+// calib/rig.json (vbl.rig/1): what the merge needs of each sensor, as calibrate measures it, and
+// how each is acquired.
 struct SensorCalibration {
   std::string id;                // "sensor0"
   double black_level_dn = 0;
@@ -50,11 +62,14 @@ struct SensorCalibration {
   double saturation_dn = 4095;   // values at or above are clipped
   double exposure_ratio = 1;     // exposure x ND relative to the reference sensor
   Mat3 homography_to_reference;  // sensor pixel -> reference pixel
+  bool calibrated = true;        // false: gain_dn_per_e was absent (a rig only for recording)
+  SensorAcquisition acquisition;
 };
 
 struct RigCalibration {
   std::string cfa = "RGGB";
   int bits = 12;
+  double fps = 30;  // the rig's frame rate (recording; replay at the recorded rate)
   std::vector<SensorCalibration> sensors;
 };
 

@@ -13,6 +13,7 @@
 #include "core/exr_write.h"
 #include "core/image_io.h"
 #include "core/sequence.h"
+#include "core/tool_paths.h"
 #include "core/up_to_date.h"
 
 namespace fs = std::filesystem;
@@ -35,6 +36,29 @@ Scene ShotScene(const std::string& shot, float radius) {
   sphere.material.kd = {0.7f, 0.7f, 0.7f};
   s.meshes.push_back(std::move(sphere));
   return s;
+}
+
+// preview/comp.mp4 from the PNG previews through ffmpeg, where it is installed (H.264, 24 fps);
+// a missing ffmpeg or a failed encode is a warning, never a failed render.
+void WritePreviewMovie(const std::string& out, int first_frame) {
+  const auto ffmpeg = FindOnPath("ffmpeg");
+  if (!ffmpeg) {
+    spdlog::info("ffmpeg not installed: no MP4 preview");
+    return;
+  }
+  const std::string movie = out + "/preview/comp.mp4";
+  const std::string tmp = out + "/preview/.comp.vbl-tmp.mp4";
+  const int rc = RunProcess(*ffmpeg, {"-loglevel", "error", "-y", "-framerate", "24", "-start_number",
+                                      std::to_string(first_frame), "-i", out + "/preview/comp.%04d.png", "-vf",
+                                      "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p", tmp});
+  std::error_code ec;
+  if (rc == 0) {
+    fs::rename(tmp, movie, ec);
+    if (!ec) spdlog::info("preview movie {}", movie);
+  } else {
+    fs::remove(tmp, ec);
+    spdlog::warn("ffmpeg failed (exit {}): no MP4 preview", rc);
+  }
 }
 
 RunSummary RenderSequence(const RenderSequenceOptions& o) {
@@ -74,6 +98,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   double table_ms = 0;
   int tables_built = 0;
   std::int64_t rays = 0;
+  bool warned_empty = false;
   ExrWriteOptions exr = o.output.ExrOptions();
   Progress progress("vbl-render", std::int64_t(plan.frames.size()));
   for (const FrameSource& f : plan.frames) {
@@ -118,6 +143,10 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     const FrameLayers layers = RenderFrame(o.scene, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
                                            o.render, f.frame, &smc);
     rays += layers.shadow_rays;
+    if (layers.shaded_pixels == 0 && !warned_empty) {
+      spdlog::warn("{}: frame {}: the camera sees no object and no ground: every pixel is the plate", f.path, f.frame);
+      warned_empty = true;
+    }
     if (r.estimator == Estimator::kSmc) {
       spdlog::debug("frame {}: smc initialised {} (ratio/lost {}), resampled {}, accepted {:.0f}%, min ESS {:.2f} N",
                     f.frame, layers.smc.initialised, layers.smc.reinit_ratio, layers.smc.resampled,
@@ -141,6 +170,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     progress.Advance();
   }
   progress.Finish();
+  if (o.previews && plate && !plan.frames.empty()) WritePreviewMovie(o.out, plan.frames.front().frame);
   if (tables_built > 0) {
     spdlog::info("map tables built {} time(s), {:.1f} ms each; {:.1f} M shadow rays", tables_built,
                  table_ms / tables_built, rays * 1e-6);

@@ -2,6 +2,7 @@
 // when the map's content changed), the objects rendered and composited into the plate:
 //   <out>/beauty.####.exr   RGBA object layer        <out>/shadow.####.exr  ground difference
 //   <out>/comp.####.exr     the composite             <out>/preview/comp.####.png (sRGB)
+//   <out>/preview/comp.mp4  all previews as H.264 (where ffmpeg is installed)
 // Frames whose vbl:params and vbl:inputs match are skipped.
 #pragma once
 

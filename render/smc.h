@@ -18,7 +18,12 @@
 // the incremental weights never see the new light: the renderer checks each new frame for it
 // (NewSupportFraction) and reinitialises, as it does when Z_t / Z_{t-1} leaves
 // [1/reinit_ratio, reinit_ratio] (the paper's fix for the growing variance of Z), when the
-// shading point moved (camera or geometry changed), and after a gap in the frames.
+// shading point moved (camera or geometry changed), and after a gap in the frames. The ratio
+// test bounds the variance at a price: when a small bright light moves by much of its size per
+// frame the incremental weights are heavy-tailed, and cutting their largest values biases the
+// estimate low (measured in tests/render/smc_test.cc); on slowly changing light it does not fire
+// and the estimate is unbiased. Candidates from the map or the mixture (`source`) keep a small
+// sun in view where BSDF candidates, the paper's choice, miss it on diffuse surfaces.
 // No virtual calls, exceptions or containers in the per-point code: a GPU back end shares it.
 #pragma once
 

@@ -1,18 +1,22 @@
-// vbl-capture: today the merge (recorded raw frames -> HDR); recording from cameras comes later.
+// vbl-capture: record synchronised raw frames from the rig's sensors (Aravis cameras, replay),
+// and merge recorded raw frames to HDR.
 #include "capture/merge.h"
+#include "capture/recorder.h"
 #include "core/cli.h"
 #include "core/error.h"
 
 #include <filesystem>
 
 int main(int argc, char** argv) {
-  CLI::App app{"Multi-sensor HDR video: merge synchronised raw frames into HDR probe frames "
-               "(noise-aware maximum likelihood, order 0).",
+  CLI::App app{"Multi-sensor HDR video: record synchronised raw frames from the rig's sensors, and "
+               "merge them into HDR probe frames (noise-aware maximum likelihood, order 0).",
                "vbl-capture"};
   vbl::CommonOptions common;
   vbl::SetupTool(app, common,
                  {"vbl-capture merge --rig calib/rig.json --raw 'raw/{sensor}.####.exr' --output 'hdr/probe.####.exr'",
-                  "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json (else truth/calib) -> hdr/"});
+                  "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json (else truth/calib) -> hdr/",
+                  "vbl-capture record --rig rig.json --out raw --groups 300       # sources from the rig file",
+                  "vbl-capture record --rig replay_rig.json --out raw2 --full-speed"});
   app.require_subcommand(1);
   auto* merge = app.add_subcommand("merge", "raw frames of every sensor -> HDR (hdr/probe.####.exr)");
   vbl::capture::MergeOptions o;
@@ -23,7 +27,35 @@ int main(int argc, char** argv) {
   merge->add_option("--shot", shot, "a vbl-fixture shot folder");
   vbl::AddFrameOptions(*merge, o.frames);
   vbl::AddOutputOptions(*merge, o.out);
+  auto* record = app.add_subcommand("record", "acquire every sensor of the rig -> raw/<sensor>.####.exr");
+  vbl::capture::RecordOptions r;
+  bool full_speed = false;
+  record->add_option("--rig", r.rig, "rig file with each sensor's acquisition (vbl.rig/1)")->required();
+  record->add_option("--out", r.out, "folder for the raw frames and record.json")->required();
+  record->add_option("--groups", r.groups, "synchronised frames to record (0: until the sources end)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  record->add_option("--seconds", r.seconds, "record for this long (0: no limit)")->check(CLI::NonNegativeNumber);
+  record->add_option("--first-frame", r.first_frame, "frame number of the first file")->capture_default_str();
+  record->add_option("--queue", r.queue_groups, "groups the write queue holds before frames are dropped")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  record->add_option("--writers", r.writers, "writer threads")->check(CLI::Range(1, 64))->capture_default_str();
+  record->add_option("--tolerance-ms", r.tolerance_ms, "the most a group's timestamps may differ (0: unchecked)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  record->add_flag("--full-speed", full_speed, "replay sources as fast as they read (default: at the rig's fps)");
   return vbl::RunTool(app, common, argc, argv, [&] {
+    if (*record) {
+      r.real_time = !full_speed;
+      const vbl::capture::RecordResult res = vbl::capture::RunRecord(r);
+      vbl::RunSummary s = res.summary;
+      s.unit = "groups";
+      std::fprintf(stderr, "vbl-capture record: %lld dropped (queue full), %zu incomplete, %zu sensor(s) lost\n",
+                   static_cast<long long>(res.dropped), res.incomplete.size(), res.lost.size());
+      s.Print("vbl-capture record");
+      if (!res.lost.empty()) {
+        vbl::Fail("lost {}; every frame recorded before is kept ({} groups in {})", res.lost.front(), res.summary.written, r.out);
+      }
+      return 0;
+    }
     if (!shot.empty()) {
       if (o.rig.empty()) {
         o.rig = std::filesystem::exists(shot + "/calib/rig.json") ? shot + "/calib/rig.json" : shot + "/truth/calib/rig.json";

@@ -1,0 +1,265 @@
+#include "capture/frame_source.h"
+
+#include <arv.h>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <mutex>
+#include <thread>
+
+#include "core/error.h"
+#include "core/exr_read.h"
+#include "core/sequence.h"
+
+namespace vbl::capture {
+namespace {
+
+// ---- replay ----
+
+class ReplaySource : public FrameSource {
+ public:
+  ReplaySource(const std::string& pattern, int sensor, double fps, bool real_time)
+      : pattern_(SequencePattern::Parse(pattern)), sensor_(sensor), fps_(fps), real_time_(real_time) {
+    frames_ = pattern_.FramesOnDisk();
+    if (frames_.empty()) Fail("sensor {}: replay:{}: no frames on disk", sensor, pattern);
+  }
+  void Start() override { start_ = std::chrono::steady_clock::now(); }
+  bool Next(SensorFrame* out, int timeout_ms) override {
+    if (next_ >= frames_.size()) return false;
+    const int f = frames_[next_];
+    const double t = (f - frames_.front()) / fps_;
+    if (real_time_) {
+      const auto due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t));
+      if (due - std::chrono::steady_clock::now() > std::chrono::milliseconds(timeout_ms)) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+        return false;
+      }
+      std::this_thread::sleep_until(due);
+    }
+    ExrImage img = ReadExr(pattern_.PathFor(f));
+    if (!img.is_uint) Fail("{}: frame {}: not a raw (UINT) frame", pattern_.PathFor(f), f);
+    out->sensor = sensor_;
+    out->frame_id = std::uint64_t(f);
+    out->timestamp_ns = std::uint64_t(t * 1e9);
+    out->complete = true;
+    out->pixels = std::move(img.uint_pixels);
+    ++next_;
+    return true;
+  }
+  void Stop() override {}
+  bool ended() const override { return next_ >= frames_.size(); }
+  std::string description() const override { return "replay:" + pattern_.text(); }
+
+ private:
+  SequencePattern pattern_;
+  int sensor_;
+  double fps_;
+  bool real_time_;
+  std::vector<int> frames_;
+  std::size_t next_ = 0;
+  std::chrono::steady_clock::time_point start_;
+};
+
+// ---- Aravis ----
+
+std::mutex g_fill_mutex;
+FakeCameraFill g_fill;
+
+std::string Message(GError* e) {
+  std::string m = e && e->message ? e->message : "unknown error";
+  if (e) g_error_free(e);
+  return m;
+}
+
+// Bytes per pixel of the formats we record (all integer, little endian).
+int BytesPerPixel(ArvPixelFormat f) { return ARV_PIXEL_FORMAT_BIT_PER_PIXEL(f) <= 8 ? 1 : 2; }
+
+class AravisSource : public FrameSource {
+ public:
+  AravisSource(const std::string& id, const SensorAcquisition& q, int sensor, double fps) : id_(id), sensor_(sensor) {
+    if (id.rfind("Fake", 0) == 0) arv_enable_interface("Fake");
+    GError* err = nullptr;
+    camera_ = arv_camera_new(id.c_str(), &err);
+    if (!camera_) Fail("sensor {}: aravis:{}: cannot open the camera: {}", sensor, id, Message(err));
+    ArvDevice* device = arv_camera_get_device(camera_);
+    {
+      const std::lock_guard<std::mutex> lock(g_fill_mutex);
+      if (g_fill && ARV_IS_FAKE_DEVICE(device)) {
+        fill_ = g_fill;
+        arv_fake_camera_set_fill_pattern(arv_fake_device_get_fake_camera(ARV_FAKE_DEVICE(device)), &AravisSource::Fill, this);
+      }
+    }
+    auto check = [&](const char* what) {
+      if (err) Fail("sensor {}: aravis:{}: {}: {}", sensor, id, what, Message(err));
+      err = nullptr;
+    };
+    arv_camera_set_pixel_format_from_string(camera_, q.pixel_format.c_str(), &err);
+    check(("pixel format " + q.pixel_format).c_str());
+    format_ = arv_camera_get_pixel_format(camera_, &err);
+    check("pixel format");
+    if (q.roi[2] > 0 && q.roi[3] > 0) {
+      arv_camera_set_region(camera_, q.roi[0], q.roi[1], q.roi[2], q.roi[3], &err);
+      check("region of interest");
+    }
+    // Feature names vary by vendor (SFNC vs older GenICam): try each.
+    if (q.exposure_us > 0) {
+      const char* name = Available(device, "ExposureTime") ? "ExposureTime" : "ExposureTimeAbs";
+      arv_device_set_float_feature_value(device, name, q.exposure_us, &err);
+      check("exposure");
+    }
+    if (q.gain >= 0) {
+      if (Available(device, "Gain")) {
+        arv_device_set_float_feature_value(device, "Gain", q.gain, &err);
+      } else {
+        arv_device_set_integer_feature_value(device, "GainRaw", gint64(q.gain), &err);
+      }
+      check("gain");
+    }
+    software_trigger_ = q.trigger == "software";
+    if (software_trigger_) {
+      arv_camera_set_trigger(camera_, "Software", &err);
+      check("software trigger");
+    } else {
+      arv_camera_set_frame_rate(camera_, fps, &err);
+      if (err) spdlog::warn("sensor {}: aravis:{}: frame rate {}: {}", sensor, id, fps, Message(err));
+      err = nullptr;
+    }
+    if (arv_camera_is_gv_device(camera_)) {
+      // Works on loopback too: no packet socket, small packets.
+      arv_camera_gv_set_stream_options(camera_, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+      arv_camera_gv_set_packet_size(camera_, 1400, &err);
+      if (err) spdlog::warn("sensor {}: aravis:{}: packet size: {}", sensor, id, Message(err));
+      err = nullptr;
+    }
+    g_signal_connect(device, "control-lost", G_CALLBACK(&AravisSource::OnControlLost), this);
+    stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &err);
+    if (!stream_) Fail("sensor {}: aravis:{}: cannot create the stream: {}", sensor, id, Message(err));
+    const guint payload = arv_camera_get_payload(camera_, &err);
+    check("payload");
+    for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream_, arv_buffer_new_allocate(payload));
+  }
+  ~AravisSource() override { Release(); }
+
+  void Start() override {
+    GError* err = nullptr;
+    arv_camera_set_acquisition_mode(camera_, ARV_ACQUISITION_MODE_CONTINUOUS, &err);
+    if (err) Fail("sensor {}: aravis:{}: acquisition mode: {}", sensor_, id_, Message(err));
+    arv_camera_start_acquisition(camera_, &err);
+    if (err) Fail("sensor {}: aravis:{}: cannot start acquisition: {}", sensor_, id_, Message(err));
+  }
+
+  bool Next(SensorFrame* out, int timeout_ms) override {
+    if (lost_) return false;
+    if (software_trigger_) {
+      GError* err = nullptr;
+      arv_camera_software_trigger(camera_, &err);
+      if (err) Message(err);
+    }
+    ArvBuffer* buf = arv_stream_timeout_pop_buffer(stream_, guint64(timeout_ms) * 1000);
+    if (!buf) return false;
+    out->sensor = sensor_;
+    out->frame_id = arv_buffer_get_frame_id(buf);
+    out->timestamp_ns = arv_buffer_get_timestamp(buf);
+    out->complete = arv_buffer_get_status(buf) == ARV_BUFFER_STATUS_SUCCESS;
+    const int w = arv_buffer_get_image_width(buf), h = arv_buffer_get_image_height(buf);
+    size_t size = 0;
+    const auto* data = static_cast<const std::uint8_t*>(arv_buffer_get_data(buf, &size));
+    // (A buffer filled by a custom fake-camera pattern reports size 0: the image size decides.)
+    const int bpp = BytesPerPixel(format_);
+    out->pixels = ImageU32(std::max(w, 0), std::max(h, 0), 1, 0u);
+    if (out->complete && data && w > 0 && h > 0) {
+      const std::size_t n = std::size_t(w) * std::size_t(h);
+      std::uint32_t* px = out->pixels.pixels().data();
+      if (bpp == 1) {
+        for (std::size_t i = 0; i < n; ++i) px[i] = data[i];
+      } else {
+        for (std::size_t i = 0; i < n; ++i) px[i] = std::uint32_t(data[2 * i]) | (std::uint32_t(data[2 * i + 1]) << 8);
+      }
+    }
+    arv_stream_push_buffer(stream_, buf);
+    return true;
+  }
+
+  void Stop() override { Release(); }
+  bool lost() const override { return lost_; }
+  std::string lost_reason() const override { return lost_ ? "control lost (the camera stopped answering)" : ""; }
+  std::string description() const override { return "aravis:" + id_; }
+
+ private:
+  static bool Available(ArvDevice* d, const char* feature) {
+    GError* err = nullptr;
+    const bool ok = arv_device_is_feature_available(d, feature, &err);
+    if (err) g_error_free(err);
+    return ok;
+  }
+  static void OnControlLost(ArvDevice*, gpointer self) { static_cast<AravisSource*>(self)->lost_ = true; }
+  // The fake camera's fill pattern: the test's image for this frame, as 8 or 16-bit pixels.
+  static void Fill(ArvBuffer* buffer, void* self_ptr, guint32, guint32, ArvPixelFormat format) {
+    auto* self = static_cast<AravisSource*>(self_ptr);
+    const int w = arv_buffer_get_image_width(buffer), h = arv_buffer_get_image_height(buffer);
+    size_t size = 0;
+    auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
+    if (!data || w <= 0 || h <= 0) return;
+    const ImageU32 img = self->fill_(self->filled_++);
+    const int bpp = BytesPerPixel(format);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const std::uint32_t v = x < img.width() && y < img.height() ? img(x, y, 0) : 0u;
+        const std::size_t i = std::size_t(y) * std::size_t(w) + std::size_t(x);
+        if (size && (i + 1) * std::size_t(bpp) > size) return;
+        if (bpp == 1) {
+          data[i] = std::uint8_t(std::min<std::uint32_t>(v, 255));
+        } else {
+          data[2 * i] = std::uint8_t(v & 0xff);
+          data[2 * i + 1] = std::uint8_t((v >> 8) & 0xff);
+        }
+      }
+  }
+  void Release() {
+    if (camera_) {
+      GError* err = nullptr;
+      if (!lost_) arv_camera_stop_acquisition(camera_, &err);
+      if (err) g_error_free(err);
+    }
+    if (stream_) g_object_unref(stream_);
+    if (camera_) g_object_unref(camera_);
+    stream_ = nullptr;
+    camera_ = nullptr;
+  }
+
+  std::string id_;
+  int sensor_;
+  ArvCamera* camera_ = nullptr;
+  ArvStream* stream_ = nullptr;
+  ArvPixelFormat format_ = 0;
+  bool software_trigger_ = false;
+  std::atomic<bool> lost_{false};
+  FakeCameraFill fill_;
+  std::uint64_t filled_ = 0;
+};
+
+}  // namespace
+
+void SetFakeCameraFill(FakeCameraFill fill) {
+  const std::lock_guard<std::mutex> lock(g_fill_mutex);
+  g_fill = std::move(fill);
+}
+
+std::unique_ptr<FrameSource> OpenReplaySource(const std::string& pattern, int sensor, double fps, bool real_time) {
+  return std::make_unique<ReplaySource>(pattern, sensor, fps, real_time);
+}
+
+std::unique_ptr<FrameSource> OpenSource(const RigCalibration& rig, int k, bool real_time) {
+  const SensorCalibration& s = rig.sensors[std::size_t(k)];
+  const std::string& src = s.acquisition.source;
+  if (src.empty()) Fail("sensor {} ({}): no acquisition source in the rig file", k, s.id);
+  if (src.rfind("replay:", 0) == 0) return OpenReplaySource(src.substr(7), k, rig.fps, real_time);
+  if (src.rfind("aravis:", 0) == 0) return std::make_unique<AravisSource>(src.substr(7), s.acquisition, k, rig.fps);
+  if (src.rfind("v4l2:", 0) == 0) {
+    Fail("sensor {} ({}): {}: V4L2 recording is not built yet (issue 4); record through aravis: or replay:", k, s.id, src);
+  }
+  Fail("sensor {} ({}): unknown source '{}'", k, s.id, src);
+}
+
+}  // namespace vbl::capture

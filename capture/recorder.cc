@@ -1,0 +1,269 @@
+#include "capture/recorder.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include "capture/frame_source.h"
+#include "core/atomic_file.h"
+#include "core/calibration_files.h"
+#include "core/error.h"
+#include "core/exr_write.h"
+
+namespace fs = std::filesystem;
+
+namespace vbl::capture {
+namespace {
+
+// A bounded queue that never blocks the producer: TryPush refuses when full.
+class GroupQueue {
+ public:
+  explicit GroupQueue(std::size_t capacity) : capacity_(capacity) {}
+  bool TryPush(FrameGroup g) {
+    {
+      const std::lock_guard<std::mutex> lock(m_);
+      if (q_.size() >= capacity_) return false;
+      q_.push_back(std::move(g));
+    }
+    cv_.notify_one();
+    return true;
+  }
+  bool Pop(FrameGroup* g) {  // false once closed and drained
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait(lock, [&] { return closed_ || !q_.empty(); });
+    if (q_.empty()) return false;
+    *g = std::move(q_.front());
+    q_.pop_front();
+    return true;
+  }
+  void Close() {
+    {
+      const std::lock_guard<std::mutex> lock(m_);
+      closed_ = true;
+    }
+    cv_.notify_all();
+  }
+  std::size_t size() {
+    const std::lock_guard<std::mutex> lock(m_);
+    return q_.size();
+  }
+
+ private:
+  std::size_t capacity_;
+  std::deque<FrameGroup> q_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  bool closed_ = false;
+};
+
+struct SensorStats {
+  std::atomic<std::int64_t> frames{0}, incomplete{0};
+  std::atomic<std::int64_t> sampled{0}, clipped{0}, dark{0};
+};
+
+}  // namespace
+
+RecordResult RunRecord(const RecordOptions& o) {
+  if (o.out.empty()) Fail("--out is required (the folder for the raw frames)");
+  const RigCalibration rig = LoadRigCalibration(o.rig);
+  const int n = int(rig.sensors.size());
+  std::vector<std::unique_ptr<FrameSource>> sources;
+  for (int k = 0; k < n; ++k) sources.push_back(OpenSource(rig, k, o.real_time));
+  fs::create_directories(o.out);
+  RemoveStaleTemporaries(o.out);
+
+  FrameSync sync(n, std::uint64_t(o.tolerance_ms * 1e6));
+  std::mutex sync_mutex;
+  GroupQueue queue(std::size_t(std::max(1, o.queue_groups)));
+  RecordResult result;
+  std::mutex result_mutex;
+  std::atomic<std::int64_t> released{0};
+  std::atomic<bool> stop{false};
+  std::vector<SensorStats> stats(static_cast<std::size_t>(n));
+  const auto start = std::chrono::steady_clock::now();
+
+  auto handle = [&](std::vector<FrameGroup> groups) {  // under sync_mutex
+    for (FrameGroup& g : groups) {
+      if (o.groups > 0 && released >= o.groups) {
+        stop = true;
+        continue;
+      }
+      ++released;
+      if (!g.complete) {
+        const std::lock_guard<std::mutex> lock(result_mutex);
+        result.incomplete.push_back({g.index, g.why});
+        ++result.summary.failed;
+      } else if (!queue.TryPush(std::move(g))) {
+        const std::lock_guard<std::mutex> lock(result_mutex);
+        ++result.dropped;
+      }
+      if (o.groups > 0 && released >= o.groups) stop = true;
+    }
+  };
+
+  // Writers: every sensor's frame of a group, lossless UINT.
+  std::vector<std::thread> writers;
+  std::atomic<std::int64_t> written{0};
+  std::mutex error_mutex;
+  std::string write_error;
+  for (int w = 0; w < std::max(1, o.writers); ++w) {
+    writers.emplace_back([&] {
+      FrameGroup g;
+      while (queue.Pop(&g)) {
+        try {
+          const int frame = o.first_frame + int(g.index);
+          for (int k = 0; k < n; ++k) {
+            const SensorFrame& f = g.frames[std::size_t(k)];
+            Metadata m;
+            m.stage = "capture-record";
+            m.rec709_chromaticities = false;
+            m.frames_per_second = rig.fps;
+            m.timecode_frame = frame;
+            m.extra["vbl:sensor"] = rig.sensors[std::size_t(k)].id;
+            m.extra["vbl:colorspace"] = "camera-native";
+            m.params = {{"frame_id", f.frame_id}, {"timestamp_ns", f.timestamp_ns}, {"source", sources[std::size_t(k)]->description()}};
+            WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m);
+          }
+          ++written;
+        } catch (const std::exception& e) {
+          const std::lock_guard<std::mutex> lock(error_mutex);
+          if (write_error.empty()) write_error = e.what();
+          stop = true;
+        }
+      }
+    });
+  }
+
+  // Acquisition: one thread per sensor; a lost camera is torn down on a thread of its own.
+  std::vector<std::thread> acquire, teardown;
+  std::mutex teardown_mutex;
+  std::vector<std::string> open_errors(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    acquire.emplace_back([&, k] {
+      FrameSource& src = *sources[std::size_t(k)];
+      const SensorCalibration& cal = rig.sensors[std::size_t(k)];
+      const double floor_dn = cal.black_level_dn + 3 * cal.read_noise_e * cal.gain_dn_per_e;
+      try {
+        src.Start();
+      } catch (const std::exception& e) {
+        open_errors[std::size_t(k)] = e.what();
+        const std::lock_guard<std::mutex> lock(sync_mutex);
+        handle(sync.EndOfStream(k));
+        return;
+      }
+      while (!stop) {
+        SensorFrame f;
+        if (!src.Next(&f, 200)) {
+          if (src.lost()) {
+            {
+              const std::lock_guard<std::mutex> lock(result_mutex);
+              result.lost.push_back(fmt::format("{} ({}): {}", cal.id, src.description(), src.lost_reason()));
+            }
+            spdlog::error("sensor {} ({}) lost: {}; the other sensors keep recording", cal.id, src.description(), src.lost_reason());
+            const std::lock_guard<std::mutex> tl(teardown_mutex);
+            teardown.emplace_back([&src] { src.Stop(); });
+          }
+          if (src.lost() || src.ended()) {
+            const std::lock_guard<std::mutex> lock(sync_mutex);
+            handle(sync.EndOfStream(k));
+            return;
+          }
+          continue;
+        }
+        SensorStats& st = stats[std::size_t(k)];
+        ++st.frames;
+        if (!f.complete) ++st.incomplete;
+        // % clipped and below the noise floor, on every 7th pixel.
+        const auto& px = f.pixels.pixels();
+        std::int64_t c = 0, d = 0, s = 0;
+        for (std::size_t i = 0; i < px.size(); i += 7, ++s) {
+          c += px[i] >= cal.saturation_dn;
+          d += px[i] < floor_dn;
+        }
+        st.sampled += s;
+        st.clipped += c;
+        st.dark += d;
+        const std::lock_guard<std::mutex> lock(sync_mutex);
+        handle(sync.Push(std::move(f)));
+      }
+      const std::lock_guard<std::mutex> lock(sync_mutex);
+      handle(sync.EndOfStream(k));
+    });
+  }
+
+  // Status line until every acquisition thread is done (or the time is up).
+  std::atomic<int> running{n};
+  std::thread status([&] {
+    auto last = std::chrono::steady_clock::now();
+    std::vector<std::int64_t> last_frames(static_cast<std::size_t>(n), 0);
+    while (running > 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      const auto now = std::chrono::steady_clock::now();
+      const double elapsed = std::chrono::duration<double>(now - start).count();
+      if (o.seconds > 0 && elapsed >= o.seconds) stop = true;
+      const double dt = std::chrono::duration<double>(now - last).count();
+      if (dt < o.status_every_s) continue;
+      std::string line;
+      for (int k = 0; k < n; ++k) {
+        SensorStats& st = stats[std::size_t(k)];
+        const double fps = (st.frames - last_frames[std::size_t(k)]) / dt;
+        last_frames[std::size_t(k)] = st.frames;
+        const double samples = std::max<std::int64_t>(1, st.sampled);
+        line += fmt::format(" {} {:.1f} fps clip {:.1f}% dark {:.1f}%;", rig.sensors[std::size_t(k)].id, fps,
+                            100.0 * st.clipped / samples, 100.0 * st.dark / samples);
+      }
+      std::int64_t dropped;
+      {
+        const std::lock_guard<std::mutex> lock(result_mutex);
+        dropped = result.dropped;
+      }
+      spdlog::info("record: {} groups, {} written, {} dropped, queue {};{}", released.load(), written.load(), dropped,
+                   queue.size(), line);
+      last = now;
+    }
+  });
+  for (auto& t : acquire) t.join();
+  running = 0;
+  status.join();
+  {
+    const std::lock_guard<std::mutex> lock(sync_mutex);
+    if (!(o.groups > 0 && released >= o.groups)) handle(sync.Flush());
+  }
+  queue.Close();
+  for (auto& t : writers) t.join();
+  for (auto& t : teardown) t.join();
+  for (int k = 0; k < n; ++k)
+    if (!open_errors[std::size_t(k)].empty()) Fail("{}", open_errors[std::size_t(k)]);
+  if (!write_error.empty()) Fail("{}", write_error);
+
+  result.summary.written = written;
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  nlohmann::json inc = nlohmann::json::array();
+  for (const auto& [g, why] : result.incomplete) inc.push_back({{"frame", o.first_frame + g}, {"why", why}});
+  nlohmann::json per_sensor = nlohmann::json::array();
+  for (int k = 0; k < n; ++k) {
+    const SensorStats& st = stats[std::size_t(k)];
+    per_sensor.push_back({{"id", rig.sensors[std::size_t(k)].id}, {"source", sources[std::size_t(k)]->description()},
+                          {"frames", st.frames.load()}, {"incomplete_buffers", st.incomplete.load()}});
+  }
+  WriteTextAtomically(fs::path(o.out) / "record.json",
+                      nlohmann::json{{"schema", "vbl.record/1"},
+                                     {"written", result.summary.written},
+                                     {"incomplete", inc},
+                                     {"dropped", result.dropped},
+                                     {"lost", result.lost},
+                                     {"sensors", per_sensor},
+                                     {"seconds", seconds}}
+                              .dump(2) + "\n");
+  sources.clear();
+  return result;
+}
+
+}  // namespace vbl::capture

@@ -1,0 +1,41 @@
+// vbl-capture record as a library: every sensor of the rig acquired by its own thread, frames
+// grouped across sensors (FrameSync), complete groups handed to writer threads through a bounded
+// queue and written losslessly to <out>/<sensor>.####.exr (UINT, PIZ). Acquisition never waits on
+// the disk: when the queue is full a group is dropped and counted. Incomplete groups (a sensor
+// missing, a buffer with lost packets, timestamps apart) are counted and listed, never written.
+// A sensor that dies (control lost) is torn down off its thread; the others keep streaming, every
+// frame already grouped is kept, and the run reports the lost sensor. A status line every few
+// seconds: fps per sensor, drops, queue depth, % clipped and % below the noise floor. At the end
+// <out>/record.json lists what was written, missing, dropped and lost.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/progress.h"
+
+namespace vbl::capture {
+
+struct RecordOptions {
+  std::string rig;            // rig.json with each sensor's "acquisition"
+  std::string out;            // folder for <sensor>.####.exr and record.json
+  int groups = 0;             // synchronised frames to record; 0: until every source ends
+  double seconds = 0;         // or for this long (0: no limit)
+  int first_frame = 1;        // the first file's frame number
+  int queue_groups = 32;      // the bounded queue, in groups
+  int writers = 2;
+  bool real_time = true;      // replay at the rig's fps (false: as fast as it reads)
+  double tolerance_ms = 0;    // timestamps of one group at most this far apart (0: unchecked)
+  double status_every_s = 2;
+};
+
+struct RecordResult {
+  RunSummary summary;                  // written = groups written; failed = incomplete groups (unit: groups)
+  std::int64_t dropped = 0;            // complete groups the full queue refused
+  std::vector<std::string> lost;       // "sensor2 (aravis:...): control lost ..."
+  std::vector<std::pair<std::int64_t, std::string>> incomplete;  // group index, why
+};
+
+RecordResult RunRecord(const RecordOptions& options);
+
+}  // namespace vbl::capture

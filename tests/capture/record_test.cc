@@ -1,0 +1,212 @@
+// Recording: grouping frames across sensors (wrap-around, missing and incomplete frames,
+// timestamps apart), replay of recorded raw frames, and Aravis's in-process fake camera fed the
+// fixtures' sensor images — the real camera protocol, checked pixel for pixel.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "capture/frame_source.h"
+#include "capture/frame_sync.h"
+#include "capture/recorder.h"
+#include "core/calibration_files.h"
+#include "core/exr_read.h"
+#include "fixtures/fixture.h"
+#include "fixtures/fixture_params.h"
+#include "tests/test_util.h"
+
+namespace vbl::capture {
+namespace {
+
+SensorFrame Frame(int sensor, std::uint64_t id, std::uint64_t t_ns = 0, bool complete = true) {
+  SensorFrame f;
+  f.sensor = sensor;
+  f.frame_id = id;
+  f.timestamp_ns = t_ns;
+  f.complete = complete;
+  f.pixels = ImageU32(2, 2, 1, std::uint32_t(id));
+  return f;
+}
+
+TEST(FrameSync, UnwrapsIdsPast65535) {
+  FrameSync sync(1, 0);
+  EXPECT_EQ(sync.Unwrap(0, 65533), 65533);
+  EXPECT_EQ(sync.Unwrap(0, 65534), 65534);
+  EXPECT_EQ(sync.Unwrap(0, 65535), 65535);
+  EXPECT_EQ(sync.Unwrap(0, 1), 65536);  // the fake cameras wrap 65535 -> 1
+  EXPECT_EQ(sync.Unwrap(0, 2), 65537);
+  EXPECT_EQ(sync.Unwrap(0, 65535), 65535);  // a late frame from before the wrap
+  EXPECT_EQ(sync.Unwrap(0, 3), 65538);
+}
+
+TEST(FrameSync, GroupsAcrossTheWrapAndFlagsWhatIsMissing) {
+  FrameSync sync(2, 1000000, 65535, 3);
+  std::vector<FrameGroup> out;
+  auto push = [&](SensorFrame f) {
+    for (auto& g : sync.Push(std::move(f))) out.push_back(std::move(g));
+  };
+  // Sensor 0 counts from 65534, sensor 1 from 100: their first frames are one trigger.
+  push(Frame(0, 65534, 1000));
+  push(Frame(1, 100, 1100));
+  push(Frame(0, 65535, 2000));
+  push(Frame(1, 101, 2050));
+  push(Frame(0, 1, 3000));                // wrapped
+  push(Frame(1, 102, 3000, false));       // lost packets
+  push(Frame(0, 2, 4000));
+  push(Frame(1, 103, 4000 + 5000000));    // 5 ms late
+  push(Frame(0, 3, 5000));                // sensor 1 never sends its 5th frame
+  push(Frame(0, 4, 6000));
+  push(Frame(1, 105, 6000));
+  push(Frame(0, 5, 7000));
+  push(Frame(0, 6, 8000));
+  push(Frame(0, 7, 9000));                // sensor 0 is now 3 groups past group 4
+  ASSERT_GE(out.size(), 5u);
+  EXPECT_TRUE(out[0].complete);
+  EXPECT_TRUE(out[1].complete);
+  EXPECT_FALSE(out[2].complete);
+  EXPECT_NE(out[2].why.find("sensor 1: incomplete buffer"), std::string::npos);
+  EXPECT_FALSE(out[3].complete);
+  EXPECT_NE(out[3].why.find("timestamps"), std::string::npos);
+  EXPECT_EQ(out[4].index, 4);
+  EXPECT_FALSE(out[4].complete);
+  EXPECT_NE(out[4].why.find("no frame from sensor 1"), std::string::npos);
+  for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].index, std::int64_t(i));
+  // What is left comes out with Flush, in order: groups 6 to 8 lack sensor 1.
+  for (auto& g : sync.Flush()) out.push_back(std::move(g));
+  ASSERT_EQ(out.size(), 9u);
+  for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].index, std::int64_t(i));
+  EXPECT_TRUE(out[5].complete) << out[5].why;  // both sensors, after the missing one
+  EXPECT_FALSE(out[6].complete);
+  EXPECT_FALSE(out[7].complete);
+  EXPECT_FALSE(out[8].complete);
+}
+
+TEST(FrameSync, AStoppedSensorReleasesItsGroups) {
+  FrameSync sync(2, 0);
+  EXPECT_TRUE(sync.Push(Frame(0, 1)).empty());  // waits for sensor 1
+  const auto out = sync.EndOfStream(1);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].complete);
+}
+
+// A tiny fixture shot and a rig whose sensors replay its raw frames.
+struct ReplayRig {
+  test::ScratchDir dir;
+  std::string rig_path;
+  int sensors = 0;
+  ReplayRig() {
+    nlohmann::json j = fixtures::PresetJson("tiny");
+    fixtures::ApplySetting(j, "frames=4");
+    fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
+    RigCalibration rig = LoadRigCalibration(dir / "shot/truth/calib/rig.json");
+    sensors = int(rig.sensors.size());
+    for (auto& s : rig.sensors) s.acquisition.source = "replay:" + (dir / ("shot/raw/" + s.id + ".####.exr"));
+    rig_path = dir / "rig.json";
+    SaveRigCalibration(rig_path, rig);
+  }
+};
+
+TEST(Record, ReplayWritesEveryGroupLosslessly) {
+  ReplayRig r;
+  RecordOptions o;
+  o.rig = r.rig_path;
+  o.out = r.dir / "raw";
+  o.real_time = false;
+  const RecordResult res = RunRecord(o);
+  EXPECT_EQ(res.summary.written, 4);
+  EXPECT_EQ(res.dropped, 0);
+  EXPECT_TRUE(res.incomplete.empty());
+  EXPECT_TRUE(res.lost.empty());
+  for (int k = 0; k < r.sensors; ++k)
+    for (int f = 1; f <= 4; ++f) {
+      const std::string name = "sensor" + std::to_string(k) + "." + std::string(f < 10 ? "000" : "00") + std::to_string(f) + ".exr";
+      const ExrImage a = ReadExr(r.dir / ("shot/raw/" + name)), b = ReadExr(r.dir / ("raw/" + name));
+      ASSERT_TRUE(b.is_uint) << name;
+      EXPECT_EQ(a.uint_pixels.pixels(), b.uint_pixels.pixels()) << name;
+    }
+  EXPECT_TRUE(std::filesystem::exists(r.dir / "raw/record.json"));
+}
+
+TEST(Record, AQueueOfOneDropsAndCountsWhatItCannotHold) {
+  ReplayRig r;
+  RecordOptions o;
+  o.rig = r.rig_path;
+  o.out = r.dir / "raw";
+  o.real_time = false;
+  o.queue_groups = 1;
+  o.writers = 1;
+  const RecordResult res = RunRecord(o);
+  EXPECT_EQ(res.summary.written + res.dropped, 4);  // never silently lost
+}
+
+TEST(Record, BadSourcesAreNamed) {
+  test::ScratchDir dir;
+  RigCalibration rig;
+  SensorCalibration s;
+  s.id = "sensor0";
+  s.acquisition.source = "v4l2:/dev/video9";
+  rig.sensors.push_back(s);
+  SaveRigCalibration(dir / "rig.json", rig);
+  RecordOptions o;
+  o.rig = dir / "rig.json";
+  o.out = dir / "raw";
+  EXPECT_NE(test::ErrorOf([&] { RunRecord(o); }).find("sensor 0 (sensor0): v4l2:/dev/video9"), std::string::npos);
+  rig.sensors[0].acquisition.source = "aravis:NoSuchCamera";
+  SaveRigCalibration(dir / "rig.json", rig);
+  EXPECT_NE(test::ErrorOf([&] { RunRecord(o); }).find("aravis:NoSuchCamera: cannot open the camera"), std::string::npos);
+  std::ofstream(dir / "bad.json") << R"({"schema": "vbl.rig/1", "sensors": [{"id": "s0", "acquisition": {"source": "usb:1"}}]})";
+  o.rig = dir / "bad.json";
+  EXPECT_NE(test::ErrorOf([&] { RunRecord(o); }).find("/sensors/0/acquisition/source"), std::string::npos);
+}
+
+// The real camera protocol: Aravis's in-process fake camera (the "Fake" interface), fed the
+// fixture's sensor-0 frames through its fill pattern, recorded as Mono16 and compared exactly.
+TEST(Record, AravisFakeCameraFramesArriveIntact) {
+  test::ScratchDir dir;
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  fixtures::ApplySetting(j, "frames=4");
+  const fixtures::Fixture fx(fixtures::FromJson(j, "test"));
+  std::vector<ImageU32> images;
+  for (int t = 0; t < 4; ++t) images.push_back(fx.SensorFrame(0, t));
+  SetFakeCameraFill([&](std::uint64_t n) { return images[std::size_t(n % images.size())]; });
+  RigCalibration rig;
+  SensorCalibration s;
+  s.id = "sensor0";
+  s.saturation_dn = 4095;
+  s.acquisition.source = "aravis:Fake_1";
+  s.acquisition.pixel_format = "Mono16";
+  s.acquisition.roi[2] = images[0].width();
+  s.acquisition.roi[3] = images[0].height();
+  rig.sensors.push_back(s);
+  rig.fps = 30;
+  SaveRigCalibration(dir / "rig.json", rig);
+  RecordOptions o;
+  o.rig = dir / "rig.json";
+  o.out = dir / "raw";
+  o.groups = 6;
+  const RecordResult res = RunRecord(o);
+  SetFakeCameraFill({});
+  EXPECT_TRUE(res.lost.empty());
+  ASSERT_EQ(res.summary.written + res.dropped + std::int64_t(res.incomplete.size()), 6);
+  EXPECT_GE(res.summary.written, 5);
+  // Every written frame is one of the fixture's images, in order (the fill counts the frames
+  // the camera produced, so the first recorded one may be any of them).
+  int matched = 0, phase = -1;
+  for (int f = 1; f <= 6; ++f) {
+    const std::string path = (dir / "raw") + "/sensor0.000" + std::to_string(f) + ".exr";
+    if (!std::filesystem::exists(path)) continue;
+    const ExrImage e = ReadExr(path);
+    ASSERT_EQ(e.uint_pixels.width(), images[0].width());
+    int which = -1;
+    for (int t = 0; t < 4; ++t)
+      if (e.uint_pixels.pixels() == images[std::size_t(t)].pixels()) which = t;
+    ASSERT_GE(which, 0) << "frame " << f << " is not a fixture image";
+    if (phase < 0) phase = (which - (f - 1) % 4 + 4) % 4;
+    EXPECT_EQ(which, (phase + f - 1) % 4) << "frame " << f << " out of order";
+    ++matched;
+  }
+  EXPECT_GE(matched, 5);
+}
+
+}  // namespace
+}  // namespace vbl::capture
