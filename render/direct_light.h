@@ -49,30 +49,54 @@ VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map,
   return EnvRadiance(map, wi) * f * cos;
 }
 
+// With and without visibility, from the same samples: the shadow catcher needs both, and
+// computing them in one pass costs one set of shading (the shadow rays are the same).
+struct DirectPair {
+  Vec3 visible, unoccluded;
+};
+
 template <class Sampler, class Visible, class Rng>
-Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
-                       const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr) {
-  Vec3 sum{};
+DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
+                                 const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr,
+                                 bool want_unoccluded = true) {
+  DirectPair sum{};
   const float nb = float(counts.bsdf), nl = float(counts.light);
-  auto contribute = [&](Vec3 wi) {
+  const int w = map.width();
+  // texel: the sample's texel when the map sampler drew it (its density then comes along), else
+  // looked up once for both the radiance and the density.
+  auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
     const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
     if (f.x + f.y + f.z <= 0) return;
-    const Vec3 radiance = EnvRadiance(map, wi);
+    if (light_pdf < 0) texel = EnvTexelIndex(wi, w, map.height());
+    const float* px = map.Pixel(int(texel % std::size_t(w)), int(texel / std::size_t(w)));
+    const Vec3 radiance{px[0], px[1], px[2]};
     if (radiance.x + radiance.y + radiance.z <= 0) return;
-    const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * sampler.Pdf(wi);
+    if (light_pdf < 0) light_pdf = nl > 0 ? sampler.PdfAtTexel(texel, wi) : 0.0f;
+    const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * light_pdf;
     if (!(denom > 0)) return;
+    const Vec3 value = radiance * f * (cos / denom);
+    if (want_unoccluded) sum.unoccluded = sum.unoccluded + value;
     if (shadow_rays) ++*shadow_rays;
-    if (!visible(sp.position, wi)) return;
-    sum = sum + radiance * f * (cos / denom);
+    if (visible(sp.position, wi)) sum.visible = sum.visible + value;
   };
-  for (int i = 0; i < counts.bsdf; ++i) contribute(SampleBsdf(sp.material, sp.normal, sp.wo, rng(), rng()));
+  for (int i = 0; i < counts.bsdf; ++i) {
+    const float u1 = rng(), u2 = rng();
+    contribute(SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2), 0, -1.0f);
+  }
   for (int i = 0; i < counts.light; ++i) {
     const float u1 = rng(), u2 = rng();
-    contribute(sampler.Sample(u1, u2).direction);
+    const EnvSample e = sampler.Sample(u1, u2);
+    contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
   }
   return sum;
+}
+
+template <class Sampler, class Visible, class Rng>
+Vec3 EstimateDirectMis(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
+                       const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr) {
+  return EstimateDirectMisPair(sp, map, sampler, counts, visible, rng, shadow_rays, false).visible;
 }
 
 }  // namespace vbl::render

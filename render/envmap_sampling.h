@@ -124,6 +124,10 @@ class EnvCdfSampler {
   float Pdf(Vec3 d) const {
     return EnvDirectionPdf(texel_probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
   }
+  // The same for a unit direction whose texel index is known (saves the lookup).
+  float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
+    return EnvDirectionPdf(texel_probability_[texel], w_, h_, unit_d);
+  }
 
   double TexelProbability(int x, int y) const { return texel_probability_[std::size_t(y) * w_ + x]; }
 
@@ -205,6 +209,7 @@ class EnvAliasSampler {
   float Pdf(Vec3 d) const {
     return EnvDirectionPdf(probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
   }
+  float PdfAtTexel(std::size_t texel, Vec3 unit_d) const { return EnvDirectionPdf(probability_[texel], w_, h_, unit_d); }
 
  private:
   int w_ = 0, h_ = 0;

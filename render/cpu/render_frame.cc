@@ -98,7 +98,6 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
   tbb::combinable<SmcStats> smc_stats;
   const auto visible = [&](Vec3 p, Vec3 d) { return rt.Visible(p, d); };
-  const auto always = [](Vec3, Vec3) { return true; };
   const ImageView<const float> map = env.map;
   const EnvCdfSampler& sampler = *env.sampler;
 
@@ -130,11 +129,11 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       return s;
     }
     if (ground) {
-      // The same random numbers for both terms: their difference (the shadow) is then free of
-      // the shading noise they share.
-      Pcg32 twin = rng;
-      s.with = EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
-      s.without = EstimateDirectMis(sp, map, sampler, mis, always, twin);
+      // Both terms from the same samples: their difference (the shadow) is then free of the
+      // shading noise they share.
+      const DirectPair r = EstimateDirectMisPair(sp, map, sampler, mis, visible, rng, &rays);
+      s.with = r.visible;
+      s.without = r.unoccluded;
     } else {
       s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, &sampler, o.bis, visible, rng, false, &rays)
                                                  : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);

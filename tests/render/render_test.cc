@@ -35,7 +35,9 @@ Scene SphereScene(bool ground) {
   return s;
 }
 
-// Constant map L, Lambert albedo a: every object pixel is a L — exactly with cosine sampling.
+// Constant map L, Lambert albedo a: every object pixel is a L — exactly with cosine sampling —
+// except that near the silhouette a sample grazing the interpolated normal's horizon can dip
+// below the tessellated surface and hit the next facet (a real occlusion of the mesh).
 TEST(RenderFrame, ConstantMapLambertSphereIsFlat) {
   const Scene scene = SphereScene(false);
   const EmbreeScene rt(scene);
@@ -45,15 +47,18 @@ TEST(RenderFrame, ConstantMapLambertSphereIsFlat) {
   o.estimator = Estimator::kBsdf;
   o.mis.bsdf = 8;
   const FrameLayers f = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1);
-  int covered = 0;
+  int covered = 0, exact = 0;
   for (int y = 0; y < 48; ++y)
     for (int x = 0; x < 64; ++x) {
       const float a = f.object(x, y, 3);
       if (a < 1) continue;
       ++covered;
-      ASSERT_NEAR(f.object(x, y, 1), 1.0f, 1e-4f) << x << "," << y;
+      exact += std::fabs(f.object(x, y, 1) - 1.0f) < 1e-4f;
+      ASSERT_GE(f.object(x, y, 1), 1.0f - 1.0f / 8 - 1e-4f) << x << "," << y;
+      ASSERT_LE(f.object(x, y, 1), 1.0f + 1e-4f) << x << "," << y;
     }
   EXPECT_GT(covered, 100);
+  EXPECT_GT(exact, 0.95 * covered);
   EXPECT_EQ(f.object(0, 0, 3), 0.0f);  // sky corner: not shaded
 }
 
