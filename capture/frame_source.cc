@@ -162,7 +162,9 @@ class AravisSource : public FrameSource {
     out->frame_id = arv_buffer_get_frame_id(buf);
     out->timestamp_ns = arv_buffer_get_timestamp(buf);
     out->complete = arv_buffer_get_status(buf) == ARV_BUFFER_STATUS_SUCCESS;
-    const int w = arv_buffer_get_image_width(buf), h = arv_buffer_get_image_height(buf);
+    // A failed buffer has no image part to ask about: it is kept as an empty, incomplete frame.
+    const int w = out->complete ? arv_buffer_get_image_width(buf) : 0;
+    const int h = out->complete ? arv_buffer_get_image_height(buf) : 0;
     size_t size = 0;
     const auto* data = static_cast<const std::uint8_t*>(arv_buffer_get_data(buf, &size));
     // (A buffer filled by a custom fake-camera pattern reports size 0: the image size decides.)

@@ -100,7 +100,10 @@ RecordResult RunRecord(const RecordOptions& o) {
         const std::lock_guard<std::mutex> lock(result_mutex);
         result.incomplete.push_back({g.index, g.why});
         ++result.summary.failed;
-      } else if (!queue.TryPush(std::move(g))) {
+      }
+      // An incomplete group's good frames are written too (nothing a sensor delivered is thrown
+      // away); the merge sees the missing sensor and never merges the group.
+      if (!queue.TryPush(std::move(g))) {
         const std::lock_guard<std::mutex> lock(result_mutex);
         ++result.dropped;
       }
@@ -121,6 +124,7 @@ RecordResult RunRecord(const RecordOptions& o) {
           const int frame = o.first_frame + int(g.index);
           for (int k = 0; k < n; ++k) {
             const SensorFrame& f = g.frames[std::size_t(k)];
+            if (!g.present[std::size_t(k)] || !f.complete || f.pixels.width() == 0) continue;
             Metadata m;
             m.stage = "capture-record";
             m.rec709_chromaticities = false;
@@ -131,7 +135,7 @@ RecordResult RunRecord(const RecordOptions& o) {
             m.params = {{"frame_id", f.frame_id}, {"timestamp_ns", f.timestamp_ns}, {"source", sources[std::size_t(k)]->description()}};
             WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m);
           }
-          ++written;
+          if (g.complete) ++written;
         } catch (const std::exception& e) {
           const std::lock_guard<std::mutex> lock(error_mutex);
           if (write_error.empty()) write_error = e.what();

@@ -2,7 +2,9 @@
 // grouped across sensors (FrameSync), complete groups handed to writer threads through a bounded
 // queue and written losslessly to <out>/<sensor>.####.exr (UINT, PIZ). Acquisition never waits on
 // the disk: when the queue is full a group is dropped and counted. Incomplete groups (a sensor
-// missing, a buffer with lost packets, timestamps apart) are counted and listed, never written.
+// missing, a buffer with lost packets, timestamps apart) are counted and listed in record.json;
+// their good frames are still written (a damaged buffer never is), so the merge, finding a
+// sensor's frame missing, never merges them.
 // A sensor that dies (control lost) is torn down off its thread; the others keep streaming, every
 // frame already grouped is kept, and the run reports the lost sensor. A status line every few
 // seconds: fps per sensor, drops, queue depth, % clipped and % below the noise floor. At the end

@@ -100,6 +100,8 @@ set_tests_properties(cli.run_slurm PROPERTIES PASS_REGULAR_EXPRESSION "all check
 # vbl-capture record: a replay rig through the command line; a rig without sources.
 vbl_cli_test(cli.record_help COMMAND ${VBL_BIN}/vbl-capture record --help PASS "--groups")
 vbl_cli_test(cli.record_missing_rig COMMAND ${EXPECT} 1 "nope.json: cannot open" -- ${VBL_BIN}/vbl-capture record --rig nope.json --out x)
-add_test(NAME cli.record_replay
-  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=3 --out ${CMAKE_CURRENT_BINARY_DIR}/rec >/dev/null 2>&1 && sed 's#\"id\": \"\\(sensor[0-9]\\)\",#\"id\": \"\\1\", \"acquisition\": {\"source\": \"replay:${CMAKE_CURRENT_BINARY_DIR}/rec/raw/\\1.\\#\\#\\#\\#.exr\"},#' ${CMAKE_CURRENT_BINARY_DIR}/rec/truth/calib/rig.json > ${CMAKE_CURRENT_BINARY_DIR}/rec/rig.json && ${VBL_BIN}/vbl capture record --rig ${CMAKE_CURRENT_BINARY_DIR}/rec/rig.json --out ${CMAKE_CURRENT_BINARY_DIR}/rec/recorded")
-set_tests_properties(cli.record_replay PROPERTIES PASS_REGULAR_EXPRESSION "3 groups: 3 written" TIMEOUT 120)
+add_test(NAME cli.record_replay COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/record_replay.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/record_replay)
+set_tests_properties(cli.record_replay PROPERTIES PASS_REGULAR_EXPRESSION "record replay: all checks passed" TIMEOUT 120)
+# GigE Vision on loopback: four fake GV cameras in a private network namespace (skipped without root).
+add_test(NAME cli.record_gige_loopback COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gige_loopback.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/gige)
+set_tests_properties(cli.record_gige_loopback PROPERTIES PASS_REGULAR_EXPRESSION "all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
