@@ -23,12 +23,14 @@ namespace fs = std::filesystem;
 namespace vbl {
 namespace {
 
-// The demo's shot file: every stage on the fixture's demo shot, the probe facing the plate
+// The demo's shot file: every stage on the fixture's demo shot (the raw frames replayed through
+// the recorder, then merged), the probe facing the plate
 // camera (yaw 90), the colour fitted to the plate, a grey sphere rendered with MIS 4 + 4.
 nlohmann::json DemoShotJson() {
   return {{"schema", "vbl.shot/1"},
           {"folder", "shot"},
           {"calibrate", {{"yaw_deg", 90}}},
+          {"capture", {{"replay", true}}},
           {"color", {{"camera", "truth/calib/plate_camera.json"}}},
           {"render", {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}}}};
 }

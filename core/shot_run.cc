@@ -8,6 +8,7 @@
 #include <chrono>
 #include <filesystem>
 #include <map>
+#include <set>
 
 #include "core/atomic_file.h"
 #include "core/cli.h"
@@ -22,7 +23,7 @@ namespace fs = std::filesystem;
 namespace vbl {
 
 const std::vector<std::string>& ShotStepNames() {
-  static const std::vector<std::string> names = {"calibrate", "capture", "preprocess", "color", "preprocess-color", "render"};
+  static const std::vector<std::string> names = {"record", "calibrate", "capture", "preprocess", "color", "preprocess-color", "render"};
   return names;
 }
 
@@ -64,6 +65,36 @@ bool Section(ConfigNode& root, const std::string& key, std::optional<ConfigNode>
   }
   *node = root.Object(key);
   return true;
+}
+
+// A rig whose sensors replay <folder>/raw/<sensor>.####.exr (sensor ids from the files there),
+// written only when its content changes (so the record step's record stays valid).
+void WriteReplayRig(const fs::path& folder, const fs::path& path) {
+  std::set<std::string> ids;
+  if (fs::is_directory(folder / "raw")) {
+    for (const auto& e : fs::directory_iterator(folder / "raw")) {
+      const std::string name = e.path().filename().string();
+      const auto dot = name.find('.');
+      if (e.is_regular_file() && name[0] != '.' && dot != std::string::npos && name.size() > 4 &&
+          name.compare(name.size() - 4, 4, ".exr") == 0) {
+        ids.insert(name.substr(0, dot));
+      }
+    }
+  }
+  if (ids.empty()) Fail("{}/raw: no raw sensor frames to replay", folder.string());
+  nlohmann::json sensors = nlohmann::json::array();
+  for (const auto& id : ids) {
+    sensors.push_back({{"id", id}, {"acquisition", {{"source", "replay:" + (folder / "raw" / (id + ".####.exr")).string()}}}});
+  }
+  const std::string text = nlohmann::json{{"schema", "vbl.rig/1"}, {"sensors", sensors}}.dump(2) + "\n";
+  if (fs::exists(path)) {
+    try {
+      if (ParseJsonFile(path.string()) == nlohmann::json::parse(text)) return;
+    } catch (const Error&) {
+    }
+  }
+  fs::create_directories(path.parent_path());
+  WriteTextAtomically(path, text);
 }
 
 void RequireSequence(const std::string& pattern, const std::string& why) {
@@ -116,8 +147,22 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
   }
   const std::string rig = F + "/calib/rig.json", probe = F + "/calib/probe.json";
   if (do_cap) {
+    std::string raw = F + "/raw/{sensor}.####.exr";
+    if (cap->Optional<bool>("replay", false)) {
+      // The raw frames played back through the recorder (the path a camera's frames take), into
+      // recorded/, which the merge then reads.
+      const fs::path replay_rig = folder / ".vbl-run" / "replay_rig.json";
+      WriteReplayRig(folder, replay_rig);
+      ShotStep rec{"record", "capture", "replay the raw frames through the recorder", {}, {}, {}};
+      rec.args = {"record", "--rig", replay_rig.string(), "--out", F + "/recorded", "--full-speed"};
+      rec.inputs = FilesUnder(folder / "raw");
+      rec.inputs.push_back(replay_rig.string());
+      rec.outputs = {F + "/recorded/record.json"};
+      plan.steps.insert(plan.steps.begin(), rec);
+      raw = F + "/recorded/{sensor}.####.exr";
+    }
     ShotStep s{"capture", "capture", "merge the raw sensor frames to HDR", {}, {}, {}};
-    s.args = frame_args({"merge", "--rig", rig, "--raw", F + "/raw/{sensor}.####.exr", "--output", F + "/hdr/probe.####.exr"});
+    s.args = frame_args({"merge", "--rig", rig, "--raw", raw, "--output", F + "/hdr/probe.####.exr"});
     for (const auto& a : ExtraArgs(*cap)) s.args.push_back(a);
     if (!do_cal && !fs::exists(rig)) Fail("{}: missing (the calibrate step is off)", rig);
     if (FilesUnder(folder / "raw").empty()) Fail("{}/raw: no raw sensor frames (needed by the capture step)", F);
@@ -276,7 +321,7 @@ struct Phase {
 std::vector<Phase> SlurmPhases(const ShotPlan& plan) {
   std::vector<Phase> phases;
   for (const ShotStep& s : plan.steps) {
-    const bool global = s.name == "calibrate" || s.name == "color";
+    const bool global = s.name == "record" || s.name == "calibrate" || s.name == "color";
     if (global || phases.empty() || !phases.back().per_frame) {
       phases.push_back({s.name, s.name, !global});
     } else {

@@ -6,7 +6,7 @@
 //                                 checkerboard,ball}/, plate/plate.####.exr
 //    "frames": "1-60",            optional; default every frame on disk
 //    "calibrate": {"yaw_deg": 90, "pitch_deg": 0, "args": [...]},
-//    "capture":   {"args": [...]},
+//    "capture":   {"replay": false, "args": [...]},
 //    "preprocess": {"args": [...]},
 //    "color":     {"camera": "truth/calib/plate_camera.json", "loss": "cauchy", "args": [...]},
 //    "render":    {"scene": "scene.json" (else a grey sphere on the shot's ground),
