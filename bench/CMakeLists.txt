@@ -8,3 +8,4 @@ vbl_add_tool(bench_preprocess SOURCES preprocess.cc
 vbl_add_tool(bench_calibrate SOURCES calibrate.cc DEPS vbl_bench_common vbl_calibrate vbl_fixtures)
 vbl_add_tool(bench_render SOURCES render.cc DEPS vbl_bench_common vbl_render vbl_fixtures)
 vbl_add_tool(bench_pipeline SOURCES pipeline.cc DEPS vbl_bench_common vbl_core)
+vbl_add_tool(bench_capture_merge SOURCES capture_merge.cc DEPS vbl_bench_common vbl_capture vbl_fixtures opencv_core opencv_imgproc opencv_photo)

@@ -12,23 +12,7 @@
 namespace vbl::capture {
 namespace {
 
-RigCalibration TrueRig(const fixtures::Fixture& f) {
-  RigCalibration rig;
-  rig.cfa = f.params().probe.cfa;
-  for (int k = 0; k < f.rig().sensor_count(); ++k) {
-    const auto& s = f.params().sensors[k];
-    SensorCalibration c;
-    c.id = "sensor" + std::to_string(k);
-    c.black_level_dn = s.black_dn;
-    c.gain_dn_per_e = s.gain_dn_per_e;
-    c.read_noise_e = s.read_noise_e;
-    c.saturation_dn = f.rig().SaturationDn(k);
-    c.exposure_ratio = s.exposure_s * s.nd / (f.params().sensors[0].exposure_s * f.params().sensors[0].nd);
-    c.homography_to_reference = f.rig().SensorToReference(k);
-    rig.sensors.push_back(c);
-  }
-  return rig;
-}
+RigCalibration TrueRig(const fixtures::Fixture& f) { return fixtures::TrueRigCalibration(f); }
 
 // Relative bias below 1% wherever the scene is smooth (the demosaic's own blur aside) and some
 // sensor exposes it well; pixels clipped in every sensor get the largest estimate, never Inf.

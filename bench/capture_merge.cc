@@ -1,0 +1,159 @@
+// bench/capture_merge: the multi-sensor HDR merge — time per frame beside its error against the
+// fixture's true radiance — side by side with what a user would otherwise run: OpenCV's
+// MergeDebevec and MergeRobertson, fed each sensor demosaiced (cv::cvtColor), registered to the
+// reference sensor (cv::warpPerspective with the true homographies) and quantised to 8 bits (the
+// only depth they accept), with the linear response they should find and the true exposure times.
+// OpenCV's output is in arbitrary units: it is scaled to the truth by least squares first (the
+// most favourable reading); vbl's is compared as it is, in reference electrons.
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
+#include <tbb/global_control.h>
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+
+#include "bench/common/bench_report.h"
+#include "capture/hdr_merge.h"
+#include "fixtures/fixture.h"
+
+using namespace vbl;
+
+namespace {
+
+struct Error {
+  double rel_rmse = 0, bias = 0, scale = 1;
+  int pixels = 0;
+};
+
+// Over pixel-channels where the truth is smooth (no edge within 2 px), above the noise floor and
+// below the sun; `fit_scale` first scales the estimate to the truth by least squares.
+Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
+  const int w = truth.width(), h = truth.height();
+  std::vector<std::pair<double, double>> v;
+  for (int y = 3; y < h - 3; y += 2)
+    for (int x = 3; x < w - 3; x += 2)
+      for (int c = 0; c < 3; ++c) {
+        const double e = truth(x, y, c);
+        double lo = e, hi = e;
+        for (int dy = -2; dy <= 2; ++dy)
+          for (int dx = -2; dx <= 2; ++dx) {
+            lo = std::min(lo, double(truth(x + dx, y + dy, c)));
+            hi = std::max(hi, double(truth(x + dx, y + dy, c)));
+          }
+        if (hi > 1.02 * lo || e < 50 || e > 1e6) continue;
+        v.push_back({est(x, y, c), e});
+      }
+  Error r;
+  double st = 0, ss = 0;
+  for (auto& [a, b] : v) st += a / b, ss += (a / b) * (a / b);
+  if (fit_scale && ss > 0) r.scale = st / ss;  // minimises sum (s a / b - 1)^2
+  double sq = 0, bias = 0;
+  for (auto& [a, b] : v) {
+    const double rel = r.scale * a / b - 1;
+    sq += rel * rel;
+    bias += rel;
+  }
+  r.pixels = int(v.size());
+  if (!v.empty()) r.rel_rmse = std::sqrt(sq / v.size()), r.bias = bias / v.size();
+  return r;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"capture merge: time and error of vbl's merge beside OpenCV MergeDebevec / MergeRobertson"};
+  int threads = 2, repeats = 3;
+  std::string preset = "demo";
+  app.add_option("--threads", threads)->capture_default_str();
+  app.add_option("--repeats", repeats, "best of N for timings")->capture_default_str();
+  app.add_option("--preset", preset, "fixture preset (tiny: a smoke test)")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  cv::setNumThreads(threads);
+
+  const fixtures::Fixture fx(fixtures::FromJson(fixtures::PresetJson(preset), "bench"));
+  const RigCalibration rig = fixtures::TrueRigCalibration(fx);
+  const int n = int(rig.sensors.size());
+  std::vector<ImageU32> raws;
+  for (int k = 0; k < n; ++k) raws.push_back(fx.SensorFrame(k, 0));
+  std::vector<const ImageU32*> ptrs;
+  for (const auto& r : raws) ptrs.push_back(&r);
+  // The truth in the merge's units: camera-native channel c = K t0 (resp_c . rgb).
+  const ImageF radiance = fx.rig().SensorRadiance(0, fx.rig().BallAt(0), fx.TruthEnv(0).view());
+  const auto& resp = fx.params().probe.cfa_response;
+  const double k0 = fx.params().probe.photons_per_unit * fx.params().sensors[0].exposure_s;
+  ImageF truth(radiance.width(), radiance.height(), 3);
+  for (int y = 0; y < truth.height(); ++y)
+    for (int x = 0; x < truth.width(); ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float* t = radiance.view().Pixel(x, y);
+        truth(x, y, c) = float(k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]));
+      }
+  const nlohmann::json params = {{"preset", preset}, {"sensors", n},
+                                 {"size", fmt::format("{}x{}", raws[0].width(), raws[0].height())}, {"threads", threads}};
+  bench::Report report("capture_merge");
+
+  ImageF hdr;
+  const double vbl_s = bench::BestSeconds(repeats, [&] { hdr = capture::MergeHdr(rig, ptrs, nullptr); });
+  const Error ev = Compare(hdr, truth, false);
+  report.Add("vbl-merge", false, params, vbl_s,
+             {{"ms_per_frame", 1e3 * vbl_s}, {"rel_rmse", ev.rel_rmse}, {"bias", ev.bias}, {"pixels", ev.pixels}});
+
+  // OpenCV: each sensor demosaiced, warped to the reference, quantised to 8 bits.
+  const int code = rig.cfa == "RGGB" ? cv::COLOR_BayerRG2RGB : rig.cfa == "BGGR" ? cv::COLOR_BayerBG2RGB
+                   : rig.cfa == "GRBG"                        ? cv::COLOR_BayerGR2RGB
+                                                              : cv::COLOR_BayerGB2RGB;
+  std::vector<cv::Mat> images;
+  std::vector<float> times;
+  const double prep_s = bench::BestSeconds(1, [&] {
+    images.clear();
+    times.clear();
+    for (int k = 0; k < n; ++k) {
+      const SensorCalibration& s = rig.sensors[std::size_t(k)];
+      const ImageU32& r = raws[std::size_t(k)];
+      cv::Mat bayer(r.height(), r.width(), CV_8U);
+      for (int y = 0; y < r.height(); ++y)
+        for (int x = 0; x < r.width(); ++x) {
+          const double v = (double(r(x, y, 0)) - s.black_level_dn) / (s.saturation_dn - s.black_level_dn) * 255.0;
+          bayer.at<std::uint8_t>(y, x) = cv::saturate_cast<std::uint8_t>(v);
+        }
+      cv::Mat rgb, reg;
+      cv::cvtColor(bayer, rgb, code);
+      cv::Mat hm(3, 3, CV_64F);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) hm.at<double>(i, j) = s.homography_to_reference.m[i][j];
+      cv::warpPerspective(rgb, reg, hm, rgb.size(), cv::INTER_LINEAR);
+      images.push_back(reg);
+      times.push_back(float(fx.params().sensors[k].exposure_s * fx.params().sensors[k].nd));
+    }
+  });
+  cv::Mat linear(256, 1, CV_32FC3);
+  for (int i = 0; i < 256; ++i) linear.at<cv::Vec3f>(i) = cv::Vec3f(float(std::max(i, 1)), float(std::max(i, 1)), float(std::max(i, 1)));
+  auto to_image = [&](const cv::Mat& m) {
+    ImageF out(m.cols, m.rows, 3);
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x) {
+        const cv::Vec3f p = m.at<cv::Vec3f>(y, x);
+        for (int c = 0; c < 3; ++c) out(x, y, c) = p[c];
+      }
+    return out;
+  };
+  for (const char* method : {"cv-merge-debevec", "cv-merge-robertson"}) {
+    cv::Mat out;
+    const double s = bench::BestSeconds(repeats, [&] {
+      if (std::string(method) == "cv-merge-debevec") {
+        cv::createMergeDebevec()->process(images, out, times, linear);
+      } else {
+        cv::createMergeRobertson()->process(images, out, times, linear);
+      }
+    });
+    const Error e = Compare(to_image(out), truth, true);
+    report.Add(method, true, params, s + prep_s,
+               {{"ms_per_frame", 1e3 * (s + prep_s)}, {"merge_ms", 1e3 * s}, {"rel_rmse", e.rel_rmse}, {"bias", e.bias},
+                {"fitted_scale", e.scale}, {"pixels", e.pixels}});
+  }
+  report.Finish();
+  return 0;
+}
