@@ -8,6 +8,7 @@
 #include <mutex>
 #include <thread>
 
+#include "capture/v4l2_camera.h"
 #include "core/error.h"
 #include "core/exr_read.h"
 #include "core/sequence.h"
@@ -241,6 +242,41 @@ class AravisSource : public FrameSource {
   std::uint64_t filled_ = 0;
 };
 
+// ---- V4L2 ----
+
+class V4l2Source : public FrameSource {
+ public:
+  V4l2Source(const std::string& path, const SensorAcquisition& q, int sensor) : sensor_(sensor) {
+    V4l2Request r;
+    r.width = q.roi[2];
+    r.height = q.roi[3];
+    if (q.pixel_format.size() == 4) {
+      r.fourcc = std::uint32_t(q.pixel_format[0]) | (std::uint32_t(q.pixel_format[1]) << 8) |
+                 (std::uint32_t(q.pixel_format[2]) << 16) | (std::uint32_t(q.pixel_format[3]) << 24);
+    }
+    camera_ = std::make_unique<V4l2Camera>(SystemV4l2Ops(), path, r);
+    description_ = "v4l2:" + path;
+  }
+  void Start() override { camera_->Start(); }
+  bool Next(SensorFrame* out, int timeout_ms) override {
+    V4l2Frame f;
+    if (!camera_->Next(&f, timeout_ms)) return false;
+    out->sensor = sensor_;
+    out->frame_id = f.sequence;
+    out->timestamp_ns = f.timestamp_ns;
+    out->complete = f.complete;
+    out->pixels = std::move(f.pixels);
+    return true;
+  }
+  void Stop() override { camera_->Stop(); }
+  std::string description() const override { return description_; }
+
+ private:
+  int sensor_;
+  std::unique_ptr<V4l2Camera> camera_;
+  std::string description_;
+};
+
 }  // namespace
 
 void SetFakeCameraFill(FakeCameraFill fill) {
@@ -259,7 +295,11 @@ std::unique_ptr<FrameSource> OpenSource(const RigCalibration& rig, int k, bool r
   if (src.rfind("replay:", 0) == 0) return OpenReplaySource(src.substr(7), k, rig.fps, real_time);
   if (src.rfind("aravis:", 0) == 0) return std::make_unique<AravisSource>(src.substr(7), s.acquisition, k, rig.fps);
   if (src.rfind("v4l2:", 0) == 0) {
-    Fail("sensor {} ({}): {}: V4L2 recording is not built yet (issue 4); record through aravis: or replay:", k, s.id, src);
+    try {
+      return std::make_unique<V4l2Source>(src.substr(5), s.acquisition, k);
+    } catch (const Error& e) {
+      Fail("sensor {} ({}): {}", k, s.id, e.what());
+    }
   }
   Fail("sensor {} ({}): unknown source '{}'", k, s.id, src);
 }

@@ -1,0 +1,83 @@
+// A V4L2 (UVC) capture device: format negotiation, mmap streaming with a ring of buffers
+// (QBUF / DQBUF), and conversion through libv4lconvert of whatever the camera sends (YUYV,
+// MJPEG, ...) to RGB24 — or, for raw formats the merge can use (GREY, Y16, 8/16-bit Bayer), the
+// samples as they are. Every system call goes through V4l2Ops, so tests stand in for a device
+// (this machine has none) and libv4lconvert talks to the same stand-in.
+#pragma once
+
+#include <sys/types.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/image.h"
+
+struct v4lconvert_data;  // libv4lconvert's converter (global namespace)
+
+namespace vbl::capture {
+
+class V4l2Ops {
+ public:
+  virtual ~V4l2Ops() = default;
+  virtual int Open(const std::string& path) = 0;  // fd, or -1 with errno set
+  virtual void Close(int fd) = 0;
+  virtual int Ioctl(int fd, unsigned long request, void* arg) = 0;  // -1 with errno set
+  virtual void* Mmap(std::size_t length, int fd, off_t offset) = 0;  // nullptr on failure
+  virtual void Munmap(void* address, std::size_t length) = 0;
+  virtual int Poll(int fd, int timeout_ms) = 0;  // > 0: a buffer is ready
+};
+
+// The real system calls.
+std::shared_ptr<V4l2Ops> SystemV4l2Ops();
+
+struct V4l2Request {
+  int width = 0, height = 0;  // 0: the device's current size
+  std::uint32_t fourcc = 0;   // 0: the device's current format
+  int buffers = 4;
+};
+
+struct V4l2Frame {
+  ImageU32 pixels;            // 1 channel (raw formats) or 3 (converted RGB)
+  std::uint32_t sequence = 0;
+  std::uint64_t timestamp_ns = 0;
+  bool complete = true;       // V4L2_BUF_FLAG_ERROR clear
+};
+
+class V4l2Camera {
+ public:
+  V4l2Camera(std::shared_ptr<V4l2Ops> ops, const std::string& path, const V4l2Request& request);
+  ~V4l2Camera();
+  V4l2Camera(const V4l2Camera&) = delete;
+  V4l2Camera& operator=(const V4l2Camera&) = delete;
+
+  void Start();
+  // The next frame within timeout_ms; false on a timeout.
+  bool Next(V4l2Frame* frame, int timeout_ms);
+  void Stop();
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  std::uint32_t fourcc() const { return fourcc_; }
+  bool converted() const { return convert_; }  // through libv4lconvert to RGB24
+  int buffer_count() const { return int(buffers_.size()); }
+  static std::string FourccName(std::uint32_t fourcc);
+
+ private:
+  std::shared_ptr<V4l2Ops> ops_;
+  std::string path_;
+  int fd_ = -1;
+  int width_ = 0, height_ = 0;
+  std::uint32_t fourcc_ = 0, bytes_per_line_ = 0, image_size_ = 0;
+  bool convert_ = false, streaming_ = false;
+  struct Buffer {
+    void* start = nullptr;
+    std::size_t length = 0;
+  };
+  std::vector<Buffer> buffers_;
+  ::v4lconvert_data* converter_ = nullptr;
+  std::vector<std::uint8_t> rgb_;
+};
+
+}  // namespace vbl::capture
