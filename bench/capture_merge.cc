@@ -1,10 +1,13 @@
-// bench/capture_merge: the multi-sensor HDR merge — time per frame beside its error against the
-// fixture's true radiance — side by side with what a user would otherwise run: OpenCV's
+// bench/capture_merge: the multi-sensor HDR merge — frames/s beside its error against the
+// fixture's true radiance, at the camera preset's 2336x1752 x 4 sensors — side by side with what a
+// user would otherwise run: OpenCV's
 // MergeDebevec and MergeRobertson, fed each sensor demosaiced (cv::cvtColor), registered to the
 // reference sensor (cv::warpPerspective with the true homographies) and quantised to 8 bits (the
 // only depth they accept), with the linear response they should find and the true exposure times.
 // OpenCV's output is in arbitrary units: it is scaled to the truth by least squares first (the
-// most favourable reading); vbl's is compared as it is, in reference electrons.
+// most favourable reading); vbl's is compared as it is, in reference electrons. Also: the peak
+// memory of the process, and `vbl-record`: the recorder's throughput (replay -> lossless EXR) in
+// MB/s of raw pixels against the rig's raw rate.
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,10 +17,18 @@
 #include <CLI/CLI.hpp>
 #include <cmath>
 
+#include <sys/resource.h>
+
+#include <chrono>
+#include <filesystem>
+
 #include "bench/common/bench_report.h"
 #include "capture/hdr_merge.h"
+#include "capture/recorder.h"
+#include "core/exr_write.h"
 #include "fixtures/fixture.h"
 
+namespace fs = std::filesystem;
 using namespace vbl;
 
 namespace {
@@ -65,7 +76,7 @@ Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
 int main(int argc, char** argv) {
   CLI::App app{"capture merge: time and error of vbl's merge beside OpenCV MergeDebevec / MergeRobertson"};
   int threads = 2, repeats = 3;
-  std::string preset = "demo";
+  std::string preset = "camera", scratch = "out/bench/tmp-capture";
   app.add_option("--threads", threads)->capture_default_str();
   app.add_option("--repeats", repeats, "best of N for timings")->capture_default_str();
   app.add_option("--preset", preset, "fixture preset (tiny: a smoke test)")->capture_default_str();
@@ -91,6 +102,7 @@ int main(int argc, char** argv) {
         const float* t = radiance.view().Pixel(x, y);
         truth(x, y, c) = float(k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]));
       }
+  const double rig_mb_s = double(n) * raws[0].width() * raws[0].height() * 2 * fx.params().fps / 1e6;
   const nlohmann::json params = {{"preset", preset}, {"sensors", n},
                                  {"size", fmt::format("{}x{}", raws[0].width(), raws[0].height())}, {"threads", threads}};
   bench::Report report("capture_merge");
@@ -98,8 +110,9 @@ int main(int argc, char** argv) {
   ImageF hdr;
   const double vbl_s = bench::BestSeconds(repeats, [&] { hdr = capture::MergeHdr(rig, ptrs, nullptr); });
   const Error ev = Compare(hdr, truth, false);
-  report.Add("vbl-merge", false, params, vbl_s,
-             {{"ms_per_frame", 1e3 * vbl_s}, {"rel_rmse", ev.rel_rmse}, {"bias", ev.bias}, {"pixels", ev.pixels}});
+  report.Add("vbl-ml", false, params, vbl_s,
+             {{"fps", 1 / vbl_s}, {"ms_per_frame", 1e3 * vbl_s}, {"rel_rmse", ev.rel_rmse}, {"rel_bias", ev.bias},
+              {"pixels", ev.pixels}, {"target_fps", 30}});
 
   // OpenCV: each sensor demosaiced, warped to the reference, quantised to 8 bits.
   const int code = rig.cfa == "RGGB" ? cv::COLOR_BayerRG2RGB : rig.cfa == "BGGR" ? cv::COLOR_BayerBG2RGB
@@ -140,10 +153,10 @@ int main(int argc, char** argv) {
       }
     return out;
   };
-  for (const char* method : {"cv-merge-debevec", "cv-merge-robertson"}) {
+  for (const char* method : {"opencv-debevec", "opencv-robertson"}) {
     cv::Mat out;
     const double s = bench::BestSeconds(repeats, [&] {
-      if (std::string(method) == "cv-merge-debevec") {
+      if (std::string(method) == "opencv-debevec") {
         cv::createMergeDebevec()->process(images, out, times, linear);
       } else {
         cv::createMergeRobertson()->process(images, out, times, linear);
@@ -151,9 +164,40 @@ int main(int argc, char** argv) {
     });
     const Error e = Compare(to_image(out), truth, true);
     report.Add(method, true, params, s + prep_s,
-               {{"ms_per_frame", 1e3 * (s + prep_s)}, {"merge_ms", 1e3 * s}, {"rel_rmse", e.rel_rmse}, {"bias", e.bias},
-                {"fitted_scale", e.scale}, {"pixels", e.pixels}});
+               {{"fps", 1 / (s + prep_s)}, {"ms_per_frame", 1e3 * (s + prep_s)}, {"merge_ms", 1e3 * s},
+                {"rel_rmse", e.rel_rmse}, {"rel_bias", e.bias}, {"fitted_scale", e.scale}, {"pixels", e.pixels},
+                {"input", "8-bit, demosaiced, registered"}});
   }
+
+  // The recorder: these raw frames replayed (as fast as they read) into lossless EXR.
+  {
+    const int frames = 6;
+    fs::remove_all(scratch);
+    fs::create_directories(scratch + "/raw");
+    RigCalibration replay = rig;
+    for (int k = 0; k < n; ++k) {
+      const std::string id = rig.sensors[std::size_t(k)].id;
+      for (int f = 1; f <= frames; ++f) WriteExrUint(fmt::format("{}/raw/{}.{:04d}.exr", scratch, id, f), raws[std::size_t(k)].view(), {});
+      replay.sensors[std::size_t(k)].acquisition.source = fmt::format("replay:{}/raw/{}.####.exr", scratch, id);
+    }
+    SaveRigCalibration(scratch + "/rig.json", replay);
+    capture::RecordOptions ro;
+    ro.rig = scratch + "/rig.json";
+    ro.out = scratch + "/recorded";
+    ro.real_time = false;
+    ro.status_every_s = 1e9;
+    const auto t0 = std::chrono::steady_clock::now();
+    const capture::RecordResult rr = capture::RunRecord(ro);
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double mb = double(rr.summary.written) * n * raws[0].width() * raws[0].height() * 2 / 1e6;
+    report.Add("vbl-record", false, params, sec,
+               {{"mb_per_s", mb / sec}, {"rig_raw_mb_per_s", rig_mb_s}, {"groups", rr.summary.written},
+                {"dropped", rr.dropped}, {"note", "replay from EXR, so reading is included"}});
+    fs::remove_all(scratch);
+  }
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  fmt::print("peak memory of the benchmark process: {:.0f} MB\n", usage.ru_maxrss / 1024.0);
   report.Finish();
   return 0;
 }

@@ -136,6 +136,10 @@ class AravisSource : public FrameSource {
     g_signal_connect(device, "control-lost", G_CALLBACK(&AravisSource::OnControlLost), this);
     stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &err);
     if (!stream_) Fail("sensor {}: aravis:{}: cannot create the stream: {}", sensor, id, Message(err));
+    if (ARV_IS_GV_STREAM(stream_)) {
+      // A socket buffer of the payload's size: a busy host then loses fewer packets.
+      g_object_set(stream_, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_AUTO, nullptr);
+    }
     const guint payload = arv_camera_get_payload(camera_, &err);
     check("payload");
     for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream_, arv_buffer_new_allocate(payload));

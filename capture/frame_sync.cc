@@ -99,11 +99,24 @@ std::vector<FrameGroup> FrameSync::Release(bool all) {
 std::vector<FrameGroup> FrameSync::Push(SensorFrame frame) {
   const int s = frame.sensor;
   if (s < 0 || s >= sensors_) return {};
-  const std::int64_t u = Unwrap(s, frame.frame_id);
   const std::size_t k = std::size_t(s);
+  // A damaged buffer's id may be garbage (a lost leader packet leaves it 0): it never anchors a
+  // sensor nor moves its count on; it only marks a group already in reach as incomplete.
+  if (!frame.complete && (newest_[k] < 0 || frame.frame_id == 0)) return {};
+  std::int64_t u;
+  if (frame.complete) {
+    u = Unwrap(s, frame.frame_id);
+  } else {
+    const std::uint64_t keep_raw = last_raw_[k];
+    const std::int64_t keep_offset = offset_[k];
+    u = Unwrap(s, frame.frame_id);
+    last_raw_[k] = keep_raw;
+    offset_[k] = keep_offset;
+  }
   if (newest_[k] < 0) first_[k] = u;  // this sensor's first frame: the rig starts on one trigger
   const std::int64_t g = u - first_[k];
   if (g < next_release_) return {};  // too late: its group was already released
+  if (!frame.complete && g > newest_[k] + window_) return {};
   FrameGroup& group = pending_[g];
   if (group.frames.empty()) {
     group.index = g;

@@ -4,7 +4,8 @@
 // sensor's g-th trigger; timestamps must agree within a tolerance. A group is complete when every
 // sensor delivered a complete buffer for it within the tolerance; it is released as soon as
 // every sensor delivered it, or as incomplete once any sensor is `window` groups past it (a
-// frame that never came). Incomplete groups are counted and named, never merged.
+// frame that never came). Incomplete groups are counted and named, never merged. A damaged
+// buffer never anchors a sensor's count nor moves it on (its id may be garbage).
 #pragma once
 
 #include <cstdint>

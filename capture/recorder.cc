@@ -181,6 +181,7 @@ RecordResult RunRecord(const RecordOptions& o) {
           }
           continue;
         }
+        spdlog::debug("sensor {}: frame id {} t {} {}", k, f.frame_id, f.timestamp_ns, f.complete ? "complete" : "incomplete");
         SensorStats& st = stats[std::size_t(k)];
         ++st.frames;
         if (!f.complete) ++st.incomplete;

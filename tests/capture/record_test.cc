@@ -81,6 +81,21 @@ TEST(FrameSync, GroupsAcrossTheWrapAndFlagsWhatIsMissing) {
   EXPECT_FALSE(out[8].complete);
 }
 
+TEST(FrameSync, ADamagedBufferNeverAnchorsOrJumpsTheCount) {
+  FrameSync sync(2, 0, 65535, 4);
+  EXPECT_TRUE(sync.Push(Frame(1, 0, 0, false)).empty());  // first buffer damaged, id unknown: ignored
+  EXPECT_TRUE(sync.Push(Frame(0, 500)).empty());
+  const auto a = sync.Push(Frame(1, 900));  // the anchor comes from the first good buffer
+  ASSERT_EQ(a.size(), 1u);
+  EXPECT_TRUE(a[0].complete);
+  EXPECT_TRUE(sync.Push(Frame(1, 60000, 0, false)).empty());  // a garbage id far ahead: no jump
+  EXPECT_TRUE(sync.Push(Frame(0, 501)).empty());
+  const auto b = sync.Push(Frame(1, 901, 0, false));  // damaged, in reach: marks group 1
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_EQ(b[0].index, 1);
+  EXPECT_FALSE(b[0].complete);
+}
+
 TEST(FrameSync, AStoppedSensorReleasesItsGroups) {
   FrameSync sync(2, 0);
   EXPECT_TRUE(sync.Push(Frame(0, 1)).empty());  // waits for sensor 1
