@@ -25,7 +25,10 @@ Demosaiced Demosaic(const SensorCalibration& s, const std::string& cfa, const Im
   // Per raw pixel: estimate and inverse variance.
   std::vector<float> f(std::size_t(w) * h), iv(std::size_t(w) * h);
   const double clip = s.saturation_dn - 0.5;
-  for (int y = 0; y < h; ++y)
+  // The channel of each of the 2x2 CFA sites, looked up once.
+  int site[4];
+  for (int i = 0; i < 4; ++i) site[i] = CfaIndex(cfa, i & 1, i >> 1);
+  tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {
       const double v = raw(x, y);
       const std::size_t i = std::size_t(y) * w + x;
@@ -39,6 +42,7 @@ Demosaiced Demosaic(const SensorCalibration& s, const std::string& cfa, const Im
       const double var = (std::max(e, 0.0) + s.read_noise_e * s.read_noise_e) / (s.exposure_ratio * s.exposure_ratio);
       iv[i] = float(1.0 / std::max(var, 1e-12));
     }
+  });
   Demosaiced d{ImageF(w, h, 3, 0.0f), ImageF(w, h, 3, 0.0f)};
   static const float kernel[3] = {0.5f, 1.0f, 0.5f};
   tbb::parallel_for(0, h, [&](int y) {
@@ -49,7 +53,7 @@ Demosaiced Demosaic(const SensorCalibration& s, const std::string& cfa, const Im
         for (int i = -1; i <= 1; ++i) {
           const int xx = x + i, yy = y + j;
           if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
-          const int c = CfaIndex(cfa, xx, yy);
+          const int c = site[(yy & 1) * 2 + (xx & 1)];
           const std::size_t k = std::size_t(yy) * w + xx;
           const float kw = kernel[i + 1] * kernel[j + 1];
           if (iv[k] <= 0) {
