@@ -56,6 +56,23 @@ void WriteTextAtomically(const fs::path& target, const std::string& text) {
   });
 }
 
+namespace {
+
+// Whether a writer process still runs: a zombie (killed, not yet reaped — common in containers
+// whose init does not reap) has written its last byte.
+bool ProcessAlive(pid_t pid) {
+  if (kill(pid, 0) != 0 && errno != EPERM) return false;
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return true;  // no /proc: trust kill()
+  const auto close = line.rfind(')');
+  if (close == std::string::npos || close + 2 >= line.size()) return true;
+  const char state = line[close + 2];
+  return state != 'Z' && state != 'X';
+}
+
+}  // namespace
+
 int RemoveStaleTemporaries(const fs::path& folder) {
   int removed = 0;
   std::error_code ec;
@@ -65,7 +82,7 @@ int RemoveStaleTemporaries(const fs::path& folder) {
     if (name.empty() || name[0] != '.' || tag == std::string::npos) continue;
     const pid_t pid = pid_t(std::atoi(name.c_str() + tag + std::strlen(kTmpTag)));
     if (pid <= 0 || pid == getpid()) continue;
-    if (kill(pid, 0) == 0 || errno == EPERM) continue;  // that writer is still alive
+    if (ProcessAlive(pid)) continue;  // that writer is still at work
     std::error_code ignored;
     if (fs::remove(it->path(), ignored)) ++removed;
   }

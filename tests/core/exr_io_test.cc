@@ -262,6 +262,24 @@ TEST(ExrWrite, KilledWriterLeavesNothingHalfWritten) {
   (void)kept_size;
 }
 
+// A killed writer that nobody reaped yet (a zombie: containers whose init does not reap) has
+// written its last byte: its temporary is stale. A live writer's is not.
+TEST(AtomicFile, AZombieWritersTemporaryIsStaleALiveOnesIsNot) {
+  test::ScratchDir dir;
+  const pid_t zombie = fork();
+  if (zombie == 0) _exit(0);
+  usleep(100000);  // it has exited; not waited for, it stays a zombie
+  const auto stale = dir / (".frame.vbl-tmp-" + std::to_string(zombie) + ".exr");
+  const auto live = dir / (".frame.vbl-tmp-" + std::to_string(getppid()) + ".exr");
+  std::ofstream(stale) << "x";
+  std::ofstream(live) << "x";
+  EXPECT_EQ(RemoveStaleTemporaries(dir.path()), 1);
+  EXPECT_FALSE(std::filesystem::exists(stale));
+  EXPECT_TRUE(std::filesystem::exists(live));
+  int status = 0;
+  waitpid(zombie, &status, 0);
+}
+
 TEST(ExrWrite, FailedWriteKeepsTheOldFile) {
   test::ScratchDir dir;
   const ImageF img = RandomImage(8, 8, 3, 1.0f, 9);
