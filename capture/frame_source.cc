@@ -50,6 +50,7 @@ class ReplaySource : public FrameSource {
   }
   void Stop() override {}
   bool ended() const override { return next_ >= frames_.size(); }
+  bool paced_by_reader() const override { return true; }
   std::string description() const override { return "replay:" + pattern_.text(); }
 
  private:

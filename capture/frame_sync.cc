@@ -129,6 +129,15 @@ std::vector<FrameGroup> FrameSync::Push(SensorFrame frame) {
   return Release(false);
 }
 
+std::int64_t FrameSync::Lead(int sensor) const {
+  const std::size_t k = std::size_t(sensor);
+  if (newest_[k] < 0) return 0;
+  std::int64_t slowest = newest_[k];
+  for (int s = 0; s < sensors_; ++s)
+    if (!ended_[std::size_t(s)]) slowest = std::min(slowest, newest_[std::size_t(s)]);
+  return newest_[k] - slowest;
+}
+
 std::vector<FrameGroup> FrameSync::EndOfStream(int sensor) {
   if (sensor >= 0 && sensor < sensors_) ended_[std::size_t(sensor)] = true;
   return Release(false);

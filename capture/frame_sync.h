@@ -45,6 +45,12 @@ class FrameSync {
   // Every group still held, as incomplete where something is missing.
   std::vector<FrameGroup> Flush();
 
+  // How many groups `sensor` is ahead of the slowest sensor still streaming (0 when it is the
+  // slowest or has not started): a source the reader paces (replay) waits while this nears the
+  // window, or its lead alone would release the others' groups as incomplete.
+  std::int64_t Lead(int sensor) const;
+  int window() const { return window_; }
+
   // The unwrapped id of a raw id from `sensor` (exposed for tests).
   std::int64_t Unwrap(int sensor, std::uint64_t raw);
 

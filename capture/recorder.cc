@@ -163,6 +163,16 @@ RecordResult RunRecord(const RecordOptions& o) {
         return;
       }
       while (!stop) {
+        // A replay must not run ahead of the other sensors by a window of groups.
+        while (src.paced_by_reader() && !stop) {
+          std::int64_t lead;
+          {
+            const std::lock_guard<std::mutex> lock(sync_mutex);
+            lead = sync.Lead(k);
+          }
+          if (lead < sync.window() - 1) break;
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
         SensorFrame f;
         if (!src.Next(&f, 200)) {
           if (src.lost()) {

@@ -96,6 +96,18 @@ TEST(FrameSync, ADamagedBufferNeverAnchorsOrJumpsTheCount) {
   EXPECT_FALSE(b[0].complete);
 }
 
+TEST(FrameSync, LeadIsCountedFromTheSlowestStreamingSensor) {
+  FrameSync sync(3, 0, 65535, 8);
+  for (int i = 1; i <= 5; ++i) sync.Push(Frame(0, std::uint64_t(i)));
+  for (int i = 1; i <= 2; ++i) sync.Push(Frame(1, std::uint64_t(i)));
+  sync.Push(Frame(2, 1));
+  EXPECT_EQ(sync.Lead(0), 4);
+  EXPECT_EQ(sync.Lead(1), 1);
+  EXPECT_EQ(sync.Lead(2), 0);
+  sync.EndOfStream(2);  // a finished sensor no longer holds the others back
+  EXPECT_EQ(sync.Lead(0), 3);
+}
+
 TEST(FrameSync, AStoppedSensorReleasesItsGroups) {
   FrameSync sync(2, 0);
   EXPECT_TRUE(sync.Push(Frame(0, 1)).empty());  // waits for sensor 1
@@ -109,9 +121,9 @@ struct ReplayRig {
   test::ScratchDir dir;
   std::string rig_path;
   int sensors = 0;
-  ReplayRig() {
+  explicit ReplayRig(int frames = 4) {
     nlohmann::json j = fixtures::PresetJson("tiny");
-    fixtures::ApplySetting(j, "frames=4");
+    fixtures::ApplySetting(j, "frames=" + std::to_string(frames));
     fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
     RigCalibration rig = LoadRigCalibration(dir / "shot/truth/calib/rig.json");
     sensors = int(rig.sensors.size());
@@ -140,6 +152,19 @@ TEST(Record, ReplayWritesEveryGroupLosslessly) {
       EXPECT_EQ(a.uint_pixels.pixels(), b.uint_pixels.pixels()) << name;
     }
   EXPECT_TRUE(std::filesystem::exists(r.dir / "raw/record.json"));
+}
+
+// More frames than the grouping window, read as fast as they go: the readers are paced to each
+// other, so no sensor's lead releases the others' groups as incomplete.
+TEST(Record, AFullSpeedReplayLongerThanTheWindowStaysInStep) {
+  ReplayRig r(24);
+  RecordOptions o;
+  o.rig = r.rig_path;
+  o.out = r.dir / "raw";
+  o.real_time = false;
+  const RecordResult res = RunRecord(o);
+  EXPECT_EQ(res.summary.written, 24);
+  EXPECT_TRUE(res.incomplete.empty()) << res.incomplete.front().second;
 }
 
 TEST(Record, AQueueOfOneDropsAndCountsWhatItCannotHold) {
