@@ -163,14 +163,16 @@ RecordResult RunRecord(const RecordOptions& o) {
         return;
       }
       while (!stop) {
-        // A replay must not run ahead of the other sensors by a window of groups.
+        // A replay must not run ahead of the other sensors by a window of groups, nor of the
+        // writers (it is not a camera: waiting loses nothing).
         while (src.paced_by_reader() && !stop) {
           std::int64_t lead;
           {
             const std::lock_guard<std::mutex> lock(sync_mutex);
             lead = sync.Lead(k);
           }
-          if (lead < sync.window() - 1) break;
+          const std::size_t cap = std::size_t(std::max(1, o.queue_groups));
+          if (lead < sync.window() - 1 && queue.size() < (cap > 2 ? cap - 2 : 1)) break;
           std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         SensorFrame f;
