@@ -227,13 +227,20 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
     break;
   }
   const SequencePattern env = SequencePattern::Parse((shot / "env/env.####.exr").string());
-  const SequencePattern env_raw = SequencePattern::Parse((shot / "env_nocolor/env.####.exr").string());
   const SequencePattern truth = SequencePattern::Parse((shot / "truth/env.####.exr").string());
   const std::vector<int> env_frames = env.FramesOnDisk();
+  // The maps in env/ are in the plate's colours (the fitted transform applied): compare them with
+  // the truth taken through the true plate transform, so only the probe chain's errors remain.
+  std::optional<ColorTransform> plate_color;
+  if (fs::exists(shot / "truth/calib/color.json")) plate_color = LoadColorTransform((shot / "truth/calib/color.json").string());
   for (int f : env_frames) {
-    const std::string e = fs::exists(env_raw.PathFor(f)) ? env_raw.PathFor(f) : env.PathFor(f);
     if (!fs::exists(truth.PathFor(f))) continue;
-    env_err.push_back({f, ScaledMedianRelError(ReadExr(e).pixels.view(), ReadExr(truth.PathFor(f)).pixels.view()).first});
+    ImageF t = ReadExr(truth.PathFor(f)).pixels;
+    if (plate_color) {
+      for (int y = 0; y < t.height(); ++y)
+        for (int x = 0; x < t.width(); ++x) plate_color->Apply(t.view().Pixel(x, y));
+    }
+    env_err.push_back({f, ScaledMedianRelError(ReadExr(env.PathFor(f)).pixels.view(), t.view()).first});
   }
   if (!centre_err.empty()) {
     double sq = 0;
@@ -244,7 +251,7 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
     std::vector<double> v;
     for (auto& p : env_err) v.push_back(p.second);
     std::sort(v.begin(), v.end());
-    rows.push_back({"preprocess", "lat-long map, median texel error (scale fitted), median frame", 100 * v[v.size() / 2], "%", nan});
+    rows.push_back({"preprocess + color", "lat-long map in plate colours against the truth through the true plate transform: median texel error (scale fitted), median frame", 100 * v[v.size() / 2], "%", nan});
   }
 
   // Images: probe, map and truth, composite at the first, middle and last frame.
@@ -333,7 +340,7 @@ td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left} .ok{
   html += "<h2>Accuracy against the truth</h2>" + table;
   html += "<h2>Per frame</h2><div class=row>";
   html += SvgCurve("tracked ball centre error", centre_err, "px", 0.1);
-  html += SvgCurve("lat-long map: median texel relative error (scale fitted)", env_err, "", std::nullopt);
+  html += SvgCurve("lat-long map (plate colours): median texel relative error, scale fitted", env_err, "", std::nullopt);
   html += "</div><h2>Frames</h2>" + images + sheet + "<h2>Benchmarks</h2>" + bench + "</body></html>\n";
   const std::string path = (fs::path(out) / "report.html").string();
   WriteTextAtomically(path, html);
