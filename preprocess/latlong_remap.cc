@@ -1,11 +1,13 @@
 #include "preprocess/latlong_remap.h"
 
 #include <tbb/blocked_range.h>
+#include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 
 #include "core/envmap.h"
 
@@ -30,16 +32,90 @@ inline void Bilinear3(ImageView<const float> img, float x, float y, float* out) 
   }
 }
 
+// Four floats in one SSE register (GCC vector extension: portable, no intrinsics).
+typedef float Float4 __attribute__((vector_size(16)));
+
+inline Float4 Load4(const float* p) {
+  Float4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
 // The same without clamping, for taps known to be inside the image (the common case: the
-// ball and its taps lie well inside the frame).
-inline void Bilinear3Inside(const float* data, std::ptrdiff_t stride, float x, float y, float* out) {
+// ball and its taps lie well inside the frame). RGB of the four neighbours is read as four
+// 4-wide loads (the fourth lane is the next pixel's red, weighted but never stored): one
+// vector blend instead of twelve scalar ones. The caller guarantees a pixel of margin, so the
+// extra lane stays inside the image.
+inline Float4 Bilinear3Inside(const float* data, std::ptrdiff_t stride, float x, float y) {
   const float fx = x - 0.5f, fy = y - 0.5f;
   const int x0 = int(fx), y0 = int(fy);  // fx, fy > 0 here
   const float tx = fx - float(x0), ty = fy - float(y0);
   const float* p00 = data + std::ptrdiff_t(y0) * stride + 3 * x0;
   const float* p01 = p00 + stride;
-  const float w00 = (1 - tx) * (1 - ty), w10 = tx * (1 - ty), w01 = (1 - tx) * ty, w11 = tx * ty;
-  for (int c = 0; c < 3; ++c) out[c] = w00 * p00[c] + w10 * p00[3 + c] + w01 * p01[c] + w11 * p01[3 + c];
+  const Float4 top = Load4(p00) + tx * (Load4(p00 + 3) - Load4(p00));
+  const Float4 bottom = Load4(p01) + tx * (Load4(p01 + 3) - Load4(p01));
+  return top + ty * (bottom - top);
+}
+
+// A texel's footprint in the probe image: the parallelogram spanned by the mapping across the
+// texel in u and in v. Near the rim it is long and thin, and its sides are nearly parallel: a
+// grid along the sides would put many taps on top of each other. The principal axes of the
+// Jacobian (its singular vectors, scaled by the singular values) span a rectangle of the same
+// area aligned with the footprint's long and short extents, so taps follow the long axis only
+// where the short one is under a pixel.
+struct Footprint {
+  double major[2], minor[2];
+};
+
+Footprint PrincipalAxes(const double (&ju)[2], const double (&jv)[2]) {
+  // J = [ju jv]; J Jt = [[p, q], [q, r]]; its eigenvectors are the axes, its eigenvalues their
+  // squared lengths.
+  const double p = ju[0] * ju[0] + jv[0] * jv[0];
+  const double q = ju[0] * ju[1] + jv[0] * jv[1];
+  const double r = ju[1] * ju[1] + jv[1] * jv[1];
+  const double mean = 0.5 * (p + r), spread = std::hypot(0.5 * (p - r), q);
+  const double l1 = std::sqrt(mean + spread), l2 = std::sqrt(std::max(0.0, mean - spread));
+  const double phi = 0.5 * std::atan2(2 * q, p - r);
+  const double c = std::cos(phi), s = std::sin(phi);
+  return {{l1 * c, l1 * s}, {-l2 * s, l2 * c}};
+}
+
+// Output texels [x0, x1) of one map row, every tap inside the image. A free function of plain
+// arguments: in a lambda reading members through `this`, the compiler must reload the tables'
+// pointers after every store to the output (a float store may alias them), which cost half the
+// time here.
+void ResampleSpanInside(const float* data, std::ptrdiff_t stride, float cx, float cy,
+                        const std::uint32_t* first, const RemapTap* taps, int x0, int x1,
+                        float scale, float* __restrict dst) {
+  for (int x = x0; x < x1; ++x) {
+    const std::uint32_t t0 = first[x], t1 = first[x + 1];
+    Float4 acc;
+    if (t1 == t0 + 1) {  // magnified texel: one bilinear tap of weight 1 (most texels)
+      acc = Bilinear3Inside(data, stride, cx + taps[t0].dx, cy + taps[t0].dy);
+    } else {
+      acc = Float4{0, 0, 0, 0};
+      for (std::uint32_t t = t0; t < t1; ++t) {
+        acc += taps[t].weight * Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
+      }
+    }
+    dst[3 * x] = acc[0] * scale;
+    dst[3 * x + 1] = acc[1] * scale;
+    dst[3 * x + 2] = acc[2] * scale;
+  }
+}
+
+// The same with every tap clamped to the image (a ball near the frame's edge).
+void ResampleSpanClamped(ImageView<const float> probe, float cx, float cy, const std::uint32_t* first,
+                         const RemapTap* taps, int x0, int x1, float scale, float* dst) {
+  for (int x = x0; x < x1; ++x) {
+    float acc[3] = {0, 0, 0};
+    for (std::uint32_t t = first[x]; t < first[x + 1]; ++t) {
+      float rgb[3];
+      Bilinear3(probe, cx + taps[t].dx, cy + taps[t].dy, rgb);
+      for (int c = 0; c < 3; ++c) acc[c] += taps[t].weight * rgb[c];
+    }
+    for (int c = 0; c < 3; ++c) dst[3 * x + c] = acc[c] * scale;
+  }
 }
 
 }  // namespace
@@ -68,12 +144,12 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
     }
     return p;
   };
-  std::vector<std::vector<Tap>> rows(static_cast<std::size_t>(height));
+  std::vector<std::vector<RemapTap>> rows(static_cast<std::size_t>(height));
   std::vector<std::vector<std::uint16_t>> counts(static_cast<std::size_t>(height));
   centre_dx_.resize(std::size_t(width) * height);
   centre_dy_.resize(std::size_t(width) * height);
   tbb::parallel_for(0, height, [&](int y) {
-    std::vector<Tap>& row = rows[std::size_t(y)];
+    std::vector<RemapTap>& row = rows[std::size_t(y)];
     row.reserve(std::size_t(width) * 2);
     for (int x = 0; x < width; ++x) {
       const double u = (x + 0.5) / width, v = (y + 0.5) / height;
@@ -83,24 +159,24 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
       // The texel's footprint in the probe image: the mapping across the texel in u and in v.
       const Point2 ua = offset(u - 0.5 / width, v), ub = offset(u + 0.5 / width, v);
       const Point2 va = offset(u, v - 0.5 / height), vb = offset(u, v + 0.5 / height);
-      const double jx[2] = {ub.x - ua.x, ub.y - ua.y};
-      const double jy[2] = {vb.x - va.x, vb.y - va.y};
-      // A bilinear tap already averages about a pixel: more taps only where the footprint is
-      // wider than 1.5 px, one more per further pixel.
-      const int nx = std::clamp(int(std::ceil(std::hypot(jx[0], jx[1]) - 0.5)), 1, max_taps_per_axis);
-      const int ny = std::clamp(int(std::ceil(std::hypot(jy[0], jy[1]) - 0.5)), 1, max_taps_per_axis);
-      const float w = 1.0f / float(nx * ny);
+      const Footprint f = PrincipalAxes({ub.x - ua.x, ub.y - ua.y}, {vb.x - va.x, vb.y - va.y});
+      // A bilinear tap already averages about a pixel: more taps only along an axis longer
+      // than 1.5 px, one more per further pixel.
+      const double l1 = std::hypot(f.major[0], f.major[1]), l2 = std::hypot(f.minor[0], f.minor[1]);
+      const int n1 = std::clamp(int(std::ceil(l1 - 0.5)), 1, max_taps_per_axis);
+      const int n2 = std::clamp(int(std::ceil(l2 - 0.5)), 1, max_taps_per_axis);
+      const float w = 1.0f / float(n1 * n2);
       // Each tap is itself a tent of one pixel's half-width: spread the taps over the footprint
       // less that, so the filter's support matches the texel instead of overhanging it.
-      const double lx = std::hypot(jx[0], jx[1]), ly = std::hypot(jy[0], jy[1]);
-      const double sx = lx > 1 ? (lx - 1) / lx : 0.0, sy = ly > 1 ? (ly - 1) / ly : 0.0;
-      counts[std::size_t(y)].push_back(std::uint16_t(nx * ny));
-      for (int j = 0; j < ny; ++j) {
-        for (int i = 0; i < nx; ++i) {
-          const double a = sx * ((i + 0.5) / nx - 0.5), b = sy * ((j + 0.5) / ny - 0.5);
-          const Point2 p = (nx == 1 && ny == 1)
-                               ? c
-                               : clamp_inside({c.x + a * jx[0] + b * jy[0], c.y + a * jx[1] + b * jy[1]});
+      const double s1 = l1 > 1 ? (l1 - 1) / l1 : 0.0, s2 = l2 > 1 ? (l2 - 1) / l2 : 0.0;
+      counts[std::size_t(y)].push_back(std::uint16_t(n1 * n2));
+      for (int j = 0; j < n2; ++j) {
+        for (int i = 0; i < n1; ++i) {
+          const double a = s1 * ((i + 0.5) / n1 - 0.5), b = s2 * ((j + 0.5) / n2 - 0.5);
+          const Point2 p =
+              (n1 == 1 && n2 == 1)
+                  ? c
+                  : clamp_inside({c.x + a * f.major[0] + b * f.minor[0], c.y + a * f.major[1] + b * f.minor[1]});
           row.push_back({float(p.x), float(p.y), w});
         }
       }
@@ -123,46 +199,31 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
   }
   first_[texel] = std::uint32_t(taps_.size());
   stats_.mean_taps = double(taps_.size()) / (double(width) * height);
-  for (const Tap& t : taps_) reach_ = std::max(reach_, double(std::hypot(t.dx, t.dy)));
+  for (const RemapTap& t : taps_) reach_ = std::max(reach_, double(std::hypot(t.dx, t.dy)));
   stats_.build_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 void LatLongRemap::Apply(ImageView<const float> probe, double cx, double cy,
                          ImageView<float> out) const {
-  const float fcx = float(cx), fcy = float(cy);
   // Every tap lies within reach_ of the centre: if that disc (plus the bilinear footprint) is
   // inside the image, no tap needs clamping.
   const bool inside = probe.channels() == 3 && cx - reach_ > 2 && cy - reach_ > 2 &&
                       cx + reach_ < probe.width() - 2 && cy + reach_ < probe.height() - 2;
-  const float* data = probe.data();
-  const std::ptrdiff_t stride = probe.row_stride();
-  tbb::parallel_for(tbb::blocked_range<int>(0, height_, 8), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y < rows.end(); ++y) {
-      float* dst = out.Row(y);
-      std::size_t texel = std::size_t(y) * width_;
-      for (int x = 0; x < width_; ++x, ++texel) {
-        const std::uint32_t t0 = first_[texel], t1 = first_[texel + 1];
-        float acc[3] = {0, 0, 0};
-        if (inside && t1 == t0 + 1) {  // magnified texel: one bilinear tap, weight 1
-          Bilinear3Inside(data, stride, fcx + taps_[t0].dx, fcy + taps_[t0].dy, acc);
-        } else {
-          for (std::uint32_t t = t0; t < t1; ++t) {
-            const Tap& tap = taps_[t];
-            float rgb[3];
-            if (inside) {
-              Bilinear3Inside(data, stride, fcx + tap.dx, fcy + tap.dy, rgb);
-            } else {
-              Bilinear3(probe, fcx + tap.dx, fcy + tap.dy, rgb);
-            }
-            acc[0] += tap.weight * rgb[0];
-            acc[1] += tap.weight * rgb[1];
-            acc[2] += tap.weight * rgb[2];
-          }
-        }
-        dst[3 * x] = acc[0] * inv_reflectance_;
-        dst[3 * x + 1] = acc[1] * inv_reflectance_;
-        dst[3 * x + 2] = acc[2] * inv_reflectance_;
+  // Tiles of the map are compact regions of the probe: walking the map tile by tile keeps the
+  // probe pixels a tile reads in cache (a whole row of the map sweeps the ball's full width).
+  constexpr int kTileW = 64, kTileH = 16;
+  tbb::parallel_for(tbb::blocked_range2d<int>(0, height_, kTileH, 0, width_, kTileW),
+                    [&](const tbb::blocked_range2d<int>& tile) {
+    for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
+      const std::size_t row = std::size_t(y) * width_;
+      if (inside) {
+        ResampleSpanInside(probe.data(), probe.row_stride(), float(cx), float(cy), first_.data() + row,
+                           taps_.data(), tile.cols().begin(), tile.cols().end(), inv_reflectance_,
+                           out.Row(y));
+      } else {
+        ResampleSpanClamped(probe, float(cx), float(cy), first_.data() + row, taps_.data(),
+                            tile.cols().begin(), tile.cols().end(), inv_reflectance_, out.Row(y));
       }
     }
   });

@@ -194,7 +194,9 @@ TEST(HiddenRegion, BlursOnlyNearTheHiddenAxis) {
       const double a = AngleFromHiddenAxis(cal, LatLongPixelDirection(x, y, env.width(), env.height()));
       for (int c = 0; c < 3; ++c) {
         ASSERT_TRUE(std::isfinite(env(x, y, c)));
-        if (a > 20.5 * kPi / 180) ASSERT_EQ(env(x, y, c), before(x, y, c)) << x << "," << y;
+        if (a > 20.5 * kPi / 180) {
+          ASSERT_EQ(env(x, y, c), before(x, y, c)) << x << "," << y;
+        }
       }
     }
 }
