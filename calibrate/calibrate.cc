@@ -218,6 +218,7 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
   // Fine: the edge fit (core/ball_finder.h), twice, re-centred on the first answer.
   TrackerOptions t;
   t.search_px = 12;
+  t.edge_model = false;  // a mosaic's luminance carries the CFA across the edge (ball_edge_fit.h)
   BallFit fit = FindBall(lum.view(), guess, t);
   if (fit.found) {
     guess.cx = fit.cx;

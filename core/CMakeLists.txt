@@ -2,7 +2,7 @@ configure_file(version.h.in ${CMAKE_BINARY_DIR}/generated/core/version.h @ONLY)
 
 vbl_add_library(vbl_core
   SOURCES
-    atomic_file.cc ball_finder.cc calibration_files.cc config.cc content_hash.cc cli.cc demo.cc exr_compression.cc exr_metadata.cc
+    atomic_file.cc ball_edge_fit.cc ball_finder.cc calibration_files.cc config.cc content_hash.cc cli.cc demo.cc exr_compression.cc exr_metadata.cc
     exr_read.cc exr_write.cc image_io.cc info.cc log.cc progress.cc sanitize.cc sequence.cc
     demo_report.cc shot_run.cc tool_paths.cc up_to_date.cc
   DEPS

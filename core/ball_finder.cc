@@ -178,6 +178,16 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
                           "the expected one", c.cx, c.cy, c.r);
     return fit;
   }
+  if (o.edge_model && c.r >= o.edge_model_min_radius_px) {
+    const EdgeFit edge = FitBallEdge(probe, c.cx, c.cy, c.r);
+    if (edge.ok) {
+      fit.cx = edge.cx;
+      fit.cy = edge.cy;
+      fit.radius = edge.radius;
+      fit.edge_model = true;
+      fit.rim_ratio = edge.rim_ratio;
+    }
+  }
   fit.found = true;
   return fit;
 }

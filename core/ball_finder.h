@@ -1,6 +1,5 @@
-// Finding the mirror ball in an image, sub-pixel: calibrate (the reference position) and
-// preprocess (stabilisation) use this one estimator, so its small content-dependent bias is the
-// same in both.
+// Finding the mirror ball in an image, sub-pixel: calibrate (the reference position, on a raw
+// mosaic's luminance: rays only) and preprocess (stabilisation, on the merged RGB probe) use it.
 //
 // From the calibrated (or last) circle, `rays` radial profiles of log-luminance are sampled across
 // the expected edge (+-search_px, quarter-pixel steps); each finds its strongest step, then the
@@ -8,12 +7,16 @@
 // reflectance x B just inside). A circle is fitted to those edge points (algebraic fit, then
 // Gauss-Newton on the geometric distance), rejecting points beyond 3 robust sigmas, twice.
 // The ball's reflectance (< 1) makes its rim darker than the background it reflects, which is
-// what gives the edge; a ray without a clear step is left out.
+// what gives the edge; a ray without a clear step is left out. That circle (biased by the rim's
+// content by 0.2-0.4 px) then starts the edge-model fit of core/ball_edge_fit.h on balls where
+// that model holds (radius >= ~260 px), which gives the answer unless it fails (no contrast, too
+// few pixels), when the rays' circle is kept.
 #pragma once
 
 #include <string>
 #include <vector>
 
+#include "core/ball_edge_fit.h"
 #include "core/image.h"
 #include "core/mirror_ball.h"
 
@@ -25,6 +28,8 @@ struct TrackerOptions {
   double min_step = 0.05;     // smallest log-luminance step per pixel that counts as an edge
   double min_fraction = 0.3;  // of rays that must find an edge
   double flat_inside = 0.1;   // largest log-luminance change 1.5-3 px inside a usable edge (0: off)
+  bool edge_model = true;     // refine with the edge model (ball_edge_fit.h) ...
+  double edge_model_min_radius_px = 260;  // ... on balls this large (where it holds)
 };
 
 struct BallFit {
@@ -32,6 +37,8 @@ struct BallFit {
   double cx = 0, cy = 0, radius = 0;
   int edge_points = 0;  // used in the final fit
   double rms_px = 0;    // of their geometric residuals
+  bool edge_model = false;  // the answer is the edge model's
+  double rim_ratio = 0;     // its inside / outside ratio at the rim
   std::string why;      // when not found
 };
 

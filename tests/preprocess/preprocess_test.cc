@@ -10,6 +10,7 @@
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "fixtures/fixture.h"
+#include "core/ball_edge_fit.h"
 #include "core/ball_finder.h"
 #include "preprocess/hidden_region.h"
 #include "preprocess/latlong_error.h"
@@ -148,6 +149,68 @@ TEST(BallTracker, FindsTheVibratingBallSubPixel) {
   }
   const double rms = std::sqrt(ss / 6);
   EXPECT_LT(rms, 0.2) << "centre RMS " << rms;
+}
+
+// The edge model's own oracle: an image drawn from the model itself (outside 1, inside
+// 0.6 + 0.5 sqrt(depth), each pixel integrated 32 x 32) has no content the model lacks, so the
+// fit must land on the circle to a few thousandths of a pixel (what is left is the quadrature
+// of the drawing), from a start 0.8 px away.
+TEST(BallEdgeModel, RecoversACircleDrawnFromTheModel) {
+  const double cx = 300.37, cy = 290.81, r = 270.2;
+  ImageF img(600, 600, 3);
+  const int n = 32;
+  for (int y = 0; y < 600; ++y)
+    for (int x = 0; x < 600; ++x) {
+      const double d0 = std::hypot(x + 0.5 - cx, y + 0.5 - cy);
+      double v = 0;
+      if (std::fabs(d0 - r) > 1.5) {
+        v = d0 > r ? 1.0 : 0.6 + 0.5 * std::sqrt(r - d0);
+      } else {
+        for (int j = 0; j < n; ++j)
+          for (int i = 0; i < n; ++i) {
+            const double d = std::hypot(x + (i + 0.5) / n - cx, y + (j + 0.5) / n - cy);
+            v += d > r ? 1.0 : 0.6 + 0.5 * std::sqrt(r - d);
+          }
+        v /= n * n;
+      }
+      for (int c = 0; c < 3; ++c) img(x, y, c) = float(v);
+    }
+  const EdgeFit fit = FitBallEdge(img.view(), cx + 0.5, cy - 0.6, r + 0.4);
+  ASSERT_TRUE(fit.ok) << fit.why;
+  EXPECT_NEAR(fit.cx, cx, 0.005);
+  EXPECT_NEAR(fit.cy, cy, 0.005);
+  EXPECT_NEAR(fit.radius, r, 0.005);
+  EXPECT_NEAR(fit.rim_ratio, 0.6, 0.01);
+}
+
+// On rendered probes (the rim reflecting the fixture's sky, sun and lights), orthographic and
+// perspective, the hidden direction along the view axis or across it: the edge model is within
+// 0.1 px (centre RMS and radius) where the rays' circle is off by 0.13-0.3 px.
+TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
+  for (const char* setting : {"probe.yaw_deg=90", "probe.yaw_deg=0", "probe.camera=perspective"}) {
+    SCOPED_TRACE(setting);
+    const Fixture f(Params({"frames=3", "probe.width=1024", "probe.height=1024",
+                            "probe.ball_radius_px=440", "env.width=256", "env.height=128",
+                            "probe.vibration_step_px=1.5", "calib.checker_square_px=50", setting}));
+    double ss = 0, rr = 0, ss_rays = 0;
+    for (int t = 0; t < 3; ++t) {
+      const MirrorBall ball = f.rig().BallAt(t);
+      const ImageF probe = f.rig().SensorRadiance(0, ball, f.TruthEnv(t).view());
+      const BallFit fit = FindBall(probe.view(), f.rig().BallAt(-1));
+      ASSERT_TRUE(fit.found && fit.edge_model) << fit.why;
+      ss += std::pow(fit.cx - ball.cx, 2) + std::pow(fit.cy - ball.cy, 2);
+      rr += std::pow(fit.radius - ball.radius, 2);
+      TrackerOptions rays_only;
+      rays_only.edge_model = false;
+      const BallFit rays = FindBall(probe.view(), f.rig().BallAt(-1), rays_only);
+      ss_rays += std::pow(rays.cx - ball.cx, 2) + std::pow(rays.cy - ball.cy, 2);
+    }
+    const double centre = std::sqrt(ss / 3), radius = std::sqrt(rr / 3), centre_rays = std::sqrt(ss_rays / 3);
+    std::printf("%s: centre RMS %.3f px (rays %.3f), radius RMS %.3f px\n", setting, centre, centre_rays, radius);
+    EXPECT_LT(centre, 0.1);
+    EXPECT_LT(radius, 0.1);
+    EXPECT_LT(centre, centre_rays);
+  }
 }
 
 TEST(BallTracker, NoBallIsReportedNotGuessed) {

@@ -1,0 +1,224 @@
+#include "core/ball_edge_fit.h"
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "core/math.h"
+
+namespace vbl {
+namespace {
+
+// What a box pixel sees of a straight edge at signed distance e (positive: the pixel's centre is
+// inside) with unit normal (nx, ny): the fraction outside, the fraction inside, and the integral
+// of sqrt(depth) over the inside part. Projected on the normal, the unit square's area is a
+// trapezoid density of half-widths a >= b (the sum of two uniform densities), so all three are
+// closed-form integrals of a piecewise-linear density.
+struct BoxTerms {
+  double outside, inside, sqrt_depth;
+};
+
+BoxTerms IntegrateBox(double e, double nx, double ny) {
+  const double ax = 0.5 * std::fabs(nx), ay = 0.5 * std::fabs(ny);
+  const double a = std::max(ax, ay), b = std::min(ax, ay);
+  struct Piece {
+    double t0, t1, alpha, beta;  // density alpha + beta t on [t0, t1]
+  };
+  Piece pieces[3];
+  int n = 0;
+  if (b < 1e-9) {
+    pieces[n++] = {-a, a, 0.5 / a, 0};
+  } else {
+    const double k = 0.25 / (a * b);
+    pieces[n++] = {-(a + b), -(a - b), (a + b) * k, k};
+    pieces[n++] = {-(a - b), a - b, 0.5 / a, 0};
+    pieces[n++] = {a - b, a + b, (a + b) * k, -k};
+  }
+  double inside = 0, sq = 0;
+  for (int i = 0; i < n; ++i) {
+    const Piece& p = pieces[i];
+    if (e <= p.t0) break;
+    const double hi = std::min(p.t1, e);
+    inside += p.alpha * (hi - p.t0) + 0.5 * p.beta * (hi * hi - p.t0 * p.t0);
+    // With depth s = e - t the density is (alpha + beta e) - beta s.
+    const double s1 = e - p.t0, s0 = e - hi;
+    const double r1 = std::sqrt(s1), r0 = std::sqrt(s0);
+    const double c = p.alpha + p.beta * e;
+    sq += c * (2.0 / 3.0) * (s1 * r1 - s0 * r0) - p.beta * 0.4 * (s1 * s1 * r1 - s0 * s0 * r0);
+  }
+  inside = std::clamp(inside, 0.0, 1.0);
+  return {1.0 - inside, inside, sq};
+}
+
+struct EdgePixel {
+  double x, y;   // pixel centre
+  double value;  // luminance
+  int sector;
+};
+
+class EdgeProblem {
+ public:
+  EdgeProblem(ImageView<const float> img, double cx, double cy, double r, const EdgeFitOptions& o) {
+    sectors_ = o.sectors > 0 ? o.sectors : std::clamp(int(2 * kPi * r / 24), 16, 128);
+    const double inner = o.inner_px > 0 ? o.inner_px : std::clamp(0.0075 * r, 1.5, 3.5);
+    const double lo = std::max(0.0, r - inner), hi = r + o.outer_px;
+    const int x0 = std::max(0, int(std::floor(cx - hi))), x1 = std::min(img.width() - 1, int(std::ceil(cx + hi)));
+    const int y0 = std::max(0, int(std::floor(cy - hi))), y1 = std::min(img.height() - 1, int(std::ceil(cy + hi)));
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        const double px = x + 0.5, py = y + 0.5;
+        const double d = std::hypot(px - cx, py - cy);
+        if (d < lo || d > hi) continue;
+        const float* p = img.Pixel(x, y);
+        const double v = img.channels() >= 3 ? 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2] : p[0];
+        if (!std::isfinite(v)) continue;
+        const double angle = std::atan2(py - cy, px - cx) + kPi;
+        const int s = std::clamp(int(angle / (2 * kPi) * sectors_), 0, sectors_ - 1);
+        pixels_.push_back({px, py, v, s});
+      }
+    }
+    // Each sector's residuals are relative to its own level, so a bright sector (the sun near
+    // the rim) does not outweigh the rest.
+    std::vector<std::vector<double>> values(static_cast<std::size_t>(sectors_));
+    for (const EdgePixel& p : pixels_) values[std::size_t(p.sector)].push_back(p.value);
+    inv_scale_.assign(std::size_t(sectors_), 0.0);
+    std::vector<double> all;
+    for (auto& v : values) {
+      if (v.empty()) continue;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      all.push_back(v[v.size() / 2]);
+    }
+    std::sort(all.begin(), all.end());
+    const double floor = all.empty() ? 1.0 : std::max(1e-30, 1e-3 * all[all.size() / 2]);
+    for (int s = 0; s < sectors_; ++s) {
+      const auto& v = values[std::size_t(s)];
+      // A sector with too few pixels (the ball runs off the image there) is left out.
+      if (v.size() >= 8) inv_scale_[std::size_t(s)] = 1.0 / std::max(floor, v[v.size() / 2]);
+    }
+    design_.resize(pixels_.size());
+  }
+
+  int pixels() const { return int(pixels_.size()); }
+
+  // Residuals of the geometry g = (cx, cy, r, rho), the per-sector linear unknowns solved.
+  void Residuals(const Eigen::Vector4d& g, Eigen::VectorXd& res) const {
+    const double cx = g(0), cy = g(1), r = g(2), rho = g(3);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels_.size(), 1024),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t i = range.begin(); i < range.end(); ++i) {
+        const EdgePixel& p = pixels_[i];
+        const double dx = p.x - cx, dy = p.y - cy;
+        const double d = std::max(1e-9, std::hypot(dx, dy));
+        const BoxTerms t = IntegrateBox(r - d, dx / d, dy / d);
+        design_[i] = {t.outside + rho * t.inside, t.sqrt_depth};  // the coefficients of o_j, k_j
+      }
+    });
+    std::vector<Eigen::Matrix2d> ata(std::size_t(sectors_), Eigen::Matrix2d::Zero());
+    std::vector<Eigen::Vector2d> atb(std::size_t(sectors_), Eigen::Vector2d::Zero());
+    for (std::size_t i = 0; i < pixels_.size(); ++i) {
+      const std::size_t s = std::size_t(pixels_[i].sector);
+      const double w = inv_scale_[s];
+      const Eigen::Vector2d row(design_[i][0] * w, design_[i][1] * w);
+      ata[s] += row * row.transpose();
+      atb[s] += row * (pixels_[i].value * w);
+    }
+    std::vector<Eigen::Vector2d> theta(static_cast<std::size_t>(sectors_));
+    for (std::size_t s = 0; s < std::size_t(sectors_); ++s) {
+      const double ridge = 1e-12 * (ata[s].trace() + 1e-300);
+      theta[s] = (ata[s] + ridge * Eigen::Matrix2d::Identity()).ldlt().solve(atb[s]);
+    }
+    res.resize(Eigen::Index(pixels_.size()));
+    for (std::size_t i = 0; i < pixels_.size(); ++i) {
+      const std::size_t s = std::size_t(pixels_[i].sector);
+      const double w = inv_scale_[s];
+      res(Eigen::Index(i)) = w * (pixels_[i].value - design_[i][0] * theta[s](0) - design_[i][1] * theta[s](1));
+    }
+  }
+
+ private:
+  int sectors_ = 16;
+  std::vector<EdgePixel> pixels_;
+  std::vector<double> inv_scale_;
+  mutable std::vector<std::array<double, 2>> design_;
+};
+
+}  // namespace
+
+EdgeFit FitBallEdge(ImageView<const float> image, double cx, double cy, double radius,
+                    const EdgeFitOptions& o) {
+  EdgeFit fit;
+  const EdgeProblem problem(image, cx, cy, radius, o);
+  fit.pixels = problem.pixels();
+  if (fit.pixels < 64) {
+    fit.why = fmt::format("only {} pixels around the ball's edge", fit.pixels);
+    return fit;
+  }
+  Eigen::Vector4d g(cx, cy, radius, 0.7);
+  Eigen::VectorXd res, trial, plus;
+  problem.Residuals(g, res);
+  double cost = res.squaredNorm();
+  // Finite-difference steps: a hundredth of a pixel, and of the rim ratio.
+  const Eigen::Vector4d h(0.01, 0.01, 0.01, 0.01);
+  double lambda = 1e-3;
+  for (int it = 0; it < o.iterations; ++it) {
+    // Forward differences: the model is smooth in all four unknowns (exact box integrals).
+    Eigen::MatrixXd jac(res.size(), 4);
+    for (int k = 0; k < 4; ++k) {
+      Eigen::Vector4d gp = g;
+      gp(k) += h(k);
+      problem.Residuals(gp, plus);
+      jac.col(k) = (plus - res) / h(k);
+    }
+    const Eigen::Matrix4d jtj = jac.transpose() * jac;
+    const Eigen::Vector4d jtr = jac.transpose() * res;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(jtj);
+    if (!(eig.eigenvalues()(0) > 1e-12 * eig.eigenvalues()(3))) {
+      fit.why = fmt::format("the edge does not fix the circle (condition number {:.2g})",
+                            eig.eigenvalues()(3) / std::max(eig.eigenvalues()(0), 1e-300));
+      return fit;
+    }
+    bool improved = false;
+    Eigen::Vector4d step = Eigen::Vector4d::Zero();
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+      Eigen::Matrix4d a = jtj;
+      a.diagonal() *= 1 + lambda;
+      step = a.ldlt().solve(-jtr);
+      const Eigen::Vector4d next = g + step;
+      if (!(next(2) > 0 && next(3) > 0 && next(3) < 4)) {
+        lambda *= 10;
+        continue;
+      }
+      problem.Residuals(next, trial);
+      const double c = trial.squaredNorm();
+      if (c < cost) {
+        g = next;
+        res.swap(trial);
+        cost = c;
+        lambda = std::max(1e-7, lambda * 0.3);
+        improved = true;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved || step.head<3>().norm() < 1e-3) break;
+  }
+  fit.cx = g(0);
+  fit.cy = g(1);
+  fit.radius = g(2);
+  fit.rim_ratio = g(3);
+  fit.rms = std::sqrt(cost / double(res.size()));
+  if (std::hypot(fit.cx - cx, fit.cy - cy) > 2 || std::fabs(fit.radius - radius) > 2) {
+    fit.why = fmt::format("the edge model moved the circle by more than 2 px (centre {:.2f}, {:.2f}, "
+                          "radius {:.2f})", fit.cx, fit.cy, fit.radius);
+    return fit;
+  }
+  fit.ok = true;
+  return fit;
+}
+
+}  // namespace vbl

@@ -1,0 +1,61 @@
+// The ball's silhouette to a few hundredths of a pixel: a model of the pixels across the edge,
+// fitted to the image (the last stage of core/ball_finder.h).
+//
+// Why a model: a pixel on the edge is the area-weighted mix of the background outside and the
+// reflection just inside, and the reflection's last pixel crowds the whole neighbourhood of the
+// hidden direction (0 to ~5 degrees for a 500 px ball). Any threshold on the profile (half-way
+// in log or in linear light) therefore moves with the content, by 0.2 to 0.4 px; the model
+// instead says what the content does there.
+//
+// The model, per angular sector j of the annulus r - inner .. r + outer around the circle:
+//   outside (distance s past the edge):  o_j
+//   inside  (depth s within the ball):   rho * o_j + k_j * sqrt(s)
+// At the rim the mirror reflects the grazing ray, i.e. what the camera sees just past the ball,
+// so the inside starts at rho times the outside (rho: the ball's reflectance at grazing angles,
+// one unknown for the whole ball); the reflected direction moves away from the hidden one as
+// sqrt(depth), so the content changes first as sqrt(s). Each pixel is the box integral of that
+// over its area (exact, for a straight edge across the pixel).
+//
+// Where it holds: the rim's last pixel spans 2 sqrt(2 / r) radians from the hidden direction;
+// under ~10 degrees (r >= ~260 px) the content there is near its limit and the model wins
+// (0.13-0.23 px -> 0.03-0.06 px on the fixtures); on a 100 px ball the last pixel spans 16
+// degrees, the content outgrows the model and it does worse than the rays (0.29 vs 0.09 px), so
+// FindBall uses it from that radius up. It fits demosaiced (or single-channel) images; a raw
+// mosaic's luminance carries the CFA's pattern across the edge, which it does not model.
+//
+// Given the geometry (cx, cy, r) and rho, the o_j and k_j are linear (solved per sector); the
+// four nonlinear unknowns are fitted by Levenberg-Marquardt on the sector-normalised residuals.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/image.h"
+
+namespace vbl {
+
+struct EdgeFitOptions {
+  // The annulus fitted: inner_px inside the circle (0: as deep as the reflection's first ~14
+  // degrees from the hidden direction, 0.0075 r, between 1.5 and 3.5 px: deeper, the content
+  // outgrows the model) ...
+  double inner_px = 0;
+  double outer_px = 2.5;   // ... to outer_px outside it
+  int sectors = 0;         // 0: one per ~24 px of circumference, 16 to 128
+  int iterations = 12;
+};
+
+struct EdgeFit {
+  bool ok = false;
+  double cx = 0, cy = 0, radius = 0;
+  double rim_ratio = 0;  // rho: inside / outside at the rim
+  double rms = 0;        // of the sector-normalised residuals
+  int pixels = 0;
+  std::string why;  // when !ok
+};
+
+// Refines the circle (cx, cy, radius), which should be within about a pixel; `image` is RGB
+// (Rec. 709 luminance is fitted) or single-channel.
+EdgeFit FitBallEdge(ImageView<const float> image, double cx, double cy, double radius,
+                    const EdgeFitOptions& options = {});
+
+}  // namespace vbl
