@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 
 #include "calibrate/color_cost.h"
 #include "core/envmap.h"
@@ -128,12 +129,17 @@ ColorTransform FitColor(const std::vector<Correspondence>& all, const ColorFitOp
   double m[9], offset[3] = {0, 0, 0}, exponent[3] = {1, 1, 1};
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) m[3 * i + j] = start.matrix.m[i][j];
-  ceres::Problem problem;
+  // One loss shared by every residual block (the problem does not own it): 100k allocations
+  // less.
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
   const double scale = o.loss_scale * mean_plate;
+  std::unique_ptr<ceres::LossFunction> shared_loss;
+  if (o.loss == RobustLoss::kHuber) shared_loss = std::make_unique<ceres::HuberLoss>(scale);
+  if (o.loss == RobustLoss::kCauchy) shared_loss = std::make_unique<ceres::CauchyLoss>(scale);
+  ceres::LossFunction* loss = shared_loss.get();
   for (const auto& c : fit) {
-    ceres::LossFunction* loss = nullptr;
-    if (o.loss == RobustLoss::kHuber) loss = new ceres::HuberLoss(scale);
-    if (o.loss == RobustLoss::kCauchy) loss = new ceres::CauchyLoss(scale);
     if (o.fit_offset || o.fit_exponent) {
       problem.AddResidualBlock(ColorResidual::Create(c.probe, c.plate), loss, m, offset, exponent);
     } else {
