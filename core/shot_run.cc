@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <set>
 
@@ -69,7 +71,9 @@ bool Section(ConfigNode& root, const std::string& key, std::optional<ConfigNode>
 
 // A rig whose sensors replay <folder>/raw/<sensor>.####.exr (sensor ids from the files there),
 // written only when its content changes (so the record step's record stays valid).
-void WriteReplayRig(const fs::path& folder, const fs::path& path) {
+// The rig file that replays the shot's raw frames through the recorder: one replay: sensor per
+// sequence in raw/.
+std::string ReplayRigText(const fs::path& folder) {
   std::set<std::string> ids;
   if (fs::is_directory(folder / "raw")) {
     for (const auto& e : fs::directory_iterator(folder / "raw")) {
@@ -86,12 +90,16 @@ void WriteReplayRig(const fs::path& folder, const fs::path& path) {
   for (const auto& id : ids) {
     sensors.push_back({{"id", id}, {"acquisition", {{"source", "replay:" + (folder / "raw" / (id + ".####.exr")).string()}}}});
   }
-  const std::string text = nlohmann::json{{"schema", "vbl.rig/1"}, {"sensors", sensors}}.dump(2) + "\n";
+  return nlohmann::json{{"schema", "vbl.rig/1"}, {"sensors", sensors}}.dump(2) + "\n";
+}
+
+// Writes a generated file unless it already holds `text` (its hash, and so the step's record,
+// stays the same).
+void WriteGenerated(const fs::path& path, const std::string& text) {
   if (fs::exists(path)) {
-    try {
-      if (ParseJsonFile(path.string()) == nlohmann::json::parse(text)) return;
-    } catch (const Error&) {
-    }
+    std::ifstream in(path, std::ios::binary);
+    const std::string old((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (old == text) return;
   }
   fs::create_directories(path.parent_path());
   WriteTextAtomically(path, text);
@@ -133,7 +141,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
              do_ren = Section(r, "render", &ren);
 
   if (do_cal) {
-    ShotStep s{"calibrate", "calibrate", "calibrate sensors, registration and the ball", {}, {}, {}};
+    ShotStep s{"calibrate", "calibrate", "calibrate sensors, registration and the ball", {}, {}, {}, {}};
     s.args = {"all", "--shot", F, "--yaw-deg", fmt::format("{}", cal->Number("yaw_deg", 0, -360, 360)),
               "--pitch-deg", fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))};
     for (const auto& a : ExtraArgs(*cal)) s.args.push_back(a);
@@ -152,8 +160,8 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       // The raw frames played back through the recorder (the path a camera's frames take), into
       // recorded/, which the merge then reads.
       const fs::path replay_rig = folder / ".vbl-run" / "replay_rig.json";
-      WriteReplayRig(folder, replay_rig);
-      ShotStep rec{"record", "capture", "replay the raw frames through the recorder", {}, {}, {}};
+      ShotStep rec{"record", "capture", "replay the raw frames through the recorder", {}, {}, {}, {}};
+      rec.generated.emplace_back(replay_rig.string(), ReplayRigText(folder));
       rec.args = {"record", "--rig", replay_rig.string(), "--out", F + "/recorded", "--full-speed"};
       rec.inputs = FilesUnder(folder / "raw");
       rec.inputs.push_back(replay_rig.string());
@@ -161,7 +169,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       plan.steps.insert(plan.steps.begin(), rec);
       raw = F + "/recorded/{sensor}.####.exr";
     }
-    ShotStep s{"capture", "capture", "merge the raw sensor frames to HDR", {}, {}, {}};
+    ShotStep s{"capture", "capture", "merge the raw sensor frames to HDR", {}, {}, {}, {}};
     s.args = frame_args({"merge", "--rig", rig, "--raw", raw, "--output", F + "/hdr/probe.####.exr"});
     for (const auto& a : ExtraArgs(*cap)) s.args.push_back(a);
     if (!do_cal && !fs::exists(rig)) Fail("{}: missing (the calibrate step is off)", rig);
@@ -176,7 +184,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     const std::string out = do_col ? F + "/env_nocolor/env.####.exr" : F + "/env/env.####.exr";
     ShotStep s{"preprocess", "preprocess", do_col ? "mirror ball to lat-long, no colour yet (for the colour fit)"
                                                   : "mirror ball to lat-long",
-               {}, {}, {}};
+               {}, {}, {}, {}};
     s.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--no-color", "--output", out});
     for (const auto& a : ExtraArgs(*pre)) s.args.push_back(a);
     plan.steps.push_back(s);
@@ -187,21 +195,21 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     const std::string camera_field = col->Optional<std::string>("camera", "truth/calib/plate_camera.json");
     const std::string camera = (folder / camera_field).string();
     if (!fs::exists(camera)) col->FailAt("camera", fmt::format("{}: no such plate camera file", camera));
-    ShotStep s{"color", "calibrate", "fit the colour transform to the plate (Ceres)", {}, {}, {}};
+    ShotStep s{"color", "calibrate", "fit the colour transform to the plate (Ceres)", {}, {}, {}, {}};
     s.args = {"color", "--env", F + "/env_nocolor/env.####.exr", "--plate", plate, "--camera", camera,
               "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
     for (const auto& a : ExtraArgs(*col)) s.args.push_back(a);
     s.inputs = {camera};
     s.outputs = {F + "/calib/color.json"};
     plan.steps.push_back(s);
-    ShotStep p{"preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps", {}, {}, {}};
+    ShotStep p{"preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps", {}, {}, {}, {}};
     p.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--color", F + "/calib/color.json",
                          "--output", F + "/env/env.####.exr"});
     for (const auto& a : ExtraArgs(*pre)) p.args.push_back(a);
     plan.steps.push_back(p);
   }
   if (do_ren) {
-    ShotStep s{"render", "render", "render the objects lit by the maps and composite them into the plate", {}, {}, {}};
+    ShotStep s{"render", "render", "render the objects lit by the maps and composite them into the plate", {}, {}, {}, {}};
     const auto scene = ren->Maybe<std::string>("scene");
     const int spp = ren->Integer("spp", 1, 1, 256);
     if (scene) {
@@ -280,6 +288,7 @@ int RunShot(const ShotPlan& plan, const ShotRunOptions& o) {
       fmt::print("vbl-{} {}\n", s.stage, fmt::join(s.args, " "));
       continue;
     }
+    for (const auto& [path, text] : s.generated) WriteGenerated(path, text);
     if (!o.force && StepUpToDate(plan, s)) {
       fmt::print("run: {:<16} up to date (inputs, arguments and outputs unchanged)\n", s.name);
       ++skipped;
@@ -355,7 +364,7 @@ int RunShotOnSlurm(const ShotPlan& plan, const ShotRunOptions& o, const SlurmOpt
   if (!sbatch && !o.dry_run) Fail("--slurm: sbatch not found on PATH (Debian package slurm-client)");
   if (so.chunk < 1) Fail("--chunk {}: must be at least 1", so.chunk);
   const fs::path dir = fs::path(plan.folder) / ".vbl-run" / "slurm";
-  fs::create_directories(dir);
+  if (!o.dry_run) fs::create_directories(dir);
   const std::string vbl = (ToolFolder() / "vbl").string();
   const std::string shot = fs::absolute(o.shot_file).string();
   const std::vector<int> frames = FarmFrames(plan);
@@ -377,8 +386,12 @@ int RunShotOnSlurm(const ShotPlan& plan, const ShotRunOptions& o, const SlurmOpt
                           ph.per_frame ? " --frames \"$frames\"" : "", o.force ? " --force" : "");
     script += fmt::format("rc=$?\necho $rc > {}/{}.\"${{SLURM_ARRAY_TASK_ID:-0}}\".rc\nexit $rc\n", ShellQuote(dir.string()), name);
     const fs::path script_path = dir / (name + ".sh");
-    WriteTextAtomically(script_path, script);
-    fs::permissions(script_path, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
+    if (o.dry_run) {
+      fmt::print("# {}\n{}", script_path.string(), script);
+    } else {
+      WriteTextAtomically(script_path, script);
+      fs::permissions(script_path, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
+    }
     std::vector<int> pending(static_cast<std::size_t>(tasks));
     for (int t = 0; t < tasks; ++t) pending[std::size_t(t)] = t;
     std::map<int, int> rc_of;

@@ -27,6 +27,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vbl {
@@ -39,6 +40,9 @@ struct ShotStep {
   // For steps without per-frame skipping: the files whose content decides whether to rerun,
   // and the files the step writes. Empty `outputs`: the stage skips up-to-date frames itself.
   std::vector<std::string> inputs, outputs;
+  // Files the step reads that the run itself generates (path, content): written, when they
+  // differ, just before the step is checked and run, so planning (and --dry-run) writes nothing.
+  std::vector<std::pair<std::string, std::string>> generated;
 };
 
 struct ShotPlan {

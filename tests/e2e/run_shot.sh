@@ -9,13 +9,20 @@ rm -rf "$work"
 mkdir -p "$work"
 fail() { echo "FAIL: $*"; exit 1; }
 
-"$bin/vbl" fixture --preset tiny --set frames=12 --out "$work/shot" >/dev/null
-cat >"$work/shot.json" <<JSON
-{"schema": "vbl.shot/1", "folder": "shot",
- "calibrate": {"yaw_deg": 90},
- "color": {"camera": "truth/calib/plate_camera.json"},
- "render": {"spp": 1, "args": ["--mis-brdf", "2", "--mis-light", "2"]}}
-JSON
+source "$(dirname "${BASH_SOURCE[0]}")/tiny_shot.sh"
+make_tiny_shot "$bin" "$work"
+
+# 0. --dry-run prints the plan and writes nothing, even where the run would generate a file
+# (the replay rig of a record step) or farm scripts (--slurm).
+sed 's/"calibrate"/"capture": {"replay": true}, "calibrate"/' "$work/shot.json" >"$work/replay.json"
+touch "$work/before"
+"$bin/vbl" run "$work/replay.json" --dry-run >"$work/dry.log" 2>&1 || { cat "$work/dry.log"; fail "dry run"; }
+"$bin/vbl" run "$work/replay.json" --dry-run --slurm >>"$work/dry.log" 2>&1 || { cat "$work/dry.log"; fail "slurm dry run"; }
+grep -q "vbl-capture record --rig" "$work/dry.log" || fail "dry run: no record step printed"
+grep -q "^sbatch " "$work/dry.log" || fail "slurm dry run: no sbatch line printed"
+if [[ -e $work/shot/.vbl-run ]]; then fail "dry run wrote $work/shot/.vbl-run"; fi
+[[ -z $(find "$work/shot" -newer "$work/before" -print -quit) ]] || fail "dry run wrote into the shot"
+rm "$work/replay.json" "$work/before"
 
 # 1. The whole take.
 "$bin/vbl" run "$work/shot.json" >"$work/run1.log" 2>&1 || { cat "$work/run1.log"; fail "first run"; }

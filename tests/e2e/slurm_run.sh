@@ -16,13 +16,8 @@ fi
 trap '"$scripts/slurm-local" stop "$work/slurm"' EXIT
 export SLURM_CONF=$work/slurm/slurm.conf
 
-"$bin/vbl" fixture --preset tiny --set frames=12 --out "$work/shot" >/dev/null 2>&1
-cat >"$work/shot.json" <<JSON
-{"schema": "vbl.shot/1", "folder": "shot",
- "calibrate": {"yaw_deg": 90},
- "color": {"camera": "truth/calib/plate_camera.json"},
- "render": {"spp": 1, "args": ["--mis-brdf", "2", "--mis-light", "2"]}}
-JSON
+source "$(dirname "${BASH_SOURCE[0]}")/tiny_shot.sh"
+make_tiny_shot "$bin" "$work"
 "$bin/vbl" run "$work/shot.json" --slurm --chunk 5 >"$work/farm1.log" 2>&1 || { cat "$work/farm1.log"; fail "farm run"; }
 grep -q "every task done" "$work/farm1.log" || fail "no final report"
 [[ $(grep -c "): ok" "$work/farm1.log") -eq 8 ]] || { cat "$work/farm1.log"; fail "expected 8 tasks ok (1 + 3 + 1 + 3)"; }
