@@ -106,7 +106,7 @@ class EdgeProblem {
   int pixels() const { return int(pixels_.size()); }
 
   // Residuals of the geometry g = (cx, cy, r, rho), the per-sector linear unknowns solved.
-  void Residuals(const Eigen::Vector4d& g, Eigen::VectorXd& res) const {
+  void Residuals(const Eigen::Vector4d& g, Eigen::VectorXd& res) {
     const double cx = g(0), cy = g(1), r = g(2), rho = g(3);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels_.size(), 1024),
                       [&](const tbb::blocked_range<std::size_t>& range) {
@@ -144,7 +144,7 @@ class EdgeProblem {
   int sectors_ = 16;
   std::vector<EdgePixel> pixels_;
   std::vector<double> inv_scale_;
-  mutable std::vector<std::array<double, 2>> design_;
+  std::vector<std::array<double, 2>> design_;  // per pixel: the coefficients of o_j and k_j
 };
 
 }  // namespace
@@ -152,7 +152,7 @@ class EdgeProblem {
 EdgeFit FitBallEdge(ImageView<const float> image, double cx, double cy, double radius,
                     const EdgeFitOptions& o) {
   EdgeFit fit;
-  const EdgeProblem problem(image, cx, cy, radius, o);
+  EdgeProblem problem(image, cx, cy, radius, o);
   fit.pixels = problem.pixels();
   if (fit.pixels < 64) {
     fit.why = fmt::format("only {} pixels around the ball's edge", fit.pixels);

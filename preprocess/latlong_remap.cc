@@ -64,7 +64,8 @@ inline Float4 Bilinear3Inside(const float* data, std::ptrdiff_t stride, float x,
 // area aligned with the footprint's long and short extents, so taps follow the long axis only
 // where the short one is under a pixel.
 struct Footprint {
-  double major[2], minor[2];
+  double major[2], minor[2];  // the axes, as vectors in the probe image
+  double major_px, minor_px;  // their lengths
 };
 
 Footprint PrincipalAxes(const double (&ju)[2], const double (&jv)[2]) {
@@ -77,7 +78,7 @@ Footprint PrincipalAxes(const double (&ju)[2], const double (&jv)[2]) {
   const double l1 = std::sqrt(mean + spread), l2 = std::sqrt(std::max(0.0, mean - spread));
   const double phi = 0.5 * std::atan2(2 * q, p - r);
   const double c = std::cos(phi), s = std::sin(phi);
-  return {{l1 * c, l1 * s}, {-l2 * s, l2 * c}};
+  return {{l1 * c, l1 * s}, {-l2 * s, l2 * c}, l1, l2};
 }
 
 // Output texels [x0, x1) of one map row, every tap inside the image. A free function of plain
@@ -162,7 +163,7 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
       const Footprint f = PrincipalAxes({ub.x - ua.x, ub.y - ua.y}, {vb.x - va.x, vb.y - va.y});
       // A bilinear tap already averages about a pixel: more taps only along an axis longer
       // than 1.5 px, one more per further pixel.
-      const double l1 = std::hypot(f.major[0], f.major[1]), l2 = std::hypot(f.minor[0], f.minor[1]);
+      const double l1 = f.major_px, l2 = f.minor_px;
       const int n1 = std::clamp(int(std::ceil(l1 - 0.5)), 1, max_taps_per_axis);
       const int n2 = std::clamp(int(std::ceil(l2 - 0.5)), 1, max_taps_per_axis);
       const float w = 1.0f / float(n1 * n2);

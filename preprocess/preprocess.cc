@@ -93,6 +93,8 @@ nlohmann::json TrackJson(const std::vector<TrackPoint>& track, const ProbeCalibr
                         {"radius_px", t.fit.radius},
                         {"edge_points", t.fit.edge_points},
                         {"rms_px", t.fit.rms_px},
+                        {"method", t.fit.edge_model ? "edge model" : "rays"},
+                        {"rim_ratio", t.fit.rim_ratio},
                         {"why", t.fit.why}}}});
   }
   return {{"schema", "vbl.track/1"},

@@ -131,14 +131,19 @@ struct ReplayRig {
     rig_path = dir / "rig.json";
     SaveRigCalibration(rig_path, rig);
   }
+  // Recording this rig into raw/, as fast as the replay goes.
+  RecordOptions Options() const {
+    RecordOptions o;
+    o.rig = rig_path;
+    o.out = dir / "raw";
+    o.real_time = false;
+    return o;
+  }
 };
 
 TEST(Record, ReplayWritesEveryGroupLosslessly) {
   ReplayRig r;
-  RecordOptions o;
-  o.rig = r.rig_path;
-  o.out = r.dir / "raw";
-  o.real_time = false;
+  RecordOptions o = r.Options();
   const RecordResult res = RunRecord(o);
   EXPECT_EQ(res.summary.written, 4);
   EXPECT_EQ(res.dropped, 0);
@@ -158,10 +163,7 @@ TEST(Record, ReplayWritesEveryGroupLosslessly) {
 // other, so no sensor's lead releases the others' groups as incomplete.
 TEST(Record, AFullSpeedReplayLongerThanTheWindowStaysInStep) {
   ReplayRig r(24);
-  RecordOptions o;
-  o.rig = r.rig_path;
-  o.out = r.dir / "raw";
-  o.real_time = false;
+  RecordOptions o = r.Options();
   const RecordResult res = RunRecord(o);
   EXPECT_EQ(res.summary.written, 24);
   EXPECT_TRUE(res.incomplete.empty()) << res.incomplete.front().second;
@@ -169,10 +171,7 @@ TEST(Record, AFullSpeedReplayLongerThanTheWindowStaysInStep) {
 
 TEST(Record, AQueueOfOneDropsAndCountsWhatItCannotHold) {
   ReplayRig r;
-  RecordOptions o;
-  o.rig = r.rig_path;
-  o.out = r.dir / "raw";
-  o.real_time = false;
+  RecordOptions o = r.Options();
   o.queue_groups = 1;
   o.writers = 1;
   const RecordResult res = RunRecord(o);
