@@ -50,7 +50,10 @@ class ReplaySource : public FrameSource {
   }
   void Stop() override {}
   bool ended() const override { return next_ >= frames_.size(); }
-  bool paced_by_reader() const override { return true; }
+  // At the rig's fps a replay rehearses the cameras: paced by its clock alone, so writers that
+  // cannot keep up drop (and count) groups as they would on set. At full speed nothing is lost
+  // by waiting, so the recorder paces it to the other sensors and to the writers.
+  bool paced_by_reader() const override { return !real_time_; }
   std::string description() const override { return "replay:" + pattern_.text(); }
 
  private:

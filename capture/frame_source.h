@@ -26,7 +26,8 @@ class FrameSource {
   // off the acquisition threads.
   virtual void Stop() = 0;
   virtual bool ended() const { return false; }
-  // True for sources read as fast as asked (replay): the recorder paces them to the others.
+  // True for sources read as fast as asked (a full-speed replay): the recorder paces them to
+  // the other sensors and the writers.
   virtual bool paced_by_reader() const { return false; }
   virtual bool lost() const { return false; }
   virtual std::string lost_reason() const { return {}; }

@@ -96,16 +96,21 @@ RecordResult RunRecord(const RecordOptions& o) {
         continue;
       }
       ++released;
-      if (!g.complete) {
-        const std::lock_guard<std::mutex> lock(result_mutex);
-        result.incomplete.push_back({g.index, g.why});
-        ++result.summary.failed;
-      }
       // An incomplete group's good frames are written too (nothing a sensor delivered is thrown
-      // away); the merge sees the missing sensor and never merges the group.
-      if (!queue.TryPush(std::move(g))) {
+      // away); the merge sees the missing sensor and never merges the group. Each group is
+      // counted once: written, dropped (complete, refused by the full queue) or incomplete.
+      const bool complete = g.complete;
+      const std::int64_t index = g.index;
+      std::string why = g.why;
+      const bool queued = queue.TryPush(std::move(g));
+      if (!complete || !queued) {
         const std::lock_guard<std::mutex> lock(result_mutex);
-        ++result.dropped;
+        if (!complete) {
+          result.incomplete.push_back({index, queued ? why : why + "; its frames dropped: the queue was full"});
+          ++result.summary.failed;
+        } else {
+          ++result.dropped;
+        }
       }
       if (o.groups > 0 && released >= o.groups) stop = true;
     }

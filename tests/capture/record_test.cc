@@ -121,13 +121,14 @@ struct ReplayRig {
   test::ScratchDir dir;
   std::string rig_path;
   int sensors = 0;
-  explicit ReplayRig(int frames = 4) {
+  explicit ReplayRig(int frames = 4, double fps = 0) {
     nlohmann::json j = fixtures::PresetJson("tiny");
     fixtures::ApplySetting(j, "frames=" + std::to_string(frames));
     fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
     RigCalibration rig = LoadRigCalibration(dir / "shot/truth/calib/rig.json");
     sensors = int(rig.sensors.size());
     for (auto& s : rig.sensors) s.acquisition.source = "replay:" + (dir / ("shot/raw/" + s.id + ".####.exr"));
+    if (fps > 0) rig.fps = fps;
     rig_path = dir / "rig.json";
     SaveRigCalibration(rig_path, rig);
   }
@@ -169,13 +170,31 @@ TEST(Record, AFullSpeedReplayLongerThanTheWindowStaysInStep) {
   EXPECT_TRUE(res.incomplete.empty()) << res.incomplete.front().second;
 }
 
+// A real-time replay rehearses the cameras: at 2000 fps one writer behind a queue of one group
+// cannot keep up (it compresses three frames per group while each reader decompresses one), so
+// groups are dropped — and every group is written, counted as dropped, or reported incomplete
+// (a reader the machine's load keeps late), never silently lost.
 TEST(Record, AQueueOfOneDropsAndCountsWhatItCannotHold) {
-  ReplayRig r;
+  ReplayRig r(24, 2000);
+  RecordOptions o = r.Options();
+  o.real_time = true;
+  o.queue_groups = 1;
+  o.writers = 1;
+  const RecordResult res = RunRecord(o);
+  EXPECT_GT(res.dropped, 0);
+  EXPECT_GE(res.summary.written, 1);
+  EXPECT_EQ(res.summary.written + res.dropped + std::int64_t(res.incomplete.size()), 24);
+}
+
+// At full speed the same queue of one loses nothing: the replay waits for the writer.
+TEST(Record, AFullSpeedReplayWaitsForTheWriters) {
+  ReplayRig r(8);
   RecordOptions o = r.Options();
   o.queue_groups = 1;
   o.writers = 1;
   const RecordResult res = RunRecord(o);
-  EXPECT_EQ(res.summary.written + res.dropped, 4);  // never silently lost
+  EXPECT_EQ(res.dropped, 0);
+  EXPECT_EQ(res.summary.written, 8);
 }
 
 TEST(Record, BadSourcesAreNamed) {
