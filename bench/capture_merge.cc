@@ -20,13 +20,16 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <memory>
 #include <filesystem>
 
 #include "bench/common/bench_report.h"
 #include "capture/hdr_merge.h"
+#include "capture/merge_efficiency.h"
 #include "capture/recorder.h"
 #include "core/exr_write.h"
 #include "fixtures/fixture.h"
+#include "fixtures/random.h"
 
 namespace fs = std::filesystem;
 using namespace vbl;
@@ -71,6 +74,54 @@ Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
   return r;
 }
 
+// Flat fields of the preset's sensors (PRNU off: the spread is noise alone) at three levels —
+// the reference sensor at 40% of its well, 10x and 100x that — for the merge's variance against
+// the bound of its per-sensor estimates; 320x320, so the slow methods take seconds.
+class EfficiencyCase {
+ public:
+  EfficiencyCase(const std::string& preset, const fixtures::FixtureParams& p) {
+    nlohmann::json j = fixtures::PresetJson(preset);
+    fixtures::ApplySetting(j, "probe.width=320");
+    fixtures::ApplySetting(j, "probe.height=320");
+    fixtures::ApplySetting(j, "probe.ball_radius_px=120");
+    fixtures::ApplySetting(j, "calib.checker_square_px=24");
+    fixtures::ApplySetting(j, "probe.prnu=0");
+    fixture_ = std::make_unique<fixtures::Fixture>(fixtures::FromJson(j, "bench-flat"));
+    rig_ = fixtures::TrueRigCalibration(*fixture_);
+    const auto& resp = p.probe.cfa_response;
+    const auto& s0 = fixture_->params().sensors[0];
+    const double k0 = fixture_->params().probe.photons_per_unit * s0.exposure_s * s0.nd;
+    for (double level : {0.4 * s0.full_well_e, 4 * s0.full_well_e, 40 * s0.full_well_e}) {
+      const ImageF flat(320, 320, 3, float(level / k0));
+      Level l;
+      for (int k = 0; k < fixture_->rig().sensor_count(); ++k) {
+        l.raws.push_back(fixture_->rig().Expose(k, flat.view(), 1.0, fixtures::StreamKind::kFlat, int(levels_.size())));
+      }
+      for (int c = 0; c < 3; ++c) l.truth[std::size_t(c)] = level * (resp[3 * c] + resp[3 * c + 1] + resp[3 * c + 2]);
+      levels_.push_back(std::move(l));
+    }
+  }
+  double WorstRatio(const capture::MergeSettings& settings) const {
+    double worst = 0;
+    for (const Level& l : levels_) {
+      std::vector<const ImageU32*> ptrs;
+      for (const auto& r : l.raws) ptrs.push_back(&r);
+      const capture::MergeEfficiency e = capture::MeasureMergeEfficiency(rig_, settings, ptrs, l.truth);
+      for (double r : e.ratio) worst = std::max(worst, r);
+    }
+    return worst;
+  }
+
+ private:
+  struct Level {
+    std::vector<ImageU32> raws;
+    std::array<double, 3> truth{};
+  };
+  std::unique_ptr<fixtures::Fixture> fixture_;
+  RigCalibration rig_;
+  std::vector<Level> levels_;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -107,12 +158,24 @@ int main(int argc, char** argv) {
                                  {"size", fmt::format("{}x{}", raws[0].width(), raws[0].height())}, {"threads", threads}};
   bench::Report report("capture_merge");
 
+  // vbl's three reconstructions, each prepared once (its tables) and merging into a reused
+  // frame, as a stream of frames would; var_over_crb from flat fields (capture/merge_efficiency.h).
+  const EfficiencyCase flats(preset, fx.params());
   ImageF hdr;
-  const double vbl_s = bench::BestSeconds(repeats, [&] { hdr = capture::MergeHdr(rig, ptrs, nullptr); });
-  const Error ev = Compare(hdr, truth, false);
-  report.Add("vbl-ml", false, params, vbl_s,
-             {{"fps", 1 / vbl_s}, {"ms_per_frame", 1e3 * vbl_s}, {"rel_rmse", ev.rel_rmse}, {"rel_bias", ev.bias},
-              {"pixels", ev.pixels}, {"target_fps", 30}});
+  for (capture::MergeMethod m : {capture::MergeMethod::kMl, capture::MergeMethod::kLpa0, capture::MergeMethod::kLpa1}) {
+    const capture::HdrMerger merger(rig, capture::MergeSettings{m});
+    capture::MergeStats stats;
+    merger.Merge(ptrs, &hdr, &stats);  // warm: the output's pages
+    const double s = bench::BestSeconds(m == capture::MergeMethod::kMl ? repeats : 1,
+                                        [&] { merger.Merge(ptrs, &hdr, nullptr); });
+    const Error e = Compare(hdr, truth, false);
+    const double var_over_crb = flats.WorstRatio(capture::MergeSettings{m});
+    report.Add("vbl-" + capture::MergeMethodName(m), false, params, s,
+               {{"fps", 1 / s}, {"ms_per_frame", 1e3 * s}, {"rel_rmse", e.rel_rmse}, {"rel_bias", e.bias},
+                {"var_over_crb", var_over_crb}, {"pixels", e.pixels},
+                {"skipped_sensor_tiles", double(stats.skipped_sensor_tiles()) / double(std::max<std::int64_t>(1, stats.sensor_tiles))},
+                {"target_fps", 30}});
+  }
 
   // OpenCV: each sensor demosaiced, warped to the reference, quantised to 8 bits.
   const int code = rig.cfa == "RGGB" ? cv::COLOR_BayerRG2RGB : rig.cfa == "BGGR" ? cv::COLOR_BayerBG2RGB

@@ -5,147 +5,181 @@
 #include <algorithm>
 #include <cmath>
 
+#include "capture/merge_kernels.h"
 #include "core/error.h"
 
 namespace vbl::capture {
 namespace {
 
-int CfaIndex(const std::string& cfa, int x, int y) {
-  const char c = cfa[std::size_t((y & 1) * 2 + (x & 1))];
-  return c == 'R' ? 0 : (c == 'G' ? 1 : 2);
-}
-
-// One sensor demosaiced: per pixel and channel, an estimate and its inverse variance (0: none).
-struct Demosaiced {
-  ImageF value, weight;  // 3 channels each
+struct SensorInTile {
+  bool covers = false;
+  std::uint32_t lo = 0, hi = 0;  // smallest and largest raw value
 };
 
-Demosaiced Demosaic(const SensorCalibration& s, const std::string& cfa, const ImageU32& raw) {
-  const int w = raw.width(), h = raw.height();
-  // Per raw pixel: estimate and inverse variance.
-  std::vector<float> f(std::size_t(w) * h), iv(std::size_t(w) * h);
-  const double clip = s.saturation_dn - 0.5;
-  // The channel of each of the 2x2 CFA sites, looked up once.
-  int site[4];
-  for (int i = 0; i < 4; ++i) site[i] = CfaIndex(cfa, i & 1, i >> 1);
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      const double v = raw(x, y);
-      const std::size_t i = std::size_t(y) * w + x;
-      if (v >= clip) {
-        f[i] = 0;
-        iv[i] = 0;
-        continue;
-      }
-      const double e = (v - s.black_level_dn) / s.gain_dn_per_e;
-      f[i] = float(e / s.exposure_ratio);
-      const double var = (std::max(e, 0.0) + s.read_noise_e * s.read_noise_e) / (s.exposure_ratio * s.exposure_ratio);
-      iv[i] = float(1.0 / std::max(var, 1e-12));
-    }
-  });
-  Demosaiced d{ImageF(w, h, 3, 0.0f), ImageF(w, h, 3, 0.0f)};
-  static const float kernel[3] = {0.5f, 1.0f, 0.5f};
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      float sum[3] = {0, 0, 0}, wsum[3] = {0, 0, 0}, ivsum[3] = {0, 0, 0};
-      bool clipped[3] = {false, false, false};
-      for (int j = -1; j <= 1; ++j)
-        for (int i = -1; i <= 1; ++i) {
-          const int xx = x + i, yy = y + j;
-          if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
-          const int c = site[(yy & 1) * 2 + (xx & 1)];
-          const std::size_t k = std::size_t(yy) * w + xx;
-          const float kw = kernel[i + 1] * kernel[j + 1];
-          if (iv[k] <= 0) {
-            clipped[c] = true;
-            continue;
-          }
-          sum[c] += kw * f[k];
-          wsum[c] += kw;
-          ivsum[c] += kw * kw / iv[k];  // variance of the weighted mean, numerator
-        }
-      float* pv = d.value.view().Pixel(x, y);
-      float* pw = d.weight.view().Pixel(x, y);
-      for (int c = 0; c < 3; ++c) {
-        if (wsum[c] <= 0 || clipped[c]) continue;  // a clipped neighbour would bias it low
-        pv[c] = sum[c] / wsum[c];
-        const float var = ivsum[c] / (wsum[c] * wsum[c]);
-        pw[c] = var > 0 ? 1.0f / var : 0.0f;
-      }
-    }
-  });
-  return d;
+// What a sensor sees of a tile: the sensor's pixels the tile can read (its corners through the inverse homography, widened
+// by the largest window, 3 px), scanned for the smallest and largest value.
+SensorInTile Classify(const HdrMerger::Sensor& s, int x0, int y0, int x1, int y1) {
+  double lo_x = 1e300, lo_y = 1e300, hi_x = -1e300, hi_y = -1e300;
+  for (const auto& [x, y] : {std::pair{x0, y0}, {x1, y0}, {x0, y1}, {x1, y1}}) {
+    const Point2 p = ApplyHomography(s.to_sensor, x, y);
+    lo_x = std::min(lo_x, p.x), lo_y = std::min(lo_y, p.y), hi_x = std::max(hi_x, p.x), hi_y = std::max(hi_y, p.y);
+  }
+  const int sx0 = std::max(0, int(std::floor(lo_x)) - 3), sy0 = std::max(0, int(std::floor(lo_y)) - 3);
+  const int sx1 = std::min(s.width, int(std::ceil(hi_x)) + 3), sy1 = std::min(s.height, int(std::ceil(hi_y)) + 3);
+  SensorInTile r;
+  if (sx0 >= sx1 || sy0 >= sy1) return r;
+  r.covers = true;
+  std::uint32_t lo = ~0u, hi = 0;
+  for (int y = sy0; y < sy1; ++y) {
+    const std::uint32_t* row = s.raw + std::size_t(y) * s.width;
+    for (int x = sx0; x < sx1; ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
+  }
+  r.lo = lo, r.hi = hi;
+  return r;
+}
+
+// d(reference) / d(sensor) at the sensor point under the reference point (x, y), by central
+// differences of the forward map (a homography is smooth; 0.5 px steps are exact to ~1e-9).
+void LocalJacobian(const Mat3& to_reference, const Mat3& to_sensor, double x, double y, double j[2][2]) {
+  const Point2 s = ApplyHomography(to_sensor, x, y);
+  const Point2 px = ApplyHomography(to_reference, s.x + 0.5, s.y), mx = ApplyHomography(to_reference, s.x - 0.5, s.y);
+  const Point2 py = ApplyHomography(to_reference, s.x, s.y + 0.5), my = ApplyHomography(to_reference, s.x, s.y - 0.5);
+  j[0][0] = px.x - mx.x, j[1][0] = px.y - mx.y;
+  j[0][1] = py.x - my.x, j[1][1] = py.y - my.y;
 }
 
 }  // namespace
 
-ImageF MergeHdr(const RigCalibration& rig, const std::vector<const ImageU32*>& raws, MergeStats* stats) {
-  if (raws.size() != rig.sensors.size()) {
-    Fail("merge: {} raw frames for a rig of {} sensors", raws.size(), rig.sensors.size());
+CfaLayout CfaLayout::Parse(const std::string& cfa) {
+  if (cfa != "RGGB" && cfa != "BGGR" && cfa != "GRBG" && cfa != "GBRG") {
+    Fail("rig: cfa '{}' is not one of RGGB, BGGR, GRBG, GBRG", cfa);
+  }
+  CfaLayout l{};
+  for (int i = 0; i < 4; ++i) {
+    const char c = cfa[std::size_t(i)];
+    l.site[i] = c == 'R' ? 0 : c == 'G' ? 1 : 2;
+    if (c == 'R') l.red_x = i & 1, l.red_y = i >> 1;
+    if (c == 'B') l.blue_x = i & 1, l.blue_y = i >> 1;
+  }
+  l.green_parity = cfa[0] == 'G' ? 0 : 1;
+  return l;
+}
+
+MergeMethod ParseMergeMethod(const std::string& name) {
+  if (name == "ml") return MergeMethod::kMl;
+  if (name == "lpa0") return MergeMethod::kLpa0;
+  if (name == "lpa1") return MergeMethod::kLpa1;
+  Fail("merge method '{}' is not one of ml, lpa0, lpa1", name);
+}
+
+std::string MergeMethodName(MergeMethod m) {
+  return m == MergeMethod::kMl ? "ml" : m == MergeMethod::kLpa0 ? "lpa0" : "lpa1";
+}
+
+HdrMerger::HdrMerger(const RigCalibration& rig, MergeSettings settings) : rig_(rig), settings_(settings) {
+  if (rig.sensors.empty()) Fail("merge: the rig has no sensors");
+  if (settings.tile < 8) Fail("merge: tile {} px is below 8", settings.tile);
+  CfaLayout::Parse(rig.cfa);
+  for (const SensorCalibration& s : rig.sensors) {
+    tables_.emplace_back(s, rig.bits);
+    max_estimate_ = std::max(max_estimate_, tables_.back().max_estimate());
+    if (std::fabs(Determinant(s.homography_to_reference)) < 1e-12) {
+      Fail("rig: sensor {}: homography_to_reference is singular", s.id);
+    }
+  }
+}
+
+void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, MergeStats* stats) const {
+  if (raws.size() != rig_.sensors.size()) {
+    Fail("merge: {} raw frames for a rig of {} sensors", raws.size(), rig_.sensors.size());
   }
   const int w = raws[0]->width(), h = raws[0]->height();
-  for (std::size_t k = 1; k < raws.size(); ++k) {
-    if (raws[k]->width() != w || raws[k]->height() != h) {
-      Fail("merge: {} is {}x{} but {} is {}x{}", rig.sensors[k].id, raws[k]->width(), raws[k]->height(),
-           rig.sensors[0].id, w, h);
-    }
-  }
-  std::vector<Demosaiced> d;
-  std::vector<Mat3> to_sensor;
-  double max_estimate = 0;
   for (std::size_t k = 0; k < raws.size(); ++k) {
-    d.push_back(Demosaic(rig.sensors[k], rig.cfa, *raws[k]));
-    to_sensor.push_back(Inverse(rig.sensors[k].homography_to_reference));
-    const auto& s = rig.sensors[k];
-    max_estimate = std::max(max_estimate, (s.saturation_dn - s.black_level_dn) / s.gain_dn_per_e / s.exposure_ratio);
-  }
-  ImageF out(w, h, 3, 0.0f);
-  std::vector<std::int64_t> clipped(std::size_t(h), 0);
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      double num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
-      for (std::size_t k = 0; k < d.size(); ++k) {
-        // Reference pixel centre -> this sensor, bilinear over its demosaiced grid; a sample
-        // with any weightless corner is left out (it would mix a clipped value in).
-        const Point2 p = ApplyHomography(to_sensor[k], x + 0.5, y + 0.5);
-        const double fx = p.x - 0.5, fy = p.y - 0.5;
-        // Outside the sensor's frame by more than a pixel: no sample; at the border: clamped.
-        if (fx < -1 || fy < -1 || fx > w || fy > h) continue;
-        const int x0 = std::clamp(int(std::floor(fx)), 0, w - 2), y0 = std::clamp(int(std::floor(fy)), 0, h - 2);
-        const double tx = std::clamp(fx - x0, 0.0, 1.0), ty = std::clamp(fy - y0, 0.0, 1.0);
-        const double cw[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
-        const int cx[4] = {x0, x0 + 1, x0, x0 + 1}, cy[4] = {y0, y0, y0 + 1, y0 + 1};
-        for (int c = 0; c < 3; ++c) {
-          double v = 0, var = 0;
-          bool ok = true;
-          for (int q = 0; q < 4; ++q) {
-            const float wq = d[k].weight(cx[q], cy[q], c);
-            if (wq <= 0) {
-              ok = false;
-              break;
-            }
-            v += cw[q] * d[k].value(cx[q], cy[q], c);
-            var += cw[q] * cw[q] / wq;
-          }
-          if (!ok || !(var > 0)) continue;
-          num[c] += v / var;
-          den[c] += 1 / var;
-        }
-      }
-      float* o = out.view().Pixel(x, y);
-      for (int c = 0; c < 3; ++c) {
-        if (den[c] > 0) {
-          o[c] = float(num[c] / den[c]);
-        } else {
-          o[c] = float(max_estimate);  // clipped in every sensor: the largest representable
-          ++clipped[std::size_t(y)];
-        }
-      }
+    if (raws[k]->width() != w || raws[k]->height() != h) {
+      Fail("merge: {} is {}x{} but {} is {}x{}", rig_.sensors[k].id, raws[k]->width(), raws[k]->height(),
+           rig_.sensors[0].id, w, h);
     }
+    if (raws[k]->channels() != 1) Fail("merge: {} has {} channels, raw frames have 1", rig_.sensors[k].id, raws[k]->channels());
+  }
+  if (w < 4 || h < 4) Fail("merge: frames of {}x{} are below the 4x4 a CFA needs", w, h);
+  if (out->width() != w || out->height() != h || out->channels() != 3) *out = ImageF(w, h, 3);
+  const CfaLayout cfa = CfaLayout::Parse(rig_.cfa);
+  const int n = int(raws.size()), t = settings_.tile;
+  const int tiles_x = (w + t - 1) / t, tiles_y = (h + t - 1) / t;
+  std::vector<Sensor> base(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    base[std::size_t(k)] = Sensor{raws[std::size_t(k)]->data(), w, h, &tables_[std::size_t(k)],
+                                  Inverse(rig_.sensors[std::size_t(k)].homography_to_reference), {{1, 0}, {0, 1}}};
+  }
+  // Sensors by exposure, longest first: a below-floor sensor is skipped only where a longer one
+  // measures every pixel.
+  std::vector<int> by_exposure(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) by_exposure[std::size_t(k)] = k;
+  std::stable_sort(by_exposure.begin(), by_exposure.end(), [&](int a, int b) {
+    return rig_.sensors[std::size_t(a)].exposure_ratio > rig_.sensors[std::size_t(b)].exposure_ratio;
+  });
+  struct TileCounts {
+    std::int64_t clipped = 0, covered = 0, skip_clipped = 0, skip_floor = 0;
+  };
+  std::vector<TileCounts> counts(std::size_t(tiles_x) * tiles_y);
+  const float max_estimate = float(max_estimate_);
+  ImageView<float> view = out->view();
+  tbb::parallel_for(0, tiles_x * tiles_y, [&](int i) {
+    const int x0 = (i % tiles_x) * t, y0 = (i / tiles_x) * t;
+    const int x1 = std::min(w, x0 + t), y1 = std::min(h, y0 + t);
+    TileCounts& c = counts[std::size_t(i)];
+    Sensor used[16];
+    std::vector<Sensor> spill;  // rigs of more than 16 sensors
+    Sensor* list = n <= 16 ? used : (spill.resize(std::size_t(n)), spill.data());
+    int count = 0;
+    // The longest exposure with no clipped sample in the tile measures every pixel of it: a
+    // shorter sensor whose signal there (read from that one's brightest sample, scaled by the
+    // exposures: far less noisy than its own) stays under its read noise adds < 1/32 of the
+    // weight at ND 8 and is skipped.
+    const Sensor* measures_all = nullptr;
+    double measures_all_max_e = 0;  // its brightest sample, its own electrons
+    double measures_all_ratio = 1;
+    for (int k : by_exposure) {
+      const Sensor& s = base[std::size_t(k)];
+      const SensorCalibration& cal = rig_.sensors[std::size_t(k)];
+      const SensorInTile u = Classify(s, x0, y0, x1, y1);
+      if (!u.covers) continue;
+      ++c.covered;
+      const bool clipped = u.lo >= s.table->clip_dn();
+      const bool below_floor = measures_all != nullptr &&
+                               measures_all_max_e * cal.exposure_ratio / measures_all_ratio < cal.read_noise_e;
+      if (settings_.skip_sensors && (clipped || below_floor)) {
+        ++(clipped ? c.skip_clipped : c.skip_floor);
+        continue;
+      }
+      if (measures_all == nullptr && u.hi < s.table->clip_dn()) {
+        measures_all = &s;
+        measures_all_max_e = std::max(0.0, (u.hi - cal.black_level_dn) / cal.gain_dn_per_e);
+        measures_all_ratio = cal.exposure_ratio;
+      }
+      Sensor& a = list[count++];
+      a = s;
+      LocalJacobian(cal.homography_to_reference, s.to_sensor, 0.5 * (x0 + x1), 0.5 * (y0 + y1), a.jacobian);
+    }
+    const MergeTile tile{x0, y0, x1, y1, list, count};
+    c.clipped = settings_.method == MergeMethod::kMl
+                    ? MergeTileMl(cfa, tile, max_estimate, view)
+                    : MergeTileLpa(cfa, tile, settings_.method == MergeMethod::kLpa1 ? 1 : 0, max_estimate, view);
   });
   if (stats) {
-    for (auto c : clipped) stats->clipped_everywhere += c;
+    for (const TileCounts& c : counts) {
+      stats->clipped_everywhere += c.clipped;
+      stats->sensor_tiles += c.covered;
+      stats->skipped_clipped += c.skip_clipped;
+      stats->skipped_below_floor += c.skip_floor;
+    }
   }
+}
+
+ImageF MergeHdr(const RigCalibration& rig, const std::vector<const ImageU32*>& raws, MergeStats* stats,
+                MergeSettings settings) {
+  ImageF out;
+  HdrMerger(rig, settings).Merge(raws, &out, stats);
   return out;
 }
 

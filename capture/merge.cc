@@ -37,7 +37,10 @@ RunSummary RunMerge(const MergeOptions& o) {
   for (const auto& s : rig.sensors) inputs.push_back(SequencePattern::Parse(ForSensor(o.raw, s.id)));
   const SequencePattern output = SequencePattern::Parse(o.output);
   const std::vector<int> frames = o.frames.Resolve(inputs[0]);
-  const nlohmann::json params = {{"method", "ml-order0"}, {"rig", HashFile(o.rig)}};
+  const HdrMerger merger(rig, MergeSettings{ParseMergeMethod(o.method)});
+  const nlohmann::json params = {{"method", o.method == "ml" ? std::string("ml-order0") : o.method}, {"rig", HashFile(o.rig)}};
+  ImageF hdr;
+  MergeStats total;
   const ExrWriteOptions exr = o.out.ExrOptions();
   Progress progress("vbl-capture merge", std::int64_t(frames.size()));
   for (int f : frames) {
@@ -72,7 +75,10 @@ RunSummary RunMerge(const MergeOptions& o) {
     std::vector<const ImageU32*> ptrs;
     for (const auto& r : raws) ptrs.push_back(&r);
     MergeStats stats;
-    const ImageF hdr = MergeHdr(rig, ptrs, &stats);
+    merger.Merge(ptrs, &hdr, &stats);
+    total.sensor_tiles += stats.sensor_tiles;
+    total.skipped_clipped += stats.skipped_clipped;
+    total.skipped_below_floor += stats.skipped_below_floor;
     if (stats.clipped_everywhere > 0) {
       spdlog::debug("frame {}: {} pixel-channels clipped in every sensor (written as the largest estimate)", f,
                     stats.clipped_everywhere);
@@ -90,6 +96,11 @@ RunSummary RunMerge(const MergeOptions& o) {
     progress.Advance();
   }
   progress.Finish();
+  if (total.sensor_tiles > 0) {
+    spdlog::info("merge ({}): {:.1f}% of sensor tiles skipped ({} wholly clipped, {} wholly below the noise floor)",
+                 o.method, 100.0 * double(total.skipped_sensor_tiles()) / double(total.sensor_tiles), total.skipped_clipped,
+                 total.skipped_below_floor);
+  }
   return summary;
 }
 

@@ -14,6 +14,7 @@ struct MergeOptions {
   std::string rig;     // calib/rig.json
   std::string raw;     // pattern with {sensor} for the sensor id: raw/{sensor}.####.exr
   std::string output;  // hdr/probe.####.exr
+  std::string method = "ml";  // ml | lpa0 | lpa1 (capture/hdr_merge.h)
   FrameOptions frames;
   OutputOptions out;
 };

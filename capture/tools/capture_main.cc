@@ -9,12 +9,13 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"Multi-sensor HDR video: record synchronised raw frames from the rig's sensors, and "
-               "merge them into HDR probe frames (noise-aware maximum likelihood, order 0).",
+               "merge them into HDR probe frames (noise-aware maximum likelihood, or local polynomial).",
                "vbl-capture"};
   vbl::CommonOptions common;
   vbl::SetupTool(app, common,
                  {"vbl-capture merge --rig calib/rig.json --raw 'raw/{sensor}.####.exr' --output 'hdr/probe.####.exr'",
                   "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json (else truth/calib) -> hdr/",
+                  "vbl-capture merge --shot out/demo/shot --method lpa1 --output 'hdr_lpa1/probe.####.exr'",
                   "vbl-capture record --rig rig.json --out raw --groups 300       # sources from the rig file",
                   "vbl-capture record --rig replay_rig.json --out raw2 --full-speed"});
   app.require_subcommand(1);
@@ -25,6 +26,10 @@ int main(int argc, char** argv) {
   merge->add_option("--raw", o.raw, "raw sequence pattern with {sensor}");
   merge->add_option("--output", o.output, "HDR sequence to write");
   merge->add_option("--shot", shot, "a vbl-fixture shot folder");
+  merge->add_option("--method", o.method,
+                    "ml: maximum likelihood, bilinear per colour plane (fast); lpa0 / lpa1: local polynomial "
+                    "of order 0 / 1 over all sensors' samples (quality)")
+      ->check(CLI::IsMember({"ml", "lpa0", "lpa1"}))->capture_default_str();
   vbl::AddFrameOptions(*merge, o.frames);
   vbl::AddOutputOptions(*merge, o.out);
   auto* record = app.add_subcommand("record", "acquire every sensor of the rig -> raw/<sensor>.####.exr");

@@ -3,10 +3,12 @@
 #include <cmath>
 
 #include "capture/hdr_merge.h"
+#include "capture/merge_efficiency.h"
 #include "capture/merge.h"
 #include "core/calibration_files.h"
 #include "core/exr_read.h"
 #include "fixtures/fixture.h"
+#include "fixtures/random.h"
 #include "tests/test_util.h"
 
 namespace vbl::capture {
@@ -14,25 +16,59 @@ namespace {
 
 RigCalibration TrueRig(const fixtures::Fixture& f) { return fixtures::TrueRigCalibration(f); }
 
+// A 384 px probe of the tiny preset (3 sensors, ND 8 apart) and its truth in the merge's units:
+// camera-native channel c = K t0 n0 (resp_c . rgb).
+struct ProbeCase {
+  fixtures::Fixture fixture;
+  std::vector<ImageU32> raws;
+  ImageF truth;
+  static nlohmann::json Params(const std::string& extra) {
+    nlohmann::json j = fixtures::PresetJson("tiny");
+    fixtures::ApplySetting(j, "probe.width=384");
+    fixtures::ApplySetting(j, "probe.height=384");
+    fixtures::ApplySetting(j, "probe.ball_radius_px=160");
+    if (!extra.empty()) fixtures::ApplySetting(j, extra);
+    return j;
+  }
+  explicit ProbeCase(const std::string& extra = "") : fixture(fixtures::FromJson(Params(extra), "test")) {
+    for (int k = 0; k < fixture.rig().sensor_count(); ++k) raws.push_back(fixture.SensorFrame(k, 0));
+    const ImageF radiance = fixture.rig().SensorRadiance(0, fixture.rig().BallAt(0), fixture.TruthEnv(0).view());
+    const auto& resp = fixture.params().probe.cfa_response;
+    const double k0 = fixture.params().probe.photons_per_unit * fixture.params().sensors[0].exposure_s;
+    truth = ImageF(radiance.width(), radiance.height(), 3);
+    for (int y = 0; y < truth.height(); ++y)
+      for (int x = 0; x < truth.width(); ++x)
+        for (int c = 0; c < 3; ++c) {
+          const float* t = radiance.view().Pixel(x, y);
+          truth(x, y, c) = float(k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]));
+        }
+  }
+  std::vector<const ImageU32*> Pointers() const {
+    std::vector<const ImageU32*> p;
+    for (const auto& r : raws) p.push_back(&r);
+    return p;
+  }
+};
+
+const ProbeCase& Probe() {
+  static const ProbeCase probe;
+  return probe;
+}
+
+// The same probe exposed 16x longer: the reference sensor clips over the sky.
+const ProbeCase& BrightProbe() {
+  static const ProbeCase probe("sensors.exposure_s=0.2667");
+  return probe;
+}
+
+class EveryMethod : public ::testing::TestWithParam<MergeMethod> {};
+
 // Relative bias below 1% wherever the scene is smooth (the demosaic's own blur aside) and some
 // sensor exposes it well; pixels clipped in every sensor get the largest estimate, never Inf.
-TEST(HdrMerge, UnbiasedAgainstTheFixtureTruth) {
-  nlohmann::json j = fixtures::PresetJson("tiny");
-  fixtures::ApplySetting(j, "probe.width=384");
-  fixtures::ApplySetting(j, "probe.height=384");
-  fixtures::ApplySetting(j, "probe.ball_radius_px=160");
-  const fixtures::Fixture f(fixtures::FromJson(j, "test"));
-  const RigCalibration rig = TrueRig(f);
-  std::vector<ImageU32> raws;
-  for (int k = 0; k < f.rig().sensor_count(); ++k) raws.push_back(f.SensorFrame(k, 0));
-  std::vector<const ImageU32*> ptrs;
-  for (const auto& r : raws) ptrs.push_back(&r);
+TEST_P(EveryMethod, UnbiasedAgainstTheFixtureTruth) {
+  const ProbeCase& p = Probe();
   MergeStats stats;
-  const ImageF hdr = MergeHdr(rig, ptrs, &stats);
-  // The truth in the same units: camera-native channel c = K t0 n0 (resp_c . rgb).
-  const ImageF truth = f.rig().SensorRadiance(0, f.rig().BallAt(0), f.TruthEnv(0).view());
-  const auto& resp = f.params().probe.cfa_response;
-  const double k0 = f.params().probe.photons_per_unit * f.params().sensors[0].exposure_s;
+  const ImageF hdr = MergeHdr(TrueRig(p.fixture), p.Pointers(), &stats, MergeSettings{GetParam()});
   double sum_rel = 0;
   int n = 0;
   double ch_rel[3] = {0, 0, 0};
@@ -40,16 +76,12 @@ TEST(HdrMerge, UnbiasedAgainstTheFixtureTruth) {
   for (int y = 3; y < 381; ++y)
     for (int x = 3; x < 381; ++x)
       for (int c = 0; c < 3; ++c) {
-        auto expected = [&](int xx, int yy) {
-          const float* t = truth.view().Pixel(xx, yy);
-          return k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]);
-        };
-        const double e = expected(x, y);
+        const double e = p.truth(x, y, c);
         double lo = e, hi = e;
         for (int dy = -2; dy <= 2; ++dy)
           for (int dx = -2; dx <= 2; ++dx) {
-            lo = std::min(lo, expected(x + dx, y + dy));
-            hi = std::max(hi, expected(x + dx, y + dy));
+            lo = std::min(lo, double(p.truth(x + dx, y + dy, c)));
+            hi = std::max(hi, double(p.truth(x + dx, y + dy, c)));
           }
         if (hi > 1.02 * lo || e < 50 || e > 1e6) continue;  // edges, the noise floor, the sun
         sum_rel += hdr(x, y, c) / e - 1;
@@ -60,8 +92,123 @@ TEST(HdrMerge, UnbiasedAgainstTheFixtureTruth) {
   ASSERT_GT(n, 10000);
   for (int c = 0; c < 3; ++c) EXPECT_LT(std::fabs(ch_rel[c] / ch_n[c]), 0.01) << "channel " << c;
   EXPECT_LT(std::fabs(sum_rel / n), 0.01) << "mean relative bias " << sum_rel / n;
-  std::printf("mean relative bias %.5f over %d pixel-channels\n", sum_rel / n, n);
+  std::printf("%s: mean relative bias %.5f over %d pixel-channels; %lld of %lld sensor tiles skipped\n",
+              MergeMethodName(GetParam()).c_str(), sum_rel / n, n, static_cast<long long>(stats.skipped_sensor_tiles()),
+              static_cast<long long>(stats.sensor_tiles));
   for (float v : hdr.pixels()) ASSERT_TRUE(std::isfinite(v));
+}
+
+// The sensors' exposures span 8^2: the probe's shadow has tiles where a sensor is wholly below
+// its noise floor, the bright probe's sky tiles where the reference is wholly clipped; and
+// skipping changes the estimate by no more than the skipped sensor's share of the weight.
+TEST_P(EveryMethod, SkippingSensorsChangesLittle) {
+  for (const ProbeCase* p : {&Probe(), &BrightProbe()}) {
+    const RigCalibration rig = TrueRig(p->fixture);
+    MergeStats with, without;
+    const ImageF skipped = MergeHdr(rig, p->Pointers(), &with, MergeSettings{GetParam(), 16, true});
+    const ImageF all = MergeHdr(rig, p->Pointers(), &without, MergeSettings{GetParam(), 16, false});
+    EXPECT_GT(p == &Probe() ? with.skipped_below_floor : with.skipped_clipped, 0);
+    EXPECT_EQ(without.skipped_sensor_tiles(), 0);
+    EXPECT_EQ(with.sensor_tiles, without.sensor_tiles);
+    double sq = 0;
+    int n = 0;
+    for (std::size_t i = 0; i < all.pixels().size(); ++i) {
+      const double a = all.pixels()[i], b = skipped.pixels()[i];
+      if (a < 50) continue;  // the noise floor itself: the shadow band's few electrons
+      sq += (b / a - 1) * (b / a - 1);
+      ++n;
+    }
+    ASSERT_GT(n, 10000);
+    EXPECT_LT(std::sqrt(sq / n), 0.01) << "relative RMS change from skipping";
+    std::printf("%s: skipped %lld clipped + %lld below the floor of %lld sensor tiles; RMS change %.5f\n",
+                MergeMethodName(GetParam()).c_str(), static_cast<long long>(with.skipped_clipped),
+                static_cast<long long>(with.skipped_below_floor), static_cast<long long>(with.sensor_tiles),
+                std::sqrt(sq / n));
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, EveryMethod,
+                         ::testing::Values(MergeMethod::kMl, MergeMethod::kLpa0, MergeMethod::kLpa1),
+                         [](const auto& info) { return MergeMethodName(info.param); });
+
+// A rig of two sensors, the second shifted by (0.5, 0.25) px, both seeing the same steep ramp
+// (exact in DN). Every sample's variance grows with its value, so an order-0 window leans to the
+// ramp's dark side; order 1 and the per-plane bilinear interpolation reproduce a plane exactly.
+TEST(HdrMerge, OrderOneReproducesARampOrderZeroLeansDark) {
+  RigCalibration rig;
+  rig.bits = 16;
+  const int w = 48, h = 40;
+  std::vector<ImageU32> raws;
+  for (int k = 0; k < 2; ++k) {
+    SensorCalibration s;
+    s.id = "sensor" + std::to_string(k);
+    s.gain_dn_per_e = 1;
+    s.read_noise_e = 2;
+    s.saturation_dn = 65535;
+    const double ox = k == 0 ? 0 : 0.5, oy = k == 0 ? 0 : 0.25;  // sensor px -> reference px
+    s.homography_to_reference = Mat3::Identity();
+    s.homography_to_reference.m[0][2] = ox;
+    s.homography_to_reference.m[1][2] = oy;
+    rig.sensors.push_back(s);
+    ImageU32 raw(w, h, 1);
+    // The ramp f = 2000 + 400 x + 120 y at each sample's reference position: a multiple of 1/4
+    // DN there (offsets of 1/2 and 1/4 px), rounded to whole DN; exact in the reference sensor.
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) raw(x, y) = std::uint32_t(std::lround(2000 + 400 * (x + ox) + 120 * (y + oy)));
+    raws.push_back(std::move(raw));
+  }
+  const std::vector<const ImageU32*> ptrs = {&raws[0], &raws[1]};
+  auto worst = [&](MergeMethod m) {
+    const ImageF out = MergeHdr(rig, ptrs, nullptr, MergeSettings{m});
+    double e = 0;
+    for (int y = 4; y < h - 4; ++y)
+      for (int x = 4; x < w - 4; ++x)
+        for (int c = 0; c < 3; ++c) e = std::max(e, std::fabs(double(out(x, y, c)) / (2000.0 + 400 * x + 120 * y) - 1));
+    return e;
+  };
+  EXPECT_LT(worst(MergeMethod::kMl), 1e-5);
+  EXPECT_LT(worst(MergeMethod::kLpa1), 1e-5);
+  EXPECT_GT(worst(MergeMethod::kLpa0), 1e-3);
+}
+
+// Flat fields at three levels (the reference sensor well exposed; clipped; it and the next
+// clipped), PRNU off so the spread is noise alone: each method's variance within 20% of the
+// bound its own per-sensor estimates allow, and unbiased to 0.5%.
+TEST(HdrMerge, VarianceNearTheBoundOnFlatFields) {
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  fixtures::ApplySetting(j, "probe.width=224");
+  fixtures::ApplySetting(j, "probe.height=224");
+  fixtures::ApplySetting(j, "probe.ball_radius_px=90");
+  fixtures::ApplySetting(j, "probe.prnu=0");
+  fixtures::ApplySetting(j, "sensors.count=4");
+  const fixtures::Fixture f(fixtures::FromJson(j, "test"));
+  const RigCalibration rig = TrueRig(f);
+  const auto& resp = f.params().probe.cfa_response;
+  const double k0 = f.params().probe.photons_per_unit * f.params().sensors[0].exposure_s * f.params().sensors[0].nd;
+  const double full_well = f.params().sensors[0].full_well_e;
+  int level_index = 0;
+  for (double level : {0.4 * full_well, 4 * full_well, 40 * full_well}) {
+    const double radiance = level / k0;  // the reference sensor's electrons per unit response
+    const ImageF flat(f.rig().width(), f.rig().height(), 3, float(radiance));
+    std::vector<ImageU32> raws;
+    for (int k = 0; k < 4; ++k) raws.push_back(f.rig().Expose(k, flat.view(), 1.0, fixtures::StreamKind::kFlat, 7000 + level_index));
+    const std::vector<const ImageU32*> ptrs = {&raws[0], &raws[1], &raws[2], &raws[3]};
+    std::array<double, 3> truth{};
+    for (int c = 0; c < 3; ++c) truth[std::size_t(c)] = level * (resp[3 * c] + resp[3 * c + 1] + resp[3 * c + 2]);
+    for (MergeMethod m : {MergeMethod::kMl, MergeMethod::kLpa0, MergeMethod::kLpa1}) {
+      const MergeEfficiency e = MeasureMergeEfficiency(rig, MergeSettings{m}, ptrs, truth);
+      EXPECT_GE(e.sensors_used, 2) << "level " << level;
+      for (std::size_t c = 0; c < 3; ++c) {
+        EXPECT_LT(e.ratio[c], 1.2) << MergeMethodName(m) << " level " << level << " channel " << c;
+        EXPECT_GT(e.ratio[c], 0.9) << MergeMethodName(m) << " level " << level << " channel " << c;
+        EXPECT_LT(std::fabs(e.relative_bias[c]), 0.005) << MergeMethodName(m) << " level " << level << " channel " << c;
+      }
+      std::printf("%s level %.0f e-: var/bound %.3f %.3f %.3f, bias %+.5f %+.5f %+.5f (%d sensors)\n",
+                  MergeMethodName(m).c_str(), level, e.ratio[0], e.ratio[1], e.ratio[2], e.relative_bias[0],
+                  e.relative_bias[1], e.relative_bias[2], e.sensors_used);
+    }
+    ++level_index;
+  }
 }
 
 TEST(HdrMerge, ClippedEverywhereIsTheLargestEstimate) {

@@ -1,0 +1,98 @@
+// The unified reconstruction's tile kernel: per output pixel and channel, a weighted least-squares
+// polynomial of order 0 or 1 over the registered samples of every sensor in a tent window
+// (capture/hdr_merge.h). Sums in double: a window's weights span the sensors' 2^12.
+#include <cmath>
+
+#include "capture/merge_kernels.h"
+
+namespace vbl::capture {
+namespace {
+
+// Window half-widths, reference px: green's, and red/blue's sqrt(2) wider.
+constexpr double kGreenHalfWidth = 1.5;
+constexpr double kHalfWidth[3] = {kGreenHalfWidth * 1.41421356237, kGreenHalfWidth, kGreenHalfWidth * 1.41421356237};
+constexpr int kReach = 3;  // sensor px either side that can fall in the widest window
+
+// Weighted moments of the samples about the pixel: sum w {1, dx, dy, dx^2, dx dy, dy^2} and
+// sum w f {1, dx, dy}.
+struct Moments {
+  double w = 0, x = 0, y = 0, xx = 0, xy = 0, yy = 0, f = 0, xf = 0, yf = 0;
+  void Add(double wt, double dx, double dy, double v) {
+    w += wt, x += wt * dx, y += wt * dy;
+    xx += wt * dx * dx, xy += wt * dx * dy, yy += wt * dy * dy;
+    f += wt * v, xf += wt * dx * v, yf += wt * dy * v;
+  }
+  void Add(const Moments& o) {
+    w += o.w, x += o.x, y += o.y, xx += o.xx, xy += o.xy, yy += o.yy, f += o.f, xf += o.xf, yf += o.yf;
+  }
+  // The fit's value at the pixel (offset 0). Order 1 in centred form: with means mx, my, mf and
+  // covariances C, the plane is mf + g . (d - m), g = C^-1 c_xf; a degenerate spread (samples
+  // on a line) falls back to the mean.
+  double Value(int order) const {
+    const double mf = f / w;
+    if (order == 0) return mf;
+    const double mx = x / w, my = y / w;
+    const double cxx = xx / w - mx * mx, cxy = xy / w - mx * my, cyy = yy / w - my * my;
+    const double cxf = xf / w - mx * mf, cyf = yf / w - my * mf;
+    const double det = cxx * cyy - cxy * cxy;
+    if (!(det > 1e-3)) return mf;  // px^4: spreads under ~0.2 px
+    const double gx = (cyy * cxf - cxy * cyf) / det, gy = (cxx * cyf - cxy * cxf) / det;
+    return mf - gx * mx - gy * my;
+  }
+};
+
+inline double Tent(double d, double half) { return std::max(0.0, 1.0 - std::fabs(d) / half); }
+
+}  // namespace
+
+std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order, float max_estimate,
+                          ImageView<float> out) {
+  std::int64_t clipped = 0;
+  for (int y = tile.y0; y < tile.y1; ++y) {
+    float* row = out.Row(y);
+    for (int x = tile.x0; x < tile.x1; ++x) {
+      Moments total[3];
+      for (int k = 0; k < tile.count; ++k) {
+        const HdrMerger::Sensor& s = tile.sensors[k];
+        const Point2 p = ApplyHomography(s.to_sensor, x + 0.5, y + 0.5);
+        const double X = p.x - 0.5, Y = p.y - 0.5;  // index coordinates
+        if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;
+        const int ix = int(std::lround(X)), iy = int(std::lround(Y));
+        Moments mine[3];
+        bool has_clipped[3] = {false, false, false};
+        for (int j = std::max(0, iy - kReach); j <= std::min(s.height - 1, iy + kReach); ++j) {
+          const std::uint32_t* raw = s.raw + std::size_t(j) * s.width;
+          for (int i = std::max(0, ix - kReach); i <= std::min(s.width - 1, ix + kReach); ++i) {
+            const int c = cfa.Channel(i, j);
+            const double sx = i - X, sy = j - Y;
+            const double dx = s.jacobian[0][0] * sx + s.jacobian[0][1] * sy;
+            const double dy = s.jacobian[1][0] * sx + s.jacobian[1][1] * sy;
+            const double wt = Tent(dx, kHalfWidth[c]) * Tent(dy, kHalfWidth[c]);
+            if (wt <= 0) continue;
+            const Sample& a = (*s.table)[raw[i]];
+            if (a.clipped()) {
+              has_clipped[c] = true;
+              continue;
+            }
+            mine[c].Add(wt / a.variance, dx, dy, a.value);
+          }
+        }
+        for (int c = 0; c < 3; ++c) {
+          if (!has_clipped[c]) total[c].Add(mine[c]);
+        }
+      }
+      float* o = row + 3 * x;
+      for (int c = 0; c < 3; ++c) {
+        if (total[c].w > 0) {
+          o[c] = float(total[c].Value(order));
+        } else {
+          o[c] = max_estimate;
+          ++clipped;
+        }
+      }
+    }
+  }
+  return clipped;
+}
+
+}  // namespace vbl::capture

@@ -1,0 +1,95 @@
+// The maximum-likelihood merge's tile kernel: per output pixel and sensor, each colour plane
+// interpolated bilinearly over its own lattice at the pixel's position in that sensor, then
+// inverse-variance weighted across sensors (capture/hdr_merge.h).
+#include <cmath>
+
+#include "capture/merge_kernels.h"
+
+namespace vbl::capture {
+namespace {
+
+struct Estimate {
+  float value = 0, variance = 0;
+};
+
+// A lattice site moved back into the frame by whole periods (2 px keeps its colour).
+inline int Reflect(int i, int n) {
+  if (i < 0) i += 2 * ((1 - i) / 2);
+  if (i >= n) i -= 2 * ((i - n) / 2 + 1);
+  return i;
+}
+
+// Bilinear over four sites with weights w[q]: false when a site with weight > 0 is clipped.
+inline bool Blend(const HdrMerger::Sensor& s, const int (&x)[4], const int (&y)[4], const float (&w)[4], Estimate* e) {
+  float v = 0, var = 0;
+  for (int q = 0; q < 4; ++q) {
+    const Sample& a = (*s.table)[s.raw[std::size_t(y[q]) * s.width + x[q]]];
+    if (a.clipped()) {
+      if (w[q] > 0) return false;
+      continue;
+    }
+    v += w[q] * a.value;
+    var += w[q] * w[q] * a.variance;
+  }
+  *e = {v, var};
+  return var > 0;
+}
+
+// Red or blue: the square lattice of spacing 2 through (ox, oy), at index position (X, Y).
+inline bool SquarePlane(const HdrMerger::Sensor& s, float X, float Y, int ox, int oy, Estimate* e) {
+  const float u = (X - ox) * 0.5f, v = (Y - oy) * 0.5f;
+  const float fu = std::floor(u), fv = std::floor(v);
+  const float tx = u - fu, ty = v - fv;
+  const int x0 = 2 * int(fu) + ox, y0 = 2 * int(fv) + oy;
+  const int xa = Reflect(x0, s.width), xb = Reflect(x0 + 2, s.width);
+  const int ya = Reflect(y0, s.height), yb = Reflect(y0 + 2, s.height);
+  return Blend(s, {xa, xb, xa, xb}, {ya, ya, yb, yb},
+               {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty}, e);
+}
+
+// Green: the quincunx, bilinear in its own axes a = (X + Y - p) / 2, b = (X - Y + p) / 2 (p the
+// green parity), whose integer points are the green sites (X, Y) = (a + b, a - b + p).
+inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity, Estimate* e) {
+  const float a = (X + Y - parity) * 0.5f, b = (X - Y + parity) * 0.5f;
+  const float fa = std::floor(a), fb = std::floor(b);
+  const float ta = a - fa, tb = b - fb;
+  const int i = int(fa) + int(fb), j = int(fa) - int(fb) + parity;
+  const int w = s.width, h = s.height;
+  return Blend(s, {Reflect(i, w), Reflect(i + 1, w), Reflect(i + 1, w), Reflect(i + 2, w)},
+               {Reflect(j, h), Reflect(j + 1, h), Reflect(j - 1, h), Reflect(j, h)},
+               {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb}, e);
+}
+
+}  // namespace
+
+std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
+  std::int64_t clipped = 0;
+  for (int y = tile.y0; y < tile.y1; ++y) {
+    float* row = out.Row(y);
+    for (int x = tile.x0; x < tile.x1; ++x) {
+      float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
+      for (int k = 0; k < tile.count; ++k) {
+        const HdrMerger::Sensor& s = tile.sensors[k];
+        const Point2 p = ApplyHomography(s.to_sensor, x + 0.5, y + 0.5);
+        const float X = float(p.x - 0.5), Y = float(p.y - 0.5);  // index coordinates
+        if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;  // off this sensor
+        Estimate e;
+        if (SquarePlane(s, X, Y, cfa.red_x, cfa.red_y, &e)) num[0] += e.value / e.variance, den[0] += 1 / e.variance;
+        if (GreenPlane(s, X, Y, cfa.green_parity, &e)) num[1] += e.value / e.variance, den[1] += 1 / e.variance;
+        if (SquarePlane(s, X, Y, cfa.blue_x, cfa.blue_y, &e)) num[2] += e.value / e.variance, den[2] += 1 / e.variance;
+      }
+      float* o = row + 3 * x;
+      for (int c = 0; c < 3; ++c) {
+        if (den[c] > 0) {
+          o[c] = num[c] / den[c];
+        } else {
+          o[c] = max_estimate;
+          ++clipped;
+        }
+      }
+    }
+  }
+  return clipped;
+}
+
+}  // namespace vbl::capture
