@@ -108,6 +108,7 @@ class EfficiencyCase {
       for (const auto& r : l.raws) ptrs.push_back(&r);
       const capture::MergeEfficiency e = capture::MeasureMergeEfficiency(rig_, settings, ptrs, l.truth);
       for (double r : e.ratio) worst = std::max(worst, r);
+      if (std::getenv("VBL_DEBUG_EFF")) fmt::print("level {}: {} {} {} ({} sensors)\n", l.truth[1], e.ratio[0], e.ratio[1], e.ratio[2], e.sensors_used);
     }
     return worst;
   }

@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "capture/merge_kernels.h"
@@ -13,7 +14,8 @@ namespace {
 
 struct SensorInTile {
   bool covers = false;
-  std::uint32_t lo = 0, hi = 0;  // smallest and largest raw value
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // the sensor pixels the tile reads
+  std::uint32_t lo = 0, hi = 0;         // their smallest and largest raw value
 };
 
 // What a sensor sees of a tile: the sensor's pixels the tile can read (its corners through the inverse homography, widened
@@ -29,6 +31,7 @@ SensorInTile Classify(const HdrMerger::Sensor& s, int x0, int y0, int x1, int y1
   SensorInTile r;
   if (sx0 >= sx1 || sy0 >= sy1) return r;
   r.covers = true;
+  r.x0 = sx0, r.y0 = sy0, r.x1 = sx1, r.y1 = sy1;
   std::uint32_t lo = ~0u, hi = 0;
   for (int y = sy0; y < sy1; ++y) {
     const std::uint32_t* row = s.raw + std::size_t(y) * s.width;
@@ -78,6 +81,9 @@ std::string MergeMethodName(MergeMethod m) {
 
 HdrMerger::HdrMerger(const RigCalibration& rig, MergeSettings settings) : rig_(rig), settings_(settings) {
   if (rig.sensors.empty()) Fail("merge: the rig has no sensors");
+  if (rig.sensors.size() > std::size_t(kMaxSensors)) {
+    Fail("merge: the rig has {} sensors; the merge takes at most {}", rig.sensors.size(), kMaxSensors);
+  }
   if (settings.tile < 8) Fail("merge: tile {} px is below 8", settings.tile);
   CfaLayout::Parse(rig.cfa);
   for (const SensorCalibration& s : rig.sensors) {
@@ -128,10 +134,9 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
     const int x0 = (i % tiles_x) * t, y0 = (i / tiles_x) * t;
     const int x1 = std::min(w, x0 + t), y1 = std::min(h, y0 + t);
     TileCounts& c = counts[std::size_t(i)];
-    Sensor used[16];
-    std::vector<Sensor> spill;  // rigs of more than 16 sensors
-    Sensor* list = n <= 16 ? used : (spill.resize(std::size_t(n)), spill.data());
+    Sensor list[kMaxSensors];
     int count = 0;
+    std::vector<std::array<int, 4>> windows(static_cast<std::size_t>(n));
     // The longest exposure with no clipped sample in the tile measures every pixel of it: a
     // shorter sensor whose signal there (read from that one's brightest sample, scaled by the
     // exposures: far less noisy than its own) stays under its read noise adds < 1/32 of the
@@ -160,6 +165,23 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       Sensor& a = list[count++];
       a = s;
       LocalJacobian(cal.homography_to_reference, s.to_sensor, 0.5 * (x0 + x1), 0.5 * (y0 + y1), a.jacobian);
+      a.window_x = u.x0, a.window_y = u.y0, a.window_stride = u.x1 - u.x0;
+      windows[std::size_t(count - 1)] = {u.x0, u.y0, u.x1, u.y1};
+    }
+    // Each used sensor's window looked up once, into this thread's reused buffers.
+    thread_local std::vector<std::vector<Sample>> buffers;
+    if (buffers.size() < std::size_t(count)) buffers.resize(std::size_t(count));
+    for (int q = 0; q < count; ++q) {
+      const auto& [wx0, wy0, wx1, wy1] = windows[std::size_t(q)];
+      std::vector<Sample>& b = buffers[std::size_t(q)];
+      b.resize(std::size_t(wx1 - wx0) * std::size_t(wy1 - wy0));
+      const SampleTable& table = *list[q].table;
+      for (int y = wy0; y < wy1; ++y) {
+        const std::uint32_t* raw = list[q].raw + std::size_t(y) * w;
+        Sample* dst = b.data() + std::size_t(y - wy0) * std::size_t(wx1 - wx0);
+        for (int x = wx0; x < wx1; ++x) dst[x - wx0] = table[raw[x]];
+      }
+      list[q].window = b.data();
     }
     const MergeTile tile{x0, y0, x1, y1, list, count};
     c.clipped = settings_.method == MergeMethod::kMl

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "capture/hdr_merge.h"
@@ -38,7 +39,10 @@ RunSummary RunMerge(const MergeOptions& o) {
   const SequencePattern output = SequencePattern::Parse(o.output);
   const std::vector<int> frames = o.frames.Resolve(inputs[0]);
   const HdrMerger merger(rig, MergeSettings{ParseMergeMethod(o.method)});
-  const nlohmann::json params = {{"method", o.method == "ml" ? std::string("ml-order0") : o.method}, {"rig", HashFile(o.rig)}};
+  // revision: the merge's output changed (2: one interpolation per colour plane, the margin
+  // under saturation), so frames merged before are merged again.
+  const nlohmann::json params = {{"method", o.method == "ml" ? std::string("ml-order0") : o.method},
+                                 {"revision", 2}, {"rig", HashFile(o.rig)}};
   ImageF hdr;
   MergeStats total;
   const ExrWriteOptions exr = o.out.ExrOptions();
@@ -69,6 +73,13 @@ RunSummary RunMerge(const MergeOptions& o) {
       ExrImage img = ReadExr(paths[k]);
       if (!img.is_uint || img.uint_pixels.channels() != 1) {
         Fail("{}: frame {}: sensor {}: expected one UINT channel of raw data", paths[k], f, rig.sensors[k].id);
+      }
+      // A frame of another bit depth would read as clipped everywhere: say so instead.
+      const std::uint32_t top = (std::uint32_t(1) << rig.bits) - 1;
+      const std::uint32_t largest = *std::max_element(img.uint_pixels.pixels().begin(), img.uint_pixels.pixels().end());
+      if (largest > top) {
+        Fail("{}: frame {}: sensor {}: raw value {} is beyond the rig's {}-bit range (bits in {})", paths[k], f,
+             rig.sensors[k].id, largest, rig.bits, o.rig);
       }
       raws.push_back(std::move(img.uint_pixels));
     }

@@ -24,9 +24,47 @@ struct HdrMerger::Sensor {
   const SampleTable* table = nullptr;
   Mat3 to_sensor;         // reference pixel -> this sensor's pixel (pixel centres at +0.5)
   double jacobian[2][2];  // d(reference) / d(sensor) at the tile's centre (the LPA's offsets)
+  // The part of the sensor a tile reads, already looked up in the table (one lookup per
+  // sample instead of one per tap, and a window that stays in cache): sensor pixel (x, y) is
+  // window[(y - window_y) * window_stride + x - window_x].
+  const Sample* window = nullptr;
+  int window_x = 0, window_y = 0, window_stride = 0;
+  const Sample& At(int x, int y) const {
+    return window[std::ptrdiff_t(y - window_y) * window_stride + (x - window_x)];
+  }
 };
 
-// One tile [x0, x1) x [y0, y1) of the output, with the sensors it uses.
+// A sensor's homography along one output row y: the sensor's index coordinates (pixel centres
+// at integers) of output pixel x, without the division when the map is affine (a rig's usual
+// registration: shift, rotation, scale).
+class RowMap {
+ public:
+  RowMap() = default;
+  RowMap(const Mat3& h, int y)
+      : h_(h), affine_(h.m[2][0] == 0 && h.m[2][1] == 0 && h.m[2][2] == 1),
+        bx_(h.m[0][1] * (y + 0.5) + h.m[0][2]), by_(h.m[1][1] * (y + 0.5) + h.m[1][2]),
+        bw_(h.m[2][1] * (y + 0.5) + h.m[2][2]) {}
+  void At(int x, double* sx, double* sy) const {
+    const double px = x + 0.5;
+    const double hx = h_.m[0][0] * px + bx_, hy = h_.m[1][0] * px + by_;
+    if (affine_) {
+      *sx = hx - 0.5, *sy = hy - 0.5;
+      return;
+    }
+    const double w = h_.m[2][0] * px + bw_;
+    const double iw = w != 0 ? 1 / w : 0;
+    *sx = hx * iw - 0.5, *sy = hy * iw - 0.5;
+  }
+
+ private:
+  Mat3 h_;
+  bool affine_ = true;
+  double bx_ = 0, by_ = 0, bw_ = 1;
+};
+
+constexpr int kMaxSensors = 16;
+
+// One tile [x0, x1) x [y0, y1) of the output, with the sensors it uses (at most kMaxSensors).
 struct MergeTile {
   int x0, y0, x1, y1;
   const HdrMerger::Sensor* sensors;

@@ -48,20 +48,21 @@ inline double Tent(double d, double half) { return std::max(0.0, 1.0 - std::fabs
 std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order, float max_estimate,
                           ImageView<float> out) {
   std::int64_t clipped = 0;
+  RowMap maps[kMaxSensors];
   for (int y = tile.y0; y < tile.y1; ++y) {
     float* row = out.Row(y);
+    for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
     for (int x = tile.x0; x < tile.x1; ++x) {
       Moments total[3];
       for (int k = 0; k < tile.count; ++k) {
         const HdrMerger::Sensor& s = tile.sensors[k];
-        const Point2 p = ApplyHomography(s.to_sensor, x + 0.5, y + 0.5);
-        const double X = p.x - 0.5, Y = p.y - 0.5;  // index coordinates
+        double X, Y;  // index coordinates
+        maps[k].At(x, &X, &Y);
         if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;
         const int ix = int(std::lround(X)), iy = int(std::lround(Y));
         Moments mine[3];
         bool has_clipped[3] = {false, false, false};
         for (int j = std::max(0, iy - kReach); j <= std::min(s.height - 1, iy + kReach); ++j) {
-          const std::uint32_t* raw = s.raw + std::size_t(j) * s.width;
           for (int i = std::max(0, ix - kReach); i <= std::min(s.width - 1, ix + kReach); ++i) {
             const int c = cfa.Channel(i, j);
             const double sx = i - X, sy = j - Y;
@@ -69,7 +70,7 @@ std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order
             const double dy = s.jacobian[1][0] * sx + s.jacobian[1][1] * sy;
             const double wt = Tent(dx, kHalfWidth[c]) * Tent(dy, kHalfWidth[c]);
             if (wt <= 0) continue;
-            const Sample& a = (*s.table)[raw[i]];
+            const Sample& a = s.At(i, j);
             if (a.clipped()) {
               has_clipped[c] = true;
               continue;

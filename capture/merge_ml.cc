@@ -12,6 +12,13 @@ struct Estimate {
   float value = 0, variance = 0;
 };
 
+// floor() for the lattice positions (> -3): truncation and a compare, where the baseline x86-64
+// target has no rounding instruction and std::floor is a call.
+inline int Floor(float v) {
+  const int i = int(v);
+  return i - (v < float(i));
+}
+
 // A lattice site moved back into the frame by whole periods (2 px keeps its colour).
 inline int Reflect(int i, int n) {
   if (i < 0) i += 2 * ((1 - i) / 2);
@@ -23,7 +30,7 @@ inline int Reflect(int i, int n) {
 inline bool Blend(const HdrMerger::Sensor& s, const int (&x)[4], const int (&y)[4], const float (&w)[4], Estimate* e) {
   float v = 0, var = 0;
   for (int q = 0; q < 4; ++q) {
-    const Sample& a = (*s.table)[s.raw[std::size_t(y[q]) * s.width + x[q]]];
+    const Sample& a = s.At(x[q], y[q]);
     if (a.clipped()) {
       if (w[q] > 0) return false;
       continue;
@@ -38,9 +45,9 @@ inline bool Blend(const HdrMerger::Sensor& s, const int (&x)[4], const int (&y)[
 // Red or blue: the square lattice of spacing 2 through (ox, oy), at index position (X, Y).
 inline bool SquarePlane(const HdrMerger::Sensor& s, float X, float Y, int ox, int oy, Estimate* e) {
   const float u = (X - ox) * 0.5f, v = (Y - oy) * 0.5f;
-  const float fu = std::floor(u), fv = std::floor(v);
-  const float tx = u - fu, ty = v - fv;
-  const int x0 = 2 * int(fu) + ox, y0 = 2 * int(fv) + oy;
+  const int iu = Floor(u), iv = Floor(v);
+  const float tx = u - float(iu), ty = v - float(iv);
+  const int x0 = 2 * iu + ox, y0 = 2 * iv + oy;
   const int xa = Reflect(x0, s.width), xb = Reflect(x0 + 2, s.width);
   const int ya = Reflect(y0, s.height), yb = Reflect(y0 + 2, s.height);
   return Blend(s, {xa, xb, xa, xb}, {ya, ya, yb, yb},
@@ -51,9 +58,9 @@ inline bool SquarePlane(const HdrMerger::Sensor& s, float X, float Y, int ox, in
 // green parity), whose integer points are the green sites (X, Y) = (a + b, a - b + p).
 inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity, Estimate* e) {
   const float a = (X + Y - parity) * 0.5f, b = (X - Y + parity) * 0.5f;
-  const float fa = std::floor(a), fb = std::floor(b);
-  const float ta = a - fa, tb = b - fb;
-  const int i = int(fa) + int(fb), j = int(fa) - int(fb) + parity;
+  const int ia = Floor(a), ib = Floor(b);
+  const float ta = a - float(ia), tb = b - float(ib);
+  const int i = ia + ib, j = ia - ib + parity;
   const int w = s.width, h = s.height;
   return Blend(s, {Reflect(i, w), Reflect(i + 1, w), Reflect(i + 1, w), Reflect(i + 2, w)},
                {Reflect(j, h), Reflect(j + 1, h), Reflect(j - 1, h), Reflect(j, h)},
@@ -64,14 +71,17 @@ inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity,
 
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
   std::int64_t clipped = 0;
+  RowMap maps[kMaxSensors];
   for (int y = tile.y0; y < tile.y1; ++y) {
     float* row = out.Row(y);
+    for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
     for (int x = tile.x0; x < tile.x1; ++x) {
       float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
       for (int k = 0; k < tile.count; ++k) {
         const HdrMerger::Sensor& s = tile.sensors[k];
-        const Point2 p = ApplyHomography(s.to_sensor, x + 0.5, y + 0.5);
-        const float X = float(p.x - 0.5), Y = float(p.y - 0.5);  // index coordinates
+        double sx, sy;
+        maps[k].At(x, &sx, &sy);
+        const float X = float(sx), Y = float(sy);  // index coordinates
         if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;  // off this sensor
         Estimate e;
         if (SquarePlane(s, X, Y, cfa.red_x, cfa.red_y, &e)) num[0] += e.value / e.variance, den[0] += 1 / e.variance;

@@ -15,10 +15,11 @@ SampleTable::SampleTable(const SensorCalibration& s, int bits) {
   const std::uint32_t levels = std::uint32_t(1) << bits;
   top_ = levels;  // one past the ADC's largest value: always clipped
   // Saturation is a mean: a full pixel still reads its read noise, so values just below it are
-  // full wells too (taken as estimates they pull the merge far down, and colour it where one
-  // channel fills first). Clipped: at or above saturation less 4 sigma of read noise and half
-  // a DN (0.2% of a 20000 e- well at 8 e- read noise).
-  const double margin = 0.5 + 4 * s.read_noise_e * s.gain_dn_per_e;
+  // full wells too, and one taken as an estimate is the brightest sensor's, the most trusted:
+  // a dark dot in the sun (at 4 sigma, ~100 per 2336x1752 frame with a bright sky). Clipped: at
+  // or above saturation less 6 sigma of read noise and half a DN (a false estimate 1 in 1e9;
+  // 0.25% of a 20000 e- well at 8 e- read noise).
+  const double margin = 0.5 + 6 * s.read_noise_e * s.gain_dn_per_e;
   clip_dn_ = std::uint32_t(std::clamp(std::ceil(s.saturation_dn - margin), 0.0, double(levels)));
   const double floor = s.black_level_dn + s.gain_dn_per_e * s.read_noise_e;
   floor_dn_ = std::uint32_t(std::clamp(std::ceil(floor), 0.0, double(levels)));

@@ -1,7 +1,7 @@
 // One sensor's raw values as estimates, looked up instead of computed: a raw value y (DN) is
 // an estimate of the scene in reference-sensor electrons and its variance (ALGORITHMS.md §8),
 //   f = (y - b) / (g r),  var f = (max(e, 0) + read^2) / r^2,  e = (y - b) / g,
-// with g gain, b black level, r exposure x ND ratio to the reference. Values within 4 sigma of
+// with g gain, b black level, r exposure x ND ratio to the reference. Values within 6 sigma of
 // read noise below saturation and above are clipped: no estimate. A raw frame has at most 2^bits values, so the table is
 // small (4096 entries for 12 bits) and the merge's inner loops do one load per sample.
 #pragma once

@@ -7,6 +7,7 @@
 #include "capture/merge.h"
 #include "core/calibration_files.h"
 #include "core/exr_read.h"
+#include "core/exr_write.h"
 #include "fixtures/fixture.h"
 #include "fixtures/random.h"
 #include "tests/test_util.h"
@@ -225,6 +226,27 @@ TEST(HdrMerge, ClippedEverywhereIsTheLargestEstimate) {
   EXPECT_FLOAT_EQ(out(3, 3, 1), 4000 / 0.5f);
 }
 
+// A full well still reads its read noise: values within 6 sigma below saturation are full wells
+// (clipped), never the brightest sensor's trusted, too-low estimate; 7 sigma below is a value.
+TEST(HdrMerge, FullWellsReadLowAreStillClipped) {
+  RigCalibration rig;
+  SensorCalibration s;
+  s.id = "sensor0";
+  s.gain_dn_per_e = 0.5;
+  s.read_noise_e = 8;  // 4 DN
+  s.saturation_dn = 4000;
+  rig.sensors.push_back(s);
+  ImageU32 raw(8, 8, 1, 4000 - 23);  // 5.75 sigma low
+  MergeStats stats;
+  MergeHdr(rig, {&raw}, &stats);
+  EXPECT_EQ(stats.clipped_everywhere, 8 * 8 * 3);
+  raw = ImageU32(8, 8, 1, 4000 - 29);  // 7.25 sigma low
+  stats = {};
+  const ImageF out = MergeHdr(rig, {&raw}, &stats);
+  EXPECT_EQ(stats.clipped_everywhere, 0);
+  EXPECT_FLOAT_EQ(out(3, 3, 1), (4000 - 29) / 0.5f);
+}
+
 TEST(HdrMerge, MismatchedSizesAreNamed) {
   RigCalibration rig;
   for (int k = 0; k < 2; ++k) {
@@ -253,6 +275,27 @@ TEST(Merge, IncompleteGroupsAreCountedNotMerged) {
   EXPECT_TRUE(std::filesystem::exists(dir / "hdr/probe.0001.exr"));
   EXPECT_FALSE(std::filesystem::exists(dir / "hdr/probe.0002.exr"));
   EXPECT_EQ(RunMerge(o).skipped, 1);
+}
+
+// A raw frame of another bit depth (16-bit values for a 12-bit rig) fails, naming file, frame
+// and sensor; nothing is written for it.
+TEST(Merge, ARawFrameBeyondTheRigsBitDepthIsNamed) {
+  test::ScratchDir dir;
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  fixtures::ApplySetting(j, "frames=1");
+  fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
+  const std::string raw1 = dir / "shot/raw/sensor1.0001.exr";
+  ExrImage img = ReadExr(raw1);
+  img.uint_pixels(5, 5) = 40000;
+  WriteExrUint(raw1, img.uint_pixels.view(), {});
+  MergeOptions o;
+  o.rig = dir / "shot/truth/calib/rig.json";
+  o.raw = dir / "shot/raw/{sensor}.####.exr";
+  o.output = dir / "hdr/probe.####.exr";
+  const std::string e = test::ErrorOf([&] { RunMerge(o); });
+  EXPECT_NE(e.find("sensor1.0001.exr: frame 1: sensor sensor1: raw value 40000 is beyond the rig's 12-bit range"),
+            std::string::npos) << e;
+  EXPECT_FALSE(std::filesystem::exists(dir / "hdr/probe.0001.exr"));
 }
 
 }  // namespace
