@@ -15,7 +15,8 @@
 namespace vbl::calibrate {
 namespace {
 
-double Luminance(const float* p) { return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]; }
+double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
+double Luminance(const float* p) { return Luminance(p[0], p[1], p[2]); }
 
 void ToLab(const double* rgb, double white, double* lab) {
   const double r = rgb[0] / white, g = rgb[1] / white, b = rgb[2] / white;
@@ -33,6 +34,71 @@ double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
+}
+
+// Bilinear between pixel centres, clamped at the borders.
+void PlateBilinear(ImageView<const float> img, double px, double py, float* out) {
+  const double fx = std::clamp(px - 0.5, 0.0, img.width() - 1.0), fy = std::clamp(py - 0.5, 0.0, img.height() - 1.0);
+  const int x0 = std::min(int(fx), img.width() - 2), y0 = std::min(int(fy), img.height() - 2);
+  const float tx = float(fx - x0), ty = float(fy - y0);
+  const float *p00 = img.Pixel(x0, y0), *p10 = img.Pixel(x0 + 1, y0), *p01 = img.Pixel(x0, y0 + 1),
+              *p11 = img.Pixel(x0 + 1, y0 + 1);
+  for (int c = 0; c < 3; ++c) {
+    const float top = p00[c] + tx * (p10[c] - p00[c]), bottom = p01[c] + tx * (p11[c] - p01[c]);
+    out[c] = top + ty * (bottom - top);
+  }
+}
+
+// One correspondence from a patch of directions (5 x 5 plate positions `spacing` px apart
+// around the plate pixel centre (px, py)): the map and the plate each averaged over the same
+// directions. The plate resolves the world far more finely than the probe (~20 plate pixels per
+// map texel here) and the probe's merge leaves a few % of noise per texel; one ray's value
+// compares a blurred, noisy map with a sharp plate, and channel by channel that tilts the
+// matrix (noise in the probe's colours is the errors-in-variables bias of least squares, the
+// larger the fewer colours a scene has). Averages over the same directions stay a linear image
+// of each other, whatever the structure, and hold 25x less noise. False where the patch leaves
+// the plate or dips under min_elevation_deg, or where the map's two sides (left/right,
+// top/bottom columns) differ by more than max_env_variation (an edge the probe's blur spills
+// across).
+bool PatchCorrespondence(ImageView<const float> plate, ImageView<const float> env, const CameraCalibration& camera,
+                         const CorrespondenceOptions& o, double px, double py, double spacing, Correspondence* out) {
+  constexpr int k = 2;
+  if (px - k * spacing < 0.5 || py - k * spacing < 0.5 || px + k * spacing > plate.width() - 0.5 ||
+      py + k * spacing > plate.height() - 0.5) {
+    return false;
+  }
+  const double min_y = std::sin(o.min_elevation_deg * kPi / 180);
+  double env_sum[3] = {0, 0, 0}, plate_sum[3] = {0, 0, 0}, left[3] = {0, 0, 0}, right[3] = {0, 0, 0},
+         top[3] = {0, 0, 0}, bottom[3] = {0, 0, 0};
+  for (int j = -k; j <= k; ++j)
+    for (int i = -k; i <= k; ++i) {
+      const double x = px + i * spacing, y = py + j * spacing;
+      const Vec3 d = camera.PixelDirection(x, y);
+      if (d.y < min_y) return false;
+      float e[3], q[3];
+      LatLongBilinear(env, d, e);
+      PlateBilinear(plate, x, y, q);
+      for (int c = 0; c < 3; ++c) {
+        env_sum[c] += e[c];
+        plate_sum[c] += q[c];
+        if (i < 0) left[c] += e[c];
+        if (i > 0) right[c] += e[c];
+        if (j < 0) top[c] += e[c];
+        if (j > 0) bottom[c] += e[c];
+      }
+    }
+  constexpr double n = (2 * k + 1) * (2 * k + 1), half = k * (2 * k + 1);
+  for (int c = 0; c < 3; ++c) {
+    const double m = env_sum[c] / n;
+    if (!(m > 0)) return false;
+    if (std::fabs(left[c] - right[c]) / half > o.max_env_variation * m ||
+        std::fabs(top[c] - bottom[c]) / half > o.max_env_variation * m) {
+      return false;
+    }
+    out->probe[c] = m;
+    out->plate[c] = plate_sum[c] / n;
+  }
+  return true;
 }
 
 }  // namespace
@@ -55,6 +121,8 @@ std::vector<Correspondence> CollectCorrespondences(ImageView<const float> plate,
   double max_l = 0;
   for (int y = 0; y < plate.height(); ++y)
     for (int x = 0; x < plate.width(); ++x) max_l = std::max(max_l, Luminance(plate.Pixel(x, y)));
+  // The patch's spacing on the plate: env_flat_deg / 2 between samples.
+  const double spacing = o.env_flat_deg / 2 / (camera.fov_y_deg / camera.height);
   std::vector<Correspondence> out;
   for (int y = 1; y + 1 < plate.height(); y += o.step_px) {
     for (int x = 1; x + 1 < plate.width(); x += o.step_px) {
@@ -66,16 +134,9 @@ std::vector<Correspondence> CollectCorrespondences(ImageView<const float> plate,
         if (std::fabs(Luminance(plate.Pixel(x + dx, y + dy)) - l) > o.max_gradient * l) edge = true;
       }
       if (edge) continue;
-      const Vec3 d = camera.PixelDirection(x + 0.5, y + 0.5);
-      if (d.y < std::sin(o.min_elevation_deg * kPi / 180)) continue;
-      float p[3];
-      LatLongBilinear(env, d, p);
-      if (!(Luminance(p) > 0)) continue;
       Correspondence c;
-      for (int i = 0; i < 3; ++i) {
-        c.probe[i] = p[i];
-        c.plate[i] = q[i];
-      }
+      if (!PatchCorrespondence(plate, env, camera, o, x + 0.5, y + 0.5, spacing, &c)) continue;
+      if (!(Luminance(c.probe[0], c.probe[1], c.probe[2]) > 0)) continue;
       out.push_back(c);
     }
   }

@@ -21,6 +21,13 @@ struct CorrespondenceOptions {
   double min_luminance = 0.01; // darker plate pixels are noise-dominated
   double clip_level = 0.95;    // fraction of the plate's maximum above which a pixel may be clipped
   double max_gradient = 0.25;  // relative change to neighbours (edges, misaligned structure)
+  // Each correspondence averages the map and the plate over the same patch of directions,
+  // env_flat_deg either side of the ray (5 x 5 samples; ~6 texels of a 2048-wide map, a few
+  // probe pixels; 0: single rays), and is left out where the map's two sides
+  // (left/right, top/bottom) differ by more than max_env_variation of its mean (color_fit.cc
+  // PatchCorrespondence says why).
+  double env_flat_deg = 1.0;
+  double max_env_variation = 0.1;
   // Rays below this elevation are left out: near the camera the ground is local geometry, not
   // the distant environment the map holds (parallax), so it does not correspond.
   double min_elevation_deg = 2;

@@ -8,6 +8,7 @@
 #include "calibrate/color_fit.h"
 #include "core/calibration_files.h"
 #include "core/config.h"
+#include "core/envmap.h"
 #include "fixtures/fixture.h"
 #include "tests/test_util.h"
 
@@ -145,6 +146,72 @@ TEST(ColorFit, RefusesTooFewOrGreyCorrespondences) {
 }
 
 // Sharma, Wu and Dalal's published test pairs.
+// A world of faintly coloured tiles (4 degrees, sharp edges, +-10% per channel: a scene of few
+// colours, like the demo's, condition number in the thousands) seen by a sharp plate camera
+// (~0.03 deg per pixel) through a known matrix, and by a probe whose map is blurred (a 3-texel
+// box) and noisy (3% per texel, the merge's level) at 0.35 deg per texel. Single rays compare
+// the blurred, noisy map with the sharp plate and tilt the matrix; patches averaging both over
+// the same directions recover it.
+TEST(ColorFit, PatchesOfTheSameDirectionsSurviveABlurredNoisyMap) {
+  const double m[9] = {0.9, 0.08, 0.02, 0.05, 0.85, 0.1, 0.02, 0.1, 0.88};
+  auto world = [](const Vec3& d, double* rgb) {
+    const LatLongUV uv = DirectionToLatLong(d);
+    const std::uint32_t tile = std::uint32_t(std::floor(uv.u * 90)) * 131u + std::uint32_t(std::floor(uv.v * 45));
+    const double base = 0.5 + 0.5 * uv.v;
+    for (int i = 0; i < 3; ++i) {
+      std::uint64_t z = std::uint64_t(tile) * 3 + std::uint64_t(i) + 0x9E3779B97F4A7C15ull;  // splitmix64
+      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+      z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+      z ^= z >> 31;
+      rgb[i] = base * (0.9 + 0.2 * double(z >> 11) / double(1ull << 53));
+    }
+  };
+  const int w = 1024, h = 512;
+  ImageF sharp(w, h, 3), env(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      double rgb[3];
+      world(LatLongPixelDirection(x, y, w, h), rgb);
+      for (int c = 0; c < 3; ++c) sharp(x, y, c) = float(rgb[c]);
+    }
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.03);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        double sum = 0;
+        int n = 0;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (y + dy < 0 || y + dy >= h) continue;
+            sum += sharp((x + dx + w) % w, y + dy, c);
+            ++n;
+          }
+        env(x, y, c) = float(sum / n * (1 + noise(rng)));
+      }
+  CameraCalibration camera;
+  camera.width = 1280;
+  camera.height = 720;
+  camera.fov_y_deg = 40;
+  ImageF plate(camera.width, camera.height, 3);
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      double rgb[3];
+      world(camera.PixelDirection(x + 0.5, y + 0.5), rgb);
+      for (int i = 0; i < 3; ++i) plate(x, y, i) = float(m[3 * i] * rgb[0] + m[3 * i + 1] * rgb[1] + m[3 * i + 2] * rgb[2]);
+    }
+  // The camera looks along -Z, level: rays above the horizon, so the elevation cut keeps half.
+  ColorFitOptions fit;
+  CorrespondenceOptions patches, rays;
+  rays.env_flat_deg = 0;
+  rays.max_env_variation = 1e9;
+  const double err_patches = MatrixError(FitColor(CollectCorrespondences(plate.view(), env.view(), camera, patches), fit, nullptr), m);
+  const double err_rays = MatrixError(FitColor(CollectCorrespondences(plate.view(), env.view(), camera, rays), fit, nullptr), m);
+  std::printf("matrix error: patches %.4f, single rays %.4f\n", err_patches, err_rays);
+  EXPECT_LT(err_patches, 0.02);  // what is left: the noise the 25 samples still hold (errors in the variables)
+  EXPECT_GT(err_rays, 3 * err_patches);
+}
+
 TEST(ColorFit, DeltaE2000MatchesPublishedPairs) {
   const double pairs[][7] = {{50, 2.6772, -79.7751, 50, 0, -82.7485, 2.0425},
                              {50, -1.3802, -84.2814, 50, 0, -82.7485, 1.0000},
