@@ -10,6 +10,7 @@
 #include "calibrate/photon_transfer.h"
 #include "calibrate/registration.h"
 #include "core/atomic_file.h"
+#include "core/ball_edge_fit.h"
 #include "core/ball_finder.h"
 #include "core/config.h"
 #include "core/calibration_files.h"
@@ -228,6 +229,24 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
     fit = FindBall(lum.view(), guess, t);
   }
   if (!fit.found) Fail("{}: the ball's edge was not found: {}", path, fit.why);
+  // Finest: the edge model (core/ball_edge_fit.h) on the mosaic's green sites, where the ball
+  // is big enough for it (as FindBall decides for demosaiced images).
+  std::string method = "rays";
+  if (fit.radius >= t.edge_model_min_radius_px) {
+    const double black = rig.sensors[std::size_t(k)].black_level_dn;
+    ImageF mosaic(raw.width(), raw.height(), 1);
+    for (int y = 0; y < raw.height(); ++y)
+      for (int x = 0; x < raw.width(); ++x) mosaic(x, y) = float(double(raw(x, y)) - black);
+    EdgeFitOptions e;
+    e.green_parity = rig.cfa[0] == 'G' ? 0 : 1;
+    const EdgeFit edge = FitBallEdge(mosaic.view(), fit.cx, fit.cy, fit.radius, e);
+    if (edge.ok) {
+      fit.cx = edge.cx, fit.cy = edge.cy, fit.radius = edge.radius;
+      method = "edge model, green sites";
+    } else {
+      spdlog::warn("{}: the edge model did not converge ({}); the rays' circle is kept", path, edge.why);
+    }
+  }
   ProbeCalibration c;
   c.width = raw.width();
   c.height = raw.height();
@@ -245,6 +264,7 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
           {"radius_px", fit.radius},
           {"edge_points", fit.edge_points},
           {"edge_rms_px", fit.rms_px},
+          {"method", method},
           {"hough", {guess.cx, guess.cy, guess.radius}}};
 }
 

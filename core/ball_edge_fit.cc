@@ -71,6 +71,7 @@ class EdgeProblem {
     const int y0 = std::max(0, int(std::floor(cy - hi))), y1 = std::min(img.height() - 1, int(std::ceil(cy + hi)));
     for (int y = y0; y <= y1; ++y) {
       for (int x = x0; x <= x1; ++x) {
+        if (o.green_parity >= 0 && ((x + y) & 1) != o.green_parity) continue;
         const double px = x + 0.5, py = y + 0.5;
         const double d = std::hypot(px - cx, py - cy);
         if (d < lo || d > hi) continue;

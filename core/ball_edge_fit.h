@@ -20,8 +20,15 @@
 // under ~10 degrees (r >= ~260 px) the content there is near its limit and the model wins
 // (0.13-0.23 px -> 0.03-0.06 px on the fixtures); on a 100 px ball the last pixel spans 16
 // degrees, the content outgrows the model and it does worse than the rays (0.29 vs 0.09 px), so
-// FindBall uses it from that radius up. It fits demosaiced (or single-channel) images; a raw
-// mosaic's luminance carries the CFA's pattern across the edge, which it does not model.
+// FindBall uses it from that radius up. It fits demosaiced (or single-channel) images, and a raw
+// mosaic's green sites (EdgeFitOptions::green_parity); a mosaic's luminance carries the CFA's
+// pattern across the edge, which it does not model.
+//
+// A limit, measured: the fit keeps the annulus of the circle it starts from. Refitted on the
+// annulus of its own answer until that stops moving, it settles 0.3 px off on the yaw-90
+// fixture (0.18 at yaw 0, 0.02 perspective; the mosaic's green sites 0.3): the model does not
+// hold over the whole annulus, and the one fit from the rays' circle, the measured procedure
+// (0.05-0.07 px), depends on that start.
 //
 // Given the geometry (cx, cy, r) and rho, the o_j and k_j are linear (solved per sector); the
 // four nonlinear unknowns are fitted by Levenberg-Marquardt on the sector-normalised residuals.
@@ -42,6 +49,10 @@ struct EdgeFitOptions {
   double outer_px = 2.5;   // ... to outer_px outside it
   int sectors = 0;         // 0: one per ~24 px of circumference, 16 to 128
   int iterations = 12;
+  // >= 0: `image` is a raw Bayer mosaic (one channel, black subtracted) and only its green sites,
+  // (x + y) % 2 == green_parity, are fitted: each is a box-pixel sample of one colour, which
+  // the model describes, where the mosaic's luminance mixes the CFA's colours across the edge.
+  int green_parity = -1;
 };
 
 struct EdgeFit {
