@@ -55,21 +55,24 @@ ImageF Thumbnail(ImageView<const float> img, int width) {
 // differ: the probe's are the merge's), t looked up bilinearly at each texel of e (the sizes may
 // differ); truth texels at or below 0 are left out. Robust to the hidden cone, a small part of
 // the sphere.
+// The median relative error of the estimate's luminance, scaled to the truth by the median
+// ratio (robust: a least-squares scale is set by the brightest texels, and a sun clipped in every
+// sensor is a fraction of its true value there), and that scale.
 std::pair<double, double> ScaledMedianRelError(ImageView<const float> e, ImageView<const float> t) {
   std::vector<std::pair<double, double>> v;  // (estimate, truth) luminance
   v.reserve(std::size_t(e.width()) * e.height());
-  double et = 0, ee = 0;
+  std::vector<double> ratios;
   for (int y = 0; y < e.height(); ++y)
     for (int x = 0; x < e.width(); ++x) {
       float rgb[4] = {0, 0, 0, 0};
       LatLongBilinear(t, LatLongPixelDirection(x, y, e.width(), e.height()), rgb);
       const double a = Luma(e.Pixel(x, y)), b = Luma(rgb);
       v.push_back({a, b});
-      et += a * b;
-      ee += a * a;
+      if (a > 0 && b > 0) ratios.push_back(b / a);
     }
-  if (!(ee > 0)) return {NAN, NAN};
-  const double s = et / ee;
+  if (ratios.empty()) return {NAN, NAN};
+  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+  const double s = ratios[ratios.size() / 2];
   std::vector<double> rel;
   for (const auto& [a, b] : v)
     if (b > 0) rel.push_back(std::fabs(s * a - b) / b);
@@ -251,7 +254,7 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
     std::vector<double> v;
     for (auto& p : env_err) v.push_back(p.second);
     std::sort(v.begin(), v.end());
-    rows.push_back({"preprocess + color", "lat-long map in plate colours against the truth through the true plate transform: median texel error (scale fitted), median frame", 100 * v[v.size() / 2], "%", nan});
+    rows.push_back({"preprocess + color", "lat-long map in plate colours against the truth through the true plate transform: median texel error (scale: the median ratio), median frame", 100 * v[v.size() / 2], "%", nan});
   }
 
   // Images: probe, map and truth, composite at the first, middle and last frame.
@@ -340,7 +343,7 @@ td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left} .ok{
   html += "<h2>Accuracy against the truth</h2>" + table;
   html += "<h2>Per frame</h2><div class=row>";
   html += SvgCurve("tracked ball centre error", centre_err, "px", 0.1);
-  html += SvgCurve("lat-long map (plate colours): median texel relative error, scale fitted", env_err, "", std::nullopt);
+  html += SvgCurve("lat-long map (plate colours): median texel relative error, scale: the median ratio", env_err, "", std::nullopt);
   html += "</div><h2>Frames</h2>" + images + sheet + "<h2>Benchmarks</h2>" + bench + "</body></html>\n";
   const std::string path = (fs::path(out) / "report.html").string();
   WriteTextAtomically(path, html);
