@@ -67,6 +67,66 @@ inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity,
                {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb}, e);
 }
 
+// Four output pixels at once (GCC vector extensions: SSE2 on the baseline target, no
+// intrinsics): the weights, blends and divisions in 4-wide registers; the taps, which land
+// anywhere in the window, are loaded one by one. Used where every tap of the four is inside the
+// sensor (no reflection at the border); the scalar functions above do the rest, identically.
+typedef float F4 __attribute__((vector_size(16)));
+typedef int I4 __attribute__((vector_size(16)));
+
+inline I4 Floor4(F4 v) {
+  const I4 i = __builtin_convertvector(v, I4);
+  return i + (v < __builtin_convertvector(i, F4));  // a true compare is -1
+}
+
+// Blend of four taps per lane: index[q][lane] into the window, weights w[q]; adds value / var
+// and 1 / var of the lanes whose taps with weight > 0 are all unclipped.
+inline void Blend4(const Sample* window, const I4 (&index)[4], const F4 (&w)[4], F4* num, F4* den) {
+  F4 value = {0, 0, 0, 0}, var = {0, 0, 0, 0};
+  I4 bad = {0, 0, 0, 0};
+  for (int q = 0; q < 4; ++q) {
+    const Sample &a = window[index[q][0]], &b = window[index[q][1]], &c = window[index[q][2]], &d = window[index[q][3]];
+    const F4 v = {a.value, b.value, c.value, d.value}, s = {a.variance, b.variance, c.variance, d.variance};
+    bad |= (s < 0) & (w[q] > 0);
+    value += w[q] * v;
+    var += w[q] * w[q] * s;
+  }
+  const I4 ok = ~bad & (var > 0);
+  const F4 inv = 1 / var;
+  *num += (F4)((I4)(value * inv) & ok);
+  *den += (F4)((I4)inv & ok);
+}
+
+inline void SquarePlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int ox, int oy, F4* num, F4* den) {
+  const F4 u = (X - float(ox)) * 0.5f, v = (Y - float(oy)) * 0.5f;
+  const I4 iu = Floor4(u), iv = Floor4(v);
+  const F4 tx = u - __builtin_convertvector(iu, F4), ty = v - __builtin_convertvector(iv, F4);
+  const I4 i00 = (2 * iv + (oy - s.window_y)) * s.window_stride + (2 * iu + (ox - s.window_x));
+  const I4 index[4] = {i00, i00 + 2, i00 + 2 * s.window_stride, i00 + 2 * s.window_stride + 2};
+  const F4 w[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
+  Blend4(s.window, index, w, num, den);
+}
+
+inline void GreenPlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int parity, F4* num, F4* den) {
+  const F4 a = (X + Y - float(parity)) * 0.5f, b = (X - Y + float(parity)) * 0.5f;
+  const I4 ia = Floor4(a), ib = Floor4(b);
+  const F4 ta = a - __builtin_convertvector(ia, F4), tb = b - __builtin_convertvector(ib, F4);
+  const I4 i = ia + ib, j = ia - ib + parity;
+  const I4 c = (j - s.window_y) * s.window_stride + (i - s.window_x);
+  const I4 index[4] = {c, c + s.window_stride + 1, c - s.window_stride + 1, c + 2};
+  const F4 w[4] = {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb};
+  Blend4(s.window, index, w, num, den);
+}
+
+// One sensor's three planes at one pixel, scalar (the border, the tail of a row).
+inline void AddSensor(const CfaLayout& cfa, const HdrMerger::Sensor& s, float X, float Y, float* num, float* den) {
+  if (X < -1 || Y < -1 || X > s.width || Y > s.height) return;  // off this sensor
+  Estimate e;
+  if (SquarePlane(s, X, Y, cfa.red_x, cfa.red_y, &e)) num[0] += e.value / e.variance, den[0] += 1 / e.variance;
+  if (GreenPlane(s, X, Y, cfa.green_parity, &e)) num[1] += e.value / e.variance, den[1] += 1 / e.variance;
+  if (SquarePlane(s, X, Y, cfa.blue_x, cfa.blue_y, &e)) num[2] += e.value / e.variance, den[2] += 1 / e.variance;
+}
+
 }  // namespace
 
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
@@ -75,19 +135,7 @@ std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_
   for (int y = tile.y0; y < tile.y1; ++y) {
     float* row = out.Row(y);
     for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
-    for (int x = tile.x0; x < tile.x1; ++x) {
-      float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
-      for (int k = 0; k < tile.count; ++k) {
-        const HdrMerger::Sensor& s = tile.sensors[k];
-        double sx, sy;
-        maps[k].At(x, &sx, &sy);
-        const float X = float(sx), Y = float(sy);  // index coordinates
-        if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;  // off this sensor
-        Estimate e;
-        if (SquarePlane(s, X, Y, cfa.red_x, cfa.red_y, &e)) num[0] += e.value / e.variance, den[0] += 1 / e.variance;
-        if (GreenPlane(s, X, Y, cfa.green_parity, &e)) num[1] += e.value / e.variance, den[1] += 1 / e.variance;
-        if (SquarePlane(s, X, Y, cfa.blue_x, cfa.blue_y, &e)) num[2] += e.value / e.variance, den[2] += 1 / e.variance;
-      }
+    auto finish = [&](int x, const float* num, const float* den) {
       float* o = row + 3 * x;
       for (int c = 0; c < 3; ++c) {
         if (den[c] > 0) {
@@ -97,6 +145,45 @@ std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_
           ++clipped;
         }
       }
+    };
+    int x = tile.x0;
+    for (; x + 3 < tile.x1; x += 4) {
+      F4 num[3] = {}, den[3] = {};
+      for (int k = 0; k < tile.count; ++k) {
+        const HdrMerger::Sensor& s = tile.sensors[k];
+        F4 X, Y;
+        for (int l = 0; l < 4; ++l) {
+          double sx, sy;
+          maps[k].At(x + l, &sx, &sy);
+          X[l] = float(sx), Y[l] = float(sy);  // index coordinates
+        }
+        // Every tap inside the sensor: X, Y within [2, size - 3].
+        const I4 inside = (X >= 2.0f) & (X <= float(s.width - 3)) & (Y >= 2.0f) & (Y <= float(s.height - 3));
+        if (inside[0] & inside[1] & inside[2] & inside[3]) {
+          SquarePlane4(s, X, Y, cfa.red_x, cfa.red_y, &num[0], &den[0]);
+          GreenPlane4(s, X, Y, cfa.green_parity, &num[1], &den[1]);
+          SquarePlane4(s, X, Y, cfa.blue_x, cfa.blue_y, &num[2], &den[2]);
+          continue;
+        }
+        for (int l = 0; l < 4; ++l) {
+          float n[3] = {0, 0, 0}, d[3] = {0, 0, 0};
+          AddSensor(cfa, s, X[l], Y[l], n, d);
+          for (int c = 0; c < 3; ++c) num[c][l] += n[c], den[c][l] += d[c];
+        }
+      }
+      for (int l = 0; l < 4; ++l) {
+        const float n[3] = {num[0][l], num[1][l], num[2][l]}, d[3] = {den[0][l], den[1][l], den[2][l]};
+        finish(x + l, n, d);
+      }
+    }
+    for (; x < tile.x1; ++x) {
+      float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
+      for (int k = 0; k < tile.count; ++k) {
+        double sx, sy;
+        maps[k].At(x, &sx, &sy);
+        AddSensor(cfa, tile.sensors[k], float(sx), float(sy), num, den);
+      }
+      finish(x, num, den);
     }
   }
   return clipped;
