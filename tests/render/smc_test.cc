@@ -97,8 +97,12 @@ TEST(Ggx, SampledDensityIntegratesToOneAndMatchesQuadrature) {
       EXPECT_NEAR(mean, albedo, 4 * sd + 0.005 * albedo);
       // Single-scattering GGX loses energy, more at high roughness; never gains.
       EXPECT_LE(albedo, 1.005);
-      if (alpha <= 0.15f && wo.y == 1) EXPECT_GT(albedo, 0.97);
-      if (alpha == 1.0f) EXPECT_LT(albedo, 0.9);
+      if (alpha <= 0.15f && wo.y == 1) {
+        EXPECT_GT(albedo, 0.97);
+      }
+      if (alpha == 1.0f) {
+        EXPECT_LT(albedo, 0.9);
+      }
     }
   }
 }
