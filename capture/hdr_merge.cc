@@ -165,27 +165,43 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       Sensor& a = list[count++];
       a = s;
       LocalJacobian(cal.homography_to_reference, s.to_sensor, 0.5 * (x0 + x1), 0.5 * (y0 + y1), a.jacobian);
-      a.window_x = u.x0, a.window_y = u.y0, a.window_stride = u.x1 - u.x0;
-      windows[std::size_t(count - 1)] = {u.x0, u.y0, u.x1, u.y1};
+      windows[std::size_t(count - 1)] = {u.x0 & ~1, u.y0 & ~1, u.x1, u.y1};  // from an even corner
     }
-    // Each used sensor's window looked up once, into this thread's reused buffers.
-    thread_local std::vector<std::vector<Sample>> buffers;
+    // Each used sensor's window looked up once, into this thread's reused buffers: per sensor,
+    // four planes of values then four of variances.
+    thread_local std::vector<std::vector<float>> buffers;
     if (buffers.size() < std::size_t(count)) buffers.resize(std::size_t(count));
     for (int q = 0; q < count; ++q) {
       const auto& [wx0, wy0, wx1, wy1] = windows[std::size_t(q)];
-      std::vector<Sample>& b = buffers[std::size_t(q)];
-      b.resize(std::size_t(wx1 - wx0) * std::size_t(wy1 - wy0));
-      const SampleTable& table = *list[q].table;
-      for (int y = wy0; y < wy1; ++y) {
-        const std::uint32_t* raw = list[q].raw + std::size_t(y) * w;
-        Sample* dst = b.data() + std::size_t(y - wy0) * std::size_t(wx1 - wx0);
-        for (int x = wx0; x < wx1; ++x) dst[x - wx0] = table[raw[x]];
+      const int pw = (wx1 - wx0 + 1) / 2, ph = (wy1 - wy0 + 1) / 2;
+      const std::size_t plane = std::size_t(pw) * std::size_t(ph);
+      std::vector<float>& b = buffers[std::size_t(q)];
+      b.resize(8 * plane);
+      Sensor& a = list[q];
+      a.window_x = wx0, a.window_y = wy0, a.plane_stride = pw;
+      for (int p = 0; p < 4; ++p) {
+        a.value[p] = b.data() + std::size_t(p) * plane;
+        a.variance[p] = b.data() + std::size_t(4 + p) * plane;
       }
-      list[q].window = b.data();
+      const SampleTable& table = *a.table;
+      for (int y = wy0; y < wy1; ++y) {
+        const std::uint32_t* raw = a.raw + std::size_t(y) * w;
+        const std::ptrdiff_t row = std::ptrdiff_t((y - wy0) >> 1) * pw;
+        float* v[2] = {b.data() + std::size_t(Sensor::Plane(0, y)) * plane + row,
+                       b.data() + std::size_t(Sensor::Plane(1, y)) * plane + row};
+        float* s2[2] = {v[0] + 4 * plane, v[1] + 4 * plane};
+        int x = wx0, col = 0;  // wx0 is even: pairs of (even, odd) columns
+        for (; x + 1 < wx1; x += 2, ++col) {
+          const Sample &e = table[raw[x]], &o = table[raw[x + 1]];
+          v[0][col] = e.value, s2[0][col] = e.variance;
+          v[1][col] = o.value, s2[1][col] = o.variance;
+        }
+        if (x < wx1) v[0][col] = table[raw[x]].value, s2[0][col] = table[raw[x]].variance;
+      }
     }
     const MergeTile tile{x0, y0, x1, y1, list, count};
     c.clipped = settings_.method == MergeMethod::kMl
-                    ? MergeTileMl(cfa, tile, max_estimate, view)
+                    ? MergeTileMl(cfa, tile, max_estimate, view, settings_.vectorised)
                     : MergeTileLpa(cfa, tile, settings_.method == MergeMethod::kLpa1 ? 1 : 0, max_estimate, view);
   });
   if (stats) {

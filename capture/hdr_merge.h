@@ -43,6 +43,7 @@ struct MergeSettings {
   MergeMethod method = MergeMethod::kMl;
   int tile = 64;              // tile side, px
   bool skip_sensors = true;   // false: every sensor everywhere (for comparisons)
+  bool vectorised = true;     // false: ml's scalar kernel alone (the same numbers; for tests)
 };
 
 struct MergeStats {

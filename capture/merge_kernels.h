@@ -25,12 +25,22 @@ struct HdrMerger::Sensor {
   Mat3 to_sensor;         // reference pixel -> this sensor's pixel (pixel centres at +0.5)
   double jacobian[2][2];  // d(reference) / d(sensor) at the tile's centre (the LPA's offsets)
   // The part of the sensor a tile reads, already looked up in the table (one lookup per
-  // sample instead of one per tap, and a window that stays in cache): sensor pixel (x, y) is
-  // window[(y - window_y) * window_stride + x - window_x].
-  const Sample* window = nullptr;
-  int window_x = 0, window_y = 0, window_stride = 0;
-  const Sample& At(int x, int y) const {
-    return window[std::ptrdiff_t(y - window_y) * window_stride + (x - window_x)];
+  // sample instead of one per tap, and a window that stays in cache), from an even corner
+  // (window_x, window_y), split by the 2x2 CFA cell into four planes of one colour site each,
+  // values and variances apart: the sites of one colour a row of output pixels reads are then
+  // consecutive in memory, so four lanes load them as one vector. Sensor pixel (x, y) is plane
+  // (y & 1) * 2 + (x & 1), column (x - window_x) >> 1, row (y - window_y) >> 1.
+  const float* value[4] = {};
+  const float* variance[4] = {};
+  int window_x = 0, window_y = 0, plane_stride = 0;
+  static int Plane(int x, int y) { return (y & 1) * 2 + (x & 1); }
+  std::ptrdiff_t Offset(int x, int y) const {
+    return std::ptrdiff_t((y - window_y) >> 1) * plane_stride + ((x - window_x) >> 1);
+  }
+  Sample At(int x, int y) const {
+    const int p = Plane(x, y);
+    const std::ptrdiff_t o = Offset(x, y);
+    return Sample{value[p][o], variance[p][o]};
   }
 };
 
@@ -55,6 +65,10 @@ class RowMap {
     const double iw = w != 0 ? 1 / w : 0;
     *sx = hx * iw - 0.5, *sy = hy * iw - 0.5;
   }
+  bool affine() const { return affine_; }
+  // d(sx)/dx and d(sy)/dx along the row (affine maps: constant).
+  double dx() const { return h_.m[0][0]; }
+  double dy() const { return h_.m[1][0]; }
 
  private:
   Mat3 h_;
@@ -73,7 +87,8 @@ struct MergeTile {
 
 // Both write every pixel of the tile and return the pixel-channels no sensor measured (those
 // get `max_estimate`).
-std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out);
+std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
+                         bool vectorised);
 std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order, float max_estimate,
                           ImageView<float> out);
 

@@ -67,10 +67,13 @@ inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity,
                {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb}, e);
 }
 
-// Four output pixels at once (GCC vector extensions: SSE2 on the baseline target, no
-// intrinsics): the weights, blends and divisions in 4-wide registers; the taps, which land
-// anywhere in the window, are loaded one by one. Used where every tap of the four is inside the
-// sensor (no reflection at the border); the scalar functions above do the rest, identically.
+// Four output pixels of one column parity at once (x, x + 2, x + 4, x + 6; GCC vector
+// extensions: SSE2 on the baseline target, no intrinsics). Their positions in a sensor step by
+// ~2 px, so each one's taps are the next sites of the same colour plane: consecutive in the
+// window's planes (HdrMerger::Sensor), four lanes loaded as one vector. Exact: the weights are
+// each lane's own; where the four do not fall on consecutive sites (a registration's rotation
+// or scale carries the step across a site, ~1% of groups), at the sensor's border, and for a
+// row's tail, the scalar functions above do the work, identically.
 typedef float F4 __attribute__((vector_size(16)));
 typedef int I4 __attribute__((vector_size(16)));
 
@@ -79,43 +82,65 @@ inline I4 Floor4(F4 v) {
   return i + (v < __builtin_convertvector(i, F4));  // a true compare is -1
 }
 
-// Blend of four taps per lane: index[q][lane] into the window, weights w[q]; adds value / var
-// and 1 / var of the lanes whose taps with weight > 0 are all unclipped.
-inline void Blend4(const Sample* window, const I4 (&index)[4], const F4 (&w)[4], F4* num, F4* den) {
-  F4 value = {0, 0, 0, 0}, var = {0, 0, 0, 0};
+inline F4 Load4(const float* p) {
+  F4 v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+
+inline bool Consecutive(I4 i) { return i[1] == i[0] + 1 && i[2] == i[0] + 2 && i[3] == i[0] + 3; }
+inline bool Same(I4 i) { return i[1] == i[0] && i[2] == i[0] && i[3] == i[0]; }
+
+// Blend of four taps per lane, tap q's four lanes at value[q] / variance[q] (consecutive);
+// adds value / var and 1 / var of the lanes whose taps with weight > 0 are all unclipped.
+inline void Blend4(const float* const (&value)[4], const float* const (&variance)[4], const F4 (&w)[4], F4* num,
+                   F4* den) {
+  F4 v = {0, 0, 0, 0}, var = {0, 0, 0, 0};
   I4 bad = {0, 0, 0, 0};
   for (int q = 0; q < 4; ++q) {
-    const Sample &a = window[index[q][0]], &b = window[index[q][1]], &c = window[index[q][2]], &d = window[index[q][3]];
-    const F4 v = {a.value, b.value, c.value, d.value}, s = {a.variance, b.variance, c.variance, d.variance};
+    const F4 a = Load4(value[q]), s = Load4(variance[q]);
     bad |= (s < 0) & (w[q] > 0);
-    value += w[q] * v;
+    v += w[q] * a;
     var += w[q] * w[q] * s;
   }
   const I4 ok = ~bad & (var > 0);
   const F4 inv = 1 / var;
-  *num += (F4)((I4)(value * inv) & ok);
+  *num += (F4)((I4)(v * inv) & ok);
   *den += (F4)((I4)inv & ok);
 }
 
-inline void SquarePlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int ox, int oy, F4* num, F4* den) {
+// False (nothing added) where the lanes' sites are not consecutive.
+inline bool SquarePlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int ox, int oy, F4* num, F4* den) {
   const F4 u = (X - float(ox)) * 0.5f, v = (Y - float(oy)) * 0.5f;
   const I4 iu = Floor4(u), iv = Floor4(v);
+  if (!Consecutive(iu) || !Same(iv)) return false;
   const F4 tx = u - __builtin_convertvector(iu, F4), ty = v - __builtin_convertvector(iv, F4);
-  const I4 i00 = (2 * iv + (oy - s.window_y)) * s.window_stride + (2 * iu + (ox - s.window_x));
-  const I4 index[4] = {i00, i00 + 2, i00 + 2 * s.window_stride, i00 + 2 * s.window_stride + 2};
+  const int x = 2 * iu[0] + ox, y = 2 * iv[0] + oy;
+  const int p = HdrMerger::Sensor::Plane(x, y);
+  const std::ptrdiff_t o = s.Offset(x, y), d = s.plane_stride;
+  const float* const value[4] = {s.value[p] + o, s.value[p] + o + 1, s.value[p] + o + d, s.value[p] + o + d + 1};
+  const float* const variance[4] = {s.variance[p] + o, s.variance[p] + o + 1, s.variance[p] + o + d,
+                                    s.variance[p] + o + d + 1};
   const F4 w[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
-  Blend4(s.window, index, w, num, den);
+  Blend4(value, variance, w, num, den);
+  return true;
 }
 
-inline void GreenPlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int parity, F4* num, F4* den) {
+inline bool GreenPlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int parity, F4* num, F4* den) {
   const F4 a = (X + Y - float(parity)) * 0.5f, b = (X - Y + float(parity)) * 0.5f;
   const I4 ia = Floor4(a), ib = Floor4(b);
+  if (!Consecutive(ia) || !Consecutive(ib)) return false;
   const F4 ta = a - __builtin_convertvector(ia, F4), tb = b - __builtin_convertvector(ib, F4);
-  const I4 i = ia + ib, j = ia - ib + parity;
-  const I4 c = (j - s.window_y) * s.window_stride + (i - s.window_x);
-  const I4 index[4] = {c, c + s.window_stride + 1, c - s.window_stride + 1, c + 2};
+  // Lane l's sites: (i + 2l, j), (i + 1 + 2l, j + 1), (i + 1 + 2l, j - 1), (i + 2 + 2l, j).
+  const int i = ia[0] + ib[0], j = ia[0] - ib[0] + parity;
+  const int p0 = HdrMerger::Sensor::Plane(i, j), p1 = HdrMerger::Sensor::Plane(i + 1, j + 1);
+  const std::ptrdiff_t o0 = s.Offset(i, j), up = s.Offset(i + 1, j + 1), down = s.Offset(i + 1, j - 1);
+  const float* const value[4] = {s.value[p0] + o0, s.value[p1] + up, s.value[p1] + down, s.value[p0] + o0 + 1};
+  const float* const variance[4] = {s.variance[p0] + o0, s.variance[p1] + up, s.variance[p1] + down,
+                                    s.variance[p0] + o0 + 1};
   const F4 w[4] = {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb};
-  Blend4(s.window, index, w, num, den);
+  Blend4(value, variance, w, num, den);
+  return true;
 }
 
 // One sensor's three planes at one pixel, scalar (the border, the tail of a row).
@@ -129,7 +154,8 @@ inline void AddSensor(const CfaLayout& cfa, const HdrMerger::Sensor& s, float X,
 
 }  // namespace
 
-std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
+std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
+                         bool vectorised) {
   std::int64_t clipped = 0;
   RowMap maps[kMaxSensors];
   for (int y = tile.y0; y < tile.y1; ++y) {
@@ -147,33 +173,54 @@ std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_
       }
     };
     int x = tile.x0;
-    for (; x + 3 < tile.x1; x += 4) {
-      F4 num[3] = {}, den[3] = {};
-      for (int k = 0; k < tile.count; ++k) {
-        const HdrMerger::Sensor& s = tile.sensors[k];
-        F4 X, Y;
+    for (; vectorised && x + 7 < tile.x1; x += 8) {
+      for (int parity = 0; parity < 2; ++parity) {  // x, x + 2, ... then x + 1, x + 3, ...
+        const int x0 = x + parity;
+        F4 num[3] = {}, den[3] = {};
+        for (int k = 0; k < tile.count; ++k) {
+          const HdrMerger::Sensor& s = tile.sensors[k];
+          F4 X, Y;  // index coordinates
+          if (maps[k].affine()) {
+            double sx, sy;
+            maps[k].At(x0, &sx, &sy);
+            const F4 step = {0, 2, 4, 6};
+            X = float(sx) + float(maps[k].dx()) * step;
+            Y = float(sy) + float(maps[k].dy()) * step;
+          } else {
+            for (int l = 0; l < 4; ++l) {
+              double sx, sy;
+              maps[k].At(x0 + 2 * l, &sx, &sy);
+              X[l] = float(sx), Y[l] = float(sy);
+            }
+          }
+          // Every tap inside the sensor: X, Y within [2, size - 3].
+          const I4 inside = (X >= 2.0f) & (X <= float(s.width - 3)) & (Y >= 2.0f) & (Y <= float(s.height - 3));
+          bool done[3] = {false, false, false};
+          if (inside[0] & inside[1] & inside[2] & inside[3]) {
+            done[0] = SquarePlane4(s, X, Y, cfa.red_x, cfa.red_y, &num[0], &den[0]);
+            done[1] = GreenPlane4(s, X, Y, cfa.green_parity, &num[1], &den[1]);
+            done[2] = SquarePlane4(s, X, Y, cfa.blue_x, cfa.blue_y, &num[2], &den[2]);
+          }
+          if (done[0] && done[1] && done[2]) continue;
+          for (int l = 0; l < 4; ++l) {
+            float n[3] = {0, 0, 0}, d[3] = {0, 0, 0};
+            AddSensor(cfa, s, X[l], Y[l], n, d);
+            for (int c = 0; c < 3; ++c) {
+              if (!done[c]) num[c][l] += n[c], den[c][l] += d[c];
+            }
+          }
+        }
+        F4 value[3];
+        for (int c = 0; c < 3; ++c) {
+          const I4 measured = den[c] > 0;
+          const F4 q = num[c] / den[c];
+          value[c] = (F4)(((I4)q & measured) | ((I4)(F4{1, 1, 1, 1} * max_estimate) & ~measured));
+          clipped += 4 + measured[0] + measured[1] + measured[2] + measured[3];  // a measured lane is -1
+        }
         for (int l = 0; l < 4; ++l) {
-          double sx, sy;
-          maps[k].At(x + l, &sx, &sy);
-          X[l] = float(sx), Y[l] = float(sy);  // index coordinates
+          float* o = row + 3 * (x0 + 2 * l);
+          o[0] = value[0][l], o[1] = value[1][l], o[2] = value[2][l];
         }
-        // Every tap inside the sensor: X, Y within [2, size - 3].
-        const I4 inside = (X >= 2.0f) & (X <= float(s.width - 3)) & (Y >= 2.0f) & (Y <= float(s.height - 3));
-        if (inside[0] & inside[1] & inside[2] & inside[3]) {
-          SquarePlane4(s, X, Y, cfa.red_x, cfa.red_y, &num[0], &den[0]);
-          GreenPlane4(s, X, Y, cfa.green_parity, &num[1], &den[1]);
-          SquarePlane4(s, X, Y, cfa.blue_x, cfa.blue_y, &num[2], &den[2]);
-          continue;
-        }
-        for (int l = 0; l < 4; ++l) {
-          float n[3] = {0, 0, 0}, d[3] = {0, 0, 0};
-          AddSensor(cfa, s, X[l], Y[l], n, d);
-          for (int c = 0; c < 3; ++c) num[c][l] += n[c], den[c][l] += d[c];
-        }
-      }
-      for (int l = 0; l < 4; ++l) {
-        const float n[3] = {num[0][l], num[1][l], num[2][l]}, d[3] = {den[0][l], den[1][l], den[2][l]};
-        finish(x + l, n, d);
       }
     }
     for (; x < tile.x1; ++x) {

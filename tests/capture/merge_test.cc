@@ -128,6 +128,25 @@ TEST_P(EveryMethod, SkippingSensorsChangesLittle) {
   }
 }
 
+// The ml merge's vector path (four pixels per step, consecutive sites) and its scalar path give
+// the same frame on a rig with shifts and rotations (the vector path's fallbacks included), to
+// float rounding: the vector path steps positions in float (~1e-5 px apart from the scalar's,
+// which an edge's slope turns into < 1e-4 of the value) and multiplies by reciprocals. A wrong
+// weight or tap is orders of magnitude more (a swapped pair: 3.6).
+TEST(HdrMerge, VectorAndScalarPathsAgree) {
+  const ProbeCase& p = Probe();
+  const RigCalibration rig = TrueRig(p.fixture);
+  MergeSettings scalar;
+  scalar.vectorised = false;
+  const ImageF a = MergeHdr(rig, p.Pointers(), nullptr, MergeSettings{});
+  const ImageF b = MergeHdr(rig, p.Pointers(), nullptr, scalar);
+  double worst = 0;
+  for (std::size_t i = 0; i < a.pixels().size(); ++i) {
+    worst = std::max(worst, std::fabs(double(a.pixels()[i]) - b.pixels()[i]) / std::max(1.0, std::fabs(double(b.pixels()[i]))));
+  }
+  EXPECT_LT(worst, 1e-3);
+}
+
 INSTANTIATE_TEST_SUITE_P(Methods, EveryMethod,
                          ::testing::Values(MergeMethod::kMl, MergeMethod::kLpa0, MergeMethod::kLpa1),
                          [](const auto& info) { return MergeMethodName(info.param); });
