@@ -230,9 +230,13 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
   }
   if (!fit.found) Fail("{}: the ball's edge was not found: {}", path, fit.why);
   // Finest: the edge model (core/ball_edge_fit.h) on the mosaic's green sites, where the ball
-  // is big enough for it (as FindBall decides for demosaiced images).
+  // is big enough for it: the sites are half the pixels, so it needs a bigger ball than on a
+  // demosaiced image (measured, rays -> model: 280 px 0.35 -> 0.36, 360 px 0.31 -> 0.22, 440 px
+  // 0.26 -> 0.09; test FitsALargeBallOnTheMosaicsGreenSites).
+  constexpr double kMosaicEdgeModelMinRadius = 320;
   std::string method = "rays";
-  if (fit.radius >= t.edge_model_min_radius_px) {
+  const double rays_cx = fit.cx, rays_cy = fit.cy, rays_radius = fit.radius;
+  if (fit.radius >= kMosaicEdgeModelMinRadius) {
     const double black = rig.sensors[std::size_t(k)].black_level_dn;
     ImageF mosaic(raw.width(), raw.height(), 1);
     for (int y = 0; y < raw.height(); ++y)
@@ -265,6 +269,8 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
           {"edge_points", fit.edge_points},
           {"edge_rms_px", fit.rms_px},
           {"method", method},
+          {"rays_center_px", {rays_cx, rays_cy}},
+          {"rays_radius_px", rays_radius},
           {"hough", {guess.cx, guess.cy, guess.radius}}};
 }
 

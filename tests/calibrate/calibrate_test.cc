@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <random>
 
 #include "calibrate/calibrate.h"
@@ -10,6 +11,9 @@
 #include "core/config.h"
 #include "core/envmap.h"
 #include "fixtures/fixture.h"
+#include "core/mirror_ball.h"
+#include "fixtures/random.h"
+#include "core/exr_write.h"
 #include "tests/test_util.h"
 
 namespace vbl::calibrate {
@@ -299,6 +303,43 @@ TEST_F(CalibrateTiny, ColorFromTheTrueMapsAndThePlate) {
     for (int j = 0; j < 3; ++j) m[3 * i + j] = truth.matrix.m[i][j];
   EXPECT_LT(MatrixError(fit, m), 0.03);
   EXPECT_LT(report["delta_e2000_median"].get<double>(), 1.0);
+}
+
+// A demo-size ball (440 px) in the reference sensor's raw mosaic, at three seeds: probe mode fits
+// the edge model on the mosaic's green sites, within 0.15 px of the true centre and radius and
+// at least twice as close as the rays' circle it starts from (measured: 0.09 against 0.26 px;
+// at 360 px 0.22 against 0.31, at 280 px no gain, hence its 320 px threshold on a mosaic).
+TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
+  double edge_sq = 0, rays_sq = 0, radius_sq = 0;
+  for (int seed : {1, 2, 3}) {
+    test::ScratchDir dir;
+    nlohmann::json j = fixtures::PresetJson("tiny");
+    for (const std::string set : {"probe.width=1024", "probe.height=1024", "probe.ball_radius_px=440"}) {
+      fixtures::ApplySetting(j, set);
+    }
+    fixtures::ApplySetting(j, "seed=" + std::to_string(seed));
+    const fixtures::Fixture f(fixtures::FromJson(j, "test"));
+    const MirrorBall truth = f.rig().BallAt(-1);
+    const ImageF radiance = f.rig().SensorRadiance(0, truth, f.TruthEnv(0).view());
+    std::filesystem::create_directories(dir / "calib/ball");
+    WriteExrUint(dir / "calib/ball/sensor0.exr",
+                 f.rig().Expose(0, radiance.view(), 1.0, fixtures::StreamKind::kBall, 0).view(), {});
+    SaveRigCalibration(dir / "rig.json", fixtures::TrueRigCalibration(f));
+    const CaptureFolder cap{dir / "calib", f.rig().sensor_count()};
+    const nlohmann::json report = RunProbe(cap, dir / "rig.json", dir / "probe.json", {});
+    EXPECT_EQ(report["method"], "edge model, green sites");
+    const ProbeCalibration p = LoadProbeCalibration(dir / "probe.json");
+    edge_sq += std::pow(p.ball.cx - truth.cx, 2) + std::pow(p.ball.cy - truth.cy, 2);
+    radius_sq += std::pow(p.ball.radius - truth.radius, 2);
+    // The rays' circle: the fit before the model (the report's Hough guess refined by FindBall).
+    const auto c = report["rays_center_px"].get<std::vector<double>>();
+    rays_sq += std::pow(c[0] - truth.cx, 2) + std::pow(c[1] - truth.cy, 2);
+  }
+  const double edge = std::sqrt(edge_sq / 3), rays = std::sqrt(rays_sq / 3), radius = std::sqrt(radius_sq / 3);
+  std::printf("centre RMS: edge model %.3f px, rays %.3f px; radius RMS %.3f px\n", edge, rays, radius);
+  EXPECT_LT(edge, 0.15);
+  EXPECT_LT(radius, 0.15);
+  EXPECT_LT(edge, 0.5 * rays);
 }
 
 TEST_F(CalibrateTiny, BadInputIsNamed) {
