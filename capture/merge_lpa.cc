@@ -11,7 +11,7 @@ namespace {
 // Window half-widths, reference px: green's, and red/blue's sqrt(2) wider.
 constexpr double kGreenHalfWidth = 1.5;
 constexpr double kHalfWidth[3] = {kGreenHalfWidth * 1.41421356237, kGreenHalfWidth, kGreenHalfWidth * 1.41421356237};
-constexpr int kReach = 3;  // sensor px either side that can fall in the widest window
+constexpr double kWidest = kGreenHalfWidth * 1.41421356237;
 
 // Weighted moments of the samples about the pixel: sum w {1, dx, dy, dx^2, dx dy, dy^2} and
 // sum w f {1, dx, dy}.
@@ -59,11 +59,18 @@ std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order
         double X, Y;  // index coordinates
         maps[k].At(x, &X, &Y);
         if (X < -1 || Y < -1 || X > s.width || Y > s.height) continue;
-        const int ix = int(std::lround(X)), iy = int(std::lround(Y));
+        // The sensor pixels that can fall in the widest window: its half-width in reference px,
+        // widened by how far the Jacobian departs from a rotation-free unit map (~1e-3 for a
+        // rig's registration), plus a margin; the tent gives anything further out weight 0.
+        const double stretch = std::fabs(s.jacobian[0][0] - 1) + std::fabs(s.jacobian[0][1]) +
+                               std::fabs(s.jacobian[1][0]) + std::fabs(s.jacobian[1][1] - 1);
+        const double reach = kWidest * (1 + stretch) + 1e-6;
+        const int i0 = std::max(0, int(std::ceil(X - reach))), i1 = std::min(s.width - 1, int(std::floor(X + reach)));
+        const int j0 = std::max(0, int(std::ceil(Y - reach))), j1 = std::min(s.height - 1, int(std::floor(Y + reach)));
         Moments mine[3];
         bool has_clipped[3] = {false, false, false};
-        for (int j = std::max(0, iy - kReach); j <= std::min(s.height - 1, iy + kReach); ++j) {
-          for (int i = std::max(0, ix - kReach); i <= std::min(s.width - 1, ix + kReach); ++i) {
+        for (int j = j0; j <= j1; ++j) {
+          for (int i = i0; i <= i1; ++i) {
             const int c = cfa.Channel(i, j);
             const double sx = i - X, sy = j - Y;
             const double dx = s.jacobian[0][0] * sx + s.jacobian[0][1] * sy;
