@@ -18,8 +18,9 @@ struct SensorInTile {
   std::uint32_t lo = 0, hi = 0;         // their smallest and largest raw value
 };
 
-// What a sensor sees of a tile: the sensor's pixels the tile can read (its corners through the inverse homography, widened
-// by the largest window, 3 px), scanned for the smallest and largest value.
+// What a sensor sees of a tile: the sensor pixels the tile can read (its corners through the
+// inverse homography, widened by the largest window, 3 px), scanned for the smallest and
+// largest value.
 SensorInTile Classify(const HdrMerger::Sensor& s, int x0, int y0, int x1, int y1) {
   double lo_x = 1e300, lo_y = 1e300, hi_x = -1e300, hi_y = -1e300;
   for (const auto& [x, y] : {std::pair{x0, y0}, {x1, y0}, {x0, y1}, {x1, y1}}) {
