@@ -79,7 +79,7 @@ Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
 // the bound of its per-sensor estimates; 320x320, so the slow methods take seconds.
 class EfficiencyCase {
  public:
-  EfficiencyCase(const std::string& preset, const fixtures::FixtureParams& p) {
+  explicit EfficiencyCase(const std::string& preset) {
     nlohmann::json j = fixtures::PresetJson(preset);
     fixtures::ApplySetting(j, "probe.width=320");
     fixtures::ApplySetting(j, "probe.height=320");
@@ -88,16 +88,15 @@ class EfficiencyCase {
     fixtures::ApplySetting(j, "probe.prnu=0");
     fixture_ = std::make_unique<fixtures::Fixture>(fixtures::FromJson(j, "bench-flat"));
     rig_ = fixtures::TrueRigCalibration(*fixture_);
-    const auto& resp = p.probe.cfa_response;
-    const auto& s0 = fixture_->params().sensors[0];
-    const double k0 = fixture_->params().probe.photons_per_unit * s0.exposure_s * s0.nd;
-    for (double level : {0.4 * s0.full_well_e, 4 * s0.full_well_e, 40 * s0.full_well_e}) {
-      const ImageF flat(320, 320, 3, float(level / k0));
+    const double full_well = fixture_->params().sensors[0].full_well_e;
+    for (double level : {0.4 * full_well, 4 * full_well, 40 * full_well}) {
+      const double radiance = fixture_->rig().GreyRadianceFor(level);
+      const ImageF flat(320, 320, 3, float(radiance));
       Level l;
       for (int k = 0; k < fixture_->rig().sensor_count(); ++k) {
         l.raws.push_back(fixture_->rig().Expose(k, flat.view(), 1.0, fixtures::StreamKind::kFlat, int(levels_.size())));
       }
-      for (int c = 0; c < 3; ++c) l.truth[std::size_t(c)] = level * (resp[3 * c] + resp[3 * c + 1] + resp[3 * c + 2]);
+      l.truth = fixture_->rig().ReferenceElectrons({radiance, radiance, radiance});
       levels_.push_back(std::move(l));
     }
   }
@@ -108,7 +107,6 @@ class EfficiencyCase {
       for (const auto& r : l.raws) ptrs.push_back(&r);
       const capture::MergeEfficiency e = capture::MeasureMergeEfficiency(rig_, settings, ptrs, l.truth);
       for (double r : e.ratio) worst = std::max(worst, r);
-      if (std::getenv("VBL_DEBUG_EFF")) fmt::print("level {}: {} {} {} ({} sensors)\n", l.truth[1], e.ratio[0], e.ratio[1], e.ratio[2], e.sensors_used);
     }
     return worst;
   }
@@ -143,17 +141,9 @@ int main(int argc, char** argv) {
   for (int k = 0; k < n; ++k) raws.push_back(fx.SensorFrame(k, 0));
   std::vector<const ImageU32*> ptrs;
   for (const auto& r : raws) ptrs.push_back(&r);
-  // The truth in the merge's units: camera-native channel c = K t0 (resp_c . rgb).
-  const ImageF radiance = fx.rig().SensorRadiance(0, fx.rig().BallAt(0), fx.TruthEnv(0).view());
-  const auto& resp = fx.params().probe.cfa_response;
-  const double k0 = fx.params().probe.photons_per_unit * fx.params().sensors[0].exposure_s;
-  ImageF truth(radiance.width(), radiance.height(), 3);
-  for (int y = 0; y < truth.height(); ++y)
-    for (int x = 0; x < truth.width(); ++x)
-      for (int c = 0; c < 3; ++c) {
-        const float* t = radiance.view().Pixel(x, y);
-        truth(x, y, c) = float(k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]));
-      }
+  // The truth in the merge's units (fixtures ProbeRig::ReferenceElectrons).
+  const ImageF truth =
+      fx.rig().ReferenceElectrons(fx.rig().SensorRadiance(0, fx.rig().BallAt(0), fx.TruthEnv(0).view()).view());
   const double rig_mb_s = double(n) * raws[0].width() * raws[0].height() * 2 * fx.params().fps / 1e6;
   const nlohmann::json params = {{"preset", preset}, {"sensors", n},
                                  {"size", fmt::format("{}x{}", raws[0].width(), raws[0].height())}, {"threads", threads}};
@@ -161,7 +151,7 @@ int main(int argc, char** argv) {
 
   // vbl's three reconstructions, each prepared once (its tables) and merging into a reused
   // frame, as a stream of frames would; var_over_crb from flat fields (capture/merge_efficiency.h).
-  const EfficiencyCase flats(preset, fx.params());
+  const EfficiencyCase flats(preset);
   ImageF hdr;
   for (capture::MergeMethod m : {capture::MergeMethod::kMl, capture::MergeMethod::kLpa0, capture::MergeMethod::kLpa1}) {
     const capture::HdrMerger merger(rig, capture::MergeSettings{m});

@@ -129,7 +129,7 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
     std::int64_t clipped = 0, covered = 0, skip_clipped = 0, skip_floor = 0;
   };
   std::vector<TileCounts> counts(std::size_t(tiles_x) * tiles_y);
-  const float max_estimate = float(max_estimate_);
+  const float max_estimate = clipped_value();
   ImageView<float> view = out->view();
   tbb::parallel_for(0, tiles_x * tiles_y, [&](int i) {
     const int x0 = (i % tiles_x) * t, y0 = (i / tiles_x) * t;
@@ -137,7 +137,7 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
     TileCounts& c = counts[std::size_t(i)];
     Sensor list[kMaxSensors];
     int count = 0;
-    std::vector<std::array<int, 4>> windows(static_cast<std::size_t>(n));
+    std::array<std::array<int, 4>, kMaxSensors> windows;
     // The longest exposure with no clipped sample in the tile measures every pixel of it: a
     // shorter sensor whose signal there (read from that one's brightest sample, scaled by the
     // exposures: far less noisy than its own) stays under its read noise adds < 1/32 of the
@@ -165,7 +165,9 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       }
       Sensor& a = list[count++];
       a = s;
-      LocalJacobian(cal.homography_to_reference, s.to_sensor, 0.5 * (x0 + x1), 0.5 * (y0 + y1), a.jacobian);
+      if (settings_.method != MergeMethod::kMl) {  // the LPA's offsets
+        LocalJacobian(cal.homography_to_reference, s.to_sensor, 0.5 * (x0 + x1), 0.5 * (y0 + y1), a.jacobian);
+      }
       windows[std::size_t(count - 1)] = {u.x0 & ~1, u.y0 & ~1, u.x1, u.y1};  // from an even corner
     }
     // Each used sensor's window looked up once, into this thread's reused buffers: per sensor,

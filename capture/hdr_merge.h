@@ -64,6 +64,8 @@ class HdrMerger {
   void Merge(const std::vector<const ImageU32*>& raws, ImageF* out, MergeStats* stats) const;
 
   const MergeSettings& settings() const { return settings_; }
+  // What a pixel-channel no sensor measured is written as: the largest estimate any sensor holds.
+  float clipped_value() const { return float(max_estimate_); }
 
   struct Sensor;  // one sensor as the tile kernels see it (capture/merge_kernels.h)
 

@@ -10,19 +10,21 @@ struct Spread {
   bool any_clipped = false;
 };
 
-// Mean and variance about the truth per channel; a clipped estimate (the sentinel) marks the
-// sensor as without an estimate at this level.
+// Mean and variance about the truth per channel, `border` px inside the frame; a pixel holding
+// `clipped_value` (what the merge writes where no sensor measured) marks the frame as without an
+// estimate there. (MergeStats' count would not do: it also counts the border pixels a shifted
+// sensor does not cover.)
 Spread Measure(const ImageF& img, const std::array<double, 3>& truth, int border, float clipped_value) {
   Spread s;
   std::array<double, 3> sum{}, sq{};
   std::int64_t n = 0;
   for (int y = border; y < img.height() - border; ++y)
     for (int x = border; x < img.width() - border; ++x) {
-      for (int c = 0; c < 3; ++c) {
-        const double v = img(x, y, c);
+      for (std::size_t c = 0; c < 3; ++c) {
+        const double v = img(x, y, int(c));
         if (v == clipped_value) s.any_clipped = true;
-        sum[std::size_t(c)] += v;
-        sq[std::size_t(c)] += (v - truth[std::size_t(c)]) * (v - truth[std::size_t(c)]);
+        sum[c] += v;
+        sq[c] += (v - truth[c]) * (v - truth[c]);
       }
       ++n;
     }
@@ -37,21 +39,19 @@ MergeEfficiency MeasureMergeEfficiency(const RigCalibration& rig, MergeSettings 
                                        const std::vector<const ImageU32*>& flat, const std::array<double, 3>& truth,
                                        int border) {
   MergeEfficiency e;
-  double largest = 0;
-  for (const auto& s : rig.sensors) largest = std::max(largest, SampleTable(s, rig.bits).max_estimate());
-  const float sentinel = float(largest);
   ImageF merged;
-  HdrMerger(rig, settings).Merge(flat, &merged, nullptr);
-  const Spread all = Measure(merged, truth, border, sentinel);
+  const HdrMerger all_sensors(rig, settings);
+  all_sensors.Merge(flat, &merged, nullptr);
+  const Spread all = Measure(merged, truth, border, all_sensors.clipped_value());
   std::array<double, 3> inverse{};
   for (std::size_t k = 0; k < rig.sensors.size(); ++k) {
     RigCalibration alone = rig;
     alone.sensors = {rig.sensors[k]};
     ImageF one;
-    HdrMerger(alone, settings).Merge({flat[k]}, &one, nullptr);
-    // Alone, its clipped pixels carry its own largest estimate.
-    const Spread s = Measure(one, truth, border, float(SampleTable(rig.sensors[k], rig.bits).max_estimate()));
-    if (s.any_clipped) continue;
+    const HdrMerger merger(alone, settings);
+    merger.Merge({flat[k]}, &one, nullptr);
+    const Spread s = Measure(one, truth, border, merger.clipped_value());
+    if (s.any_clipped) continue;  // clipped at this level: no estimate
     ++e.sensors_used;
     for (std::size_t c = 0; c < 3; ++c) inverse[c] += 1 / s.variance[c];
   }

@@ -21,8 +21,6 @@ SampleTable::SampleTable(const SensorCalibration& s, int bits) {
   // 0.25% of a 20000 e- well at 8 e- read noise).
   const double margin = 0.5 + 6 * s.read_noise_e * s.gain_dn_per_e;
   clip_dn_ = std::uint32_t(std::clamp(std::ceil(s.saturation_dn - margin), 0.0, double(levels)));
-  const double floor = s.black_level_dn + s.gain_dn_per_e * s.read_noise_e;
-  floor_dn_ = std::uint32_t(std::clamp(std::ceil(floor), 0.0, double(levels)));
   table_.assign(std::size_t(levels) + 1, Sample{});
   const double r2 = s.read_noise_e * s.read_noise_e;
   for (std::uint32_t v = 0; v < clip_dn_; ++v) {

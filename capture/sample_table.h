@@ -27,13 +27,12 @@ class SampleTable {
   // Any 32-bit raw value: values past the ADC's range read as clipped.
   const Sample& operator[](std::uint32_t dn) const { return table_[std::min<std::uint32_t>(dn, top_)]; }
 
-  std::uint32_t clip_dn() const { return clip_dn_; }    // this and above: clipped
-  std::uint32_t floor_dn() const { return floor_dn_; }  // below this the signal is under the read noise
+  std::uint32_t clip_dn() const { return clip_dn_; }  // this and above: clipped
   double max_estimate() const { return max_estimate_; }  // the largest unclipped estimate
 
  private:
   std::vector<Sample> table_;
-  std::uint32_t top_ = 0, clip_dn_ = 0, floor_dn_ = 0;
+  std::uint32_t top_ = 0, clip_dn_ = 0;
   double max_estimate_ = 0;
 };
 

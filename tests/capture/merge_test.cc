@@ -17,8 +17,8 @@ namespace {
 
 RigCalibration TrueRig(const fixtures::Fixture& f) { return fixtures::TrueRigCalibration(f); }
 
-// A 384 px probe of the tiny preset (3 sensors, ND 8 apart) and its truth in the merge's units:
-// camera-native channel c = K t0 n0 (resp_c . rgb).
+// A 384 px probe of the tiny preset (3 sensors, ND 8 apart) and its truth in the merge's units
+// (fixtures ProbeRig::ReferenceElectrons).
 struct ProbeCase {
   fixtures::Fixture fixture;
   std::vector<ImageU32> raws;
@@ -33,16 +33,8 @@ struct ProbeCase {
   }
   explicit ProbeCase(const std::string& extra = "") : fixture(fixtures::FromJson(Params(extra), "test")) {
     for (int k = 0; k < fixture.rig().sensor_count(); ++k) raws.push_back(fixture.SensorFrame(k, 0));
-    const ImageF radiance = fixture.rig().SensorRadiance(0, fixture.rig().BallAt(0), fixture.TruthEnv(0).view());
-    const auto& resp = fixture.params().probe.cfa_response;
-    const double k0 = fixture.params().probe.photons_per_unit * fixture.params().sensors[0].exposure_s;
-    truth = ImageF(radiance.width(), radiance.height(), 3);
-    for (int y = 0; y < truth.height(); ++y)
-      for (int x = 0; x < truth.width(); ++x)
-        for (int c = 0; c < 3; ++c) {
-          const float* t = radiance.view().Pixel(x, y);
-          truth(x, y, c) = float(k0 * (resp[3 * c] * t[0] + resp[3 * c + 1] * t[1] + resp[3 * c + 2] * t[2]));
-        }
+    truth = fixture.rig().ReferenceElectrons(
+        fixture.rig().SensorRadiance(0, fixture.rig().BallAt(0), fixture.TruthEnv(0).view()).view());
   }
   std::vector<const ImageU32*> Pointers() const {
     std::vector<const ImageU32*> p;
@@ -203,18 +195,15 @@ TEST(HdrMerge, VarianceNearTheBoundOnFlatFields) {
   fixtures::ApplySetting(j, "sensors.count=4");
   const fixtures::Fixture f(fixtures::FromJson(j, "test"));
   const RigCalibration rig = TrueRig(f);
-  const auto& resp = f.params().probe.cfa_response;
-  const double k0 = f.params().probe.photons_per_unit * f.params().sensors[0].exposure_s * f.params().sensors[0].nd;
   const double full_well = f.params().sensors[0].full_well_e;
   int level_index = 0;
   for (double level : {0.4 * full_well, 4 * full_well, 40 * full_well}) {
-    const double radiance = level / k0;  // the reference sensor's electrons per unit response
+    const double radiance = f.rig().GreyRadianceFor(level);  // the reference sensor's electrons per unit response
     const ImageF flat(f.rig().width(), f.rig().height(), 3, float(radiance));
     std::vector<ImageU32> raws;
     for (int k = 0; k < 4; ++k) raws.push_back(f.rig().Expose(k, flat.view(), 1.0, fixtures::StreamKind::kFlat, 7000 + level_index));
     const std::vector<const ImageU32*> ptrs = {&raws[0], &raws[1], &raws[2], &raws[3]};
-    std::array<double, 3> truth{};
-    for (int c = 0; c < 3; ++c) truth[std::size_t(c)] = level * (resp[3 * c] + resp[3 * c + 1] + resp[3 * c + 2]);
+    const std::array<double, 3> truth = f.rig().ReferenceElectrons({radiance, radiance, radiance});
     for (MergeMethod m : {MergeMethod::kMl, MergeMethod::kLpa0, MergeMethod::kLpa1}) {
       const MergeEfficiency e = MeasureMergeEfficiency(rig, MergeSettings{m}, ptrs, truth);
       EXPECT_GE(e.sensors_used, 2) << "level " << level;
