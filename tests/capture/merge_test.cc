@@ -267,6 +267,26 @@ TEST(HdrMerge, MismatchedSizesAreNamed) {
             std::string::npos);
 }
 
+// Bad settings are named: an unknown method, a tile too small, a rig of too many sensors, a
+// frame too small for a CFA.
+TEST(HdrMerge, BadSettingsAreNamed) {
+  EXPECT_NE(test::ErrorOf([] { ParseMergeMethod("lpa2"); }).find("merge method 'lpa2' is not one of ml, lpa0, lpa1"),
+            std::string::npos);
+  RigCalibration rig;
+  SensorCalibration s;
+  s.id = "sensor0";
+  rig.sensors.push_back(s);
+  EXPECT_NE(test::ErrorOf([&] { HdrMerger(rig, MergeSettings{MergeMethod::kMl, 4}); }).find("tile 4 px is below 8"),
+            std::string::npos);
+  RigCalibration many = rig;
+  many.sensors.assign(17, s);
+  EXPECT_NE(test::ErrorOf([&] { HdrMerger m(many); }).find("the rig has 17 sensors; the merge takes at most 16"),
+            std::string::npos);
+  ImageU32 tiny(3, 3, 1, 100);
+  EXPECT_NE(test::ErrorOf([&] { MergeHdr(rig, {&tiny}, nullptr); }).find("frames of 3x3 are below the 4x4"),
+            std::string::npos);
+}
+
 TEST(Merge, IncompleteGroupsAreCountedNotMerged) {
   test::ScratchDir dir;
   nlohmann::json j = fixtures::PresetJson("tiny");
