@@ -1,6 +1,7 @@
 #include "calibrate/calibrate.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
@@ -40,9 +41,52 @@ std::vector<ImageU32> ReadSequence(const std::string& pattern_text) {
 
 std::string SensorId(int k) { return "sensor" + std::to_string(k); }
 
+// The ball at its reference position: ball/sensor<k>.exr, one frame, or ball/sensor<k>.####.exr,
+// a still sequence whose frames are summed (the dimmest sensor's exposure ratio and the edge fit
+// gain the photons). Frames of another size fail naming the file.
+struct BallCapture {
+  std::string path;  // what messages name
+  ImageU32 sum;      // of `frames` frames, DN
+  int frames = 0;
+  ImageU32 first;    // one frame as recorded (saturation is read from it)
+};
+
+BallCapture ReadBall(const CaptureFolder& cap, int k) {
+  BallCapture b;
+  const fs::path single = fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr");
+  if (fs::exists(single)) {
+    b.path = single.string();
+    b.first = ReadRaw(b.path);
+    b.sum = b.first;
+    b.frames = 1;
+    return b;
+  }
+  const SequencePattern pattern = SequencePattern::Parse((fs::path(cap.dir) / "ball" / (SensorId(k) + ".####.exr")).string());
+  const std::vector<int> frames = pattern.FramesOnDisk();
+  if (frames.empty()) Fail("{}: no ball capture (neither {} nor {})", cap.dir, single.string(), pattern.text());
+  b.path = pattern.text();
+  for (int f : frames) {
+    const std::string path = pattern.PathFor(f);
+    ImageU32 raw = ReadRaw(path);
+    if (b.frames == 0) {
+      b.first = raw;
+      b.sum = std::move(raw);
+    } else {
+      if (raw.width() != b.sum.width() || raw.height() != b.sum.height()) {
+        Fail("{}: {}x{}, but the ball's first frame is {}x{}", path, raw.width(), raw.height(), b.sum.width(), b.sum.height());
+      }
+      for (int y = 0; y < raw.height(); ++y)
+        for (int x = 0; x < raw.width(); ++x) b.sum(x, y) += raw(x, y);
+    }
+    ++b.frames;
+  }
+  return b;
+}
+
 // A luminance image of a raw Bayer frame: black subtracted, then a 3x3 binomial filter, which
 // weighs the four filter colours of every 2x2 cell alike and keeps pixel positions unshifted.
-ImageF CfaLuminance(const ImageU32& raw, double black) {
+// `scale` turns a sum of still frames into one frame's levels.
+ImageF CfaLuminance(const ImageU32& raw, double black, double scale = 1) {
   const int w = raw.width(), h = raw.height();
   ImageF out(w, h, 3);
   const int k[3] = {1, 2, 1};
@@ -56,7 +100,7 @@ ImageF CfaLuminance(const ImageU32& raw, double black) {
           s += wgt * (double(raw(xx, yy)) - black);
           ws += wgt;
         }
-      const float v = float(std::max(0.0, s / ws));
+      const float v = float(std::max(0.0, scale * s / ws));
       out(x, y, 0) = out(x, y, 1) = out(x, y, 2) = v;
     }
   return out;
@@ -85,33 +129,49 @@ std::string ReportOf(const std::string& path) {
   return j.contains("report") ? j["report"].dump() : std::string("{}");
 }
 
-// Exposure ratios against the reference, from the ball frames, between neighbouring sensors
-// (they share the most well-exposed pixels; the brighter one selects), chained; through the
-// homographies when the rig is registered.
-void UpdateExposureRatios(RigCalibration& rig, const std::vector<ImageU32>& balls, nlohmann::json& report) {
+// Exposure ratios against the reference, from the ball frames: each sensor against every
+// brighter one whose ratio is known (the brighter one selects the pixels), combined by their
+// errors. Chaining neighbours alone compounds errors, and fails where two neighbours share
+// too little (a dim sensor sees only the sun, and the next brighter one clips all of it);
+// through the homographies when the rig is registered.
+void UpdateExposureRatios(RigCalibration& rig, const std::vector<BallCapture>& balls, nlohmann::json& report) {
   const auto levels = [&](std::size_t k) {
     const auto& s = rig.sensors[k];
-    return SensorLevels{s.black_level_dn, s.gain_dn_per_e, s.read_noise_e, s.saturation_dn};
+    return SensorLevels{s.black_level_dn, s.gain_dn_per_e, s.read_noise_e, s.saturation_dn, balls[k].frames};
   };
+  std::vector<double> variance(rig.sensors.size(), 0.0);
   rig.sensors[0].exposure_ratio = 1;
   for (std::size_t k = 1; k < rig.sensors.size(); ++k) {
-    // Reference pixel of sensor k-1 -> scene (reference sensor) -> sensor k.
-    const Mat3 to_sensor = Inverse(rig.sensors[k].homography_to_reference) * rig.sensors[k - 1].homography_to_reference;
-    RatioEstimate r;
-    try {
-      r = EstimateExposureRatio(balls[k - 1], levels(k - 1), balls[k], levels(k), to_sensor);
-    } catch (const Error& e) {
-      Fail("{}: {}", rig.sensors[k].id, e.what());
+    std::vector<RatioLink> links;
+    std::vector<std::string> why;
+    nlohmann::json against = nlohmann::json::array();
+    for (std::size_t j = 0; j < k; ++j) {
+      // Reference pixel of sensor j -> scene (reference sensor) -> sensor k.
+      const Mat3 to_sensor = Inverse(rig.sensors[k].homography_to_reference) * rig.sensors[j].homography_to_reference;
+      try {
+        const RatioEstimate r = EstimateExposureRatio(balls[j].sum, levels(j), balls[k].sum, levels(k), to_sensor);
+        links.push_back({rig.sensors[j].exposure_ratio, variance[j], r});
+        against.push_back({{"sensor", rig.sensors[j].id},
+                           {"ratio", r.ratio},
+                           {"rel_std_error", r.std_error / r.ratio},
+                           {"blocks", r.blocks},
+                           {"rejected", r.rejected}});
+      } catch (const Error& e) {
+        why.push_back(fmt::format("against {}: {}", rig.sensors[j].id, e.what()));
+      }
     }
-    rig.sensors[k].exposure_ratio = rig.sensors[k - 1].exposure_ratio * r.ratio;
-    report[k]["ratio_blocks"] = r.blocks;
-    report[k]["ratio_spread"] = r.spread;
+    if (links.empty()) Fail("{}: {}", rig.sensors[k].id, fmt::join(why, "; "));
+    const CombinedRatio c = CombineRatioLinks(links);
+    rig.sensors[k].exposure_ratio = c.ratio;
+    variance[k] = c.variance;
+    report[k]["ratio_rel_std_error"] = std::sqrt(c.variance) / c.ratio;
+    report[k]["ratio_against"] = against;
   }
 }
 
-std::vector<ImageU32> ReadBalls(const CaptureFolder& cap) {
-  std::vector<ImageU32> balls;
-  for (int k = 0; k < cap.sensors; ++k) balls.push_back(ReadRaw((fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr")).string()));
+std::vector<BallCapture> ReadBalls(const CaptureFolder& cap) {
+  std::vector<BallCapture> balls;
+  for (int k = 0; k < cap.sensors; ++k) balls.push_back(ReadBall(cap, k));
   return balls;
 }
 
@@ -129,7 +189,7 @@ CaptureFolder OpenCaptureFolder(const std::string& dir) {
 nlohmann::json RunSensors(const CaptureFolder& cap, const std::string& rig_out) {
   RigCalibration rig = LoadOrNewRig(rig_out, cap.sensors);
   nlohmann::json report = nlohmann::json::array();
-  std::vector<ImageU32> balls;
+  std::vector<BallCapture> balls;
   for (int k = 0; k < cap.sensors; ++k) {
     const std::string id = SensorId(k);
     const auto darks = ReadSequence((fs::path(cap.dir) / "dark" / (id + ".####.exr")).string());
@@ -141,9 +201,8 @@ nlohmann::json RunSensors(const CaptureFolder& cap, const std::string& rig_out) 
       if (frames.size() < 2) Fail("{}: flat level {} has {} frame(s); photon transfer needs pairs", id, j, frames.size());
       flats.push_back({std::move(frames[0]), std::move(frames[1])});
     }
-    const std::string ball = (fs::path(cap.dir) / "ball" / (id + ".exr")).string();
-    balls.push_back(ReadRaw(ball));
-    const PhotonTransfer pt = FitPhotonTransfer(id, darks, flats, {&balls.back()}, rig.bits);
+    balls.push_back(ReadBall(cap, k));
+    const PhotonTransfer pt = FitPhotonTransfer(id, darks, flats, {&balls.back().first}, rig.bits);
     SensorCalibration& s = rig.sensors[std::size_t(k)];
     s.id = id;
     s.black_level_dn = pt.black_level_dn;
@@ -176,7 +235,11 @@ nlohmann::json RunRegister(const CaptureFolder& cap, const std::string& rig_file
   for (int k = 0; k < cap.sensors; ++k) {
     const Homography h = FitHomography(corners[std::size_t(k)], corners[0], SensorId(k));
     rig.sensors[std::size_t(k)].homography_to_reference = h.sensor_to_reference;
-    report.push_back({{"sensor", SensorId(k)}, {"corners", corners[std::size_t(k)].points.size()}, {"rms_px", h.rms_px}});
+    report.push_back({{"sensor", SensorId(k)},
+                      {"corners", corners[std::size_t(k)].points.size()},
+                      {"rms_px", h.rms_px},
+                      {"model", h.model},
+                      {"perspective_f", h.perspective_f}});
   }
   // With the sensors registered, the exposure ratios can compare the same scene patches.
   nlohmann::json full = nlohmann::json::parse(ReportOf(rig_file));
@@ -192,9 +255,13 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
                         const std::string& probe_out, const ProbeOptions& o) {
   const RigCalibration rig = LoadRigCalibration(rig_file);
   const int k = o.reference_sensor;
-  const std::string path = (fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr")).string();
-  const ImageU32 raw = ReadRaw(path);
-  const ImageF lum = CfaLuminance(raw, rig.sensors[std::size_t(k)].black_level_dn);
+  const BallCapture ball = ReadBall(cap, k);
+  const std::string& path = ball.path;
+  const ImageU32& raw = ball.sum;
+  const double black = ball.frames * rig.sensors[std::size_t(k)].black_level_dn;
+  // One frame's levels (the ball finder's thresholds are in them), with the sum's noise.
+  const double per_frame = 1.0 / ball.frames;
+  const ImageF lum = CfaLuminance(raw, black, per_frame);
   // Coarse: Hough circles on the log image at a quarter of the size.
   cv::Mat small(raw.height(), raw.width(), CV_32F);
   double mx = 0;
@@ -237,10 +304,9 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
   std::string method = "rays";
   const double rays_cx = fit.cx, rays_cy = fit.cy, rays_radius = fit.radius;
   if (fit.radius >= kMosaicEdgeModelMinRadius) {
-    const double black = rig.sensors[std::size_t(k)].black_level_dn;
     ImageF mosaic(raw.width(), raw.height(), 1);
     for (int y = 0; y < raw.height(); ++y)
-      for (int x = 0; x < raw.width(); ++x) mosaic(x, y) = float(double(raw(x, y)) - black);
+      for (int x = 0; x < raw.width(); ++x) mosaic(x, y) = float(per_frame * (double(raw(x, y)) - black));
     EdgeFitOptions e;
     e.green_parity = rig.cfa[0] == 'G' ? 0 : 1;
     const EdgeFit edge = FitBallEdge(mosaic.view(), fit.cx, fit.cy, fit.radius, e);

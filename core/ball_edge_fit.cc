@@ -15,12 +15,12 @@ namespace vbl {
 namespace {
 
 // What a box pixel sees of a straight edge at signed distance e (positive: the pixel's centre is
-// inside) with unit normal (nx, ny): the fraction outside, the fraction inside, and the integral
-// of sqrt(depth) over the inside part. Projected on the normal, the unit square's area is a
-// trapezoid density of half-widths a >= b (the sum of two uniform densities), so all three are
+// inside) with unit normal (nx, ny): the fraction outside, the fraction inside, and the integrals
+// of sqrt(depth) and of depth over the inside part. Projected on the normal, the unit square's area is a
+// trapezoid density of half-widths a >= b (the sum of two uniform densities), so all four are
 // closed-form integrals of a piecewise-linear density.
 struct BoxTerms {
-  double outside, inside, sqrt_depth;
+  double outside, inside, sqrt_depth, depth;
 };
 
 BoxTerms IntegrateBox(double e, double nx, double ny) {
@@ -39,7 +39,7 @@ BoxTerms IntegrateBox(double e, double nx, double ny) {
     pieces[n++] = {-(a - b), a - b, 0.5 / a, 0};
     pieces[n++] = {a - b, a + b, (a + b) * k, -k};
   }
-  double inside = 0, sq = 0;
+  double inside = 0, sq = 0, lin = 0;
   for (int i = 0; i < n; ++i) {
     const Piece& p = pieces[i];
     if (e <= p.t0) break;
@@ -50,9 +50,10 @@ BoxTerms IntegrateBox(double e, double nx, double ny) {
     const double r1 = std::sqrt(s1), r0 = std::sqrt(s0);
     const double c = p.alpha + p.beta * e;
     sq += c * (2.0 / 3.0) * (s1 * r1 - s0 * r0) - p.beta * 0.4 * (s1 * s1 * r1 - s0 * s0 * r0);
+    lin += c * 0.5 * (s1 * s1 - s0 * s0) - p.beta * (1.0 / 3.0) * (s1 * s1 * s1 - s0 * s0 * s0);
   }
   inside = std::clamp(inside, 0.0, 1.0);
-  return {1.0 - inside, inside, sq};
+  return {1.0 - inside, inside, sq, lin};
 }
 
 struct EdgePixel {
@@ -65,7 +66,7 @@ class EdgeProblem {
  public:
   EdgeProblem(ImageView<const float> img, double cx, double cy, double r, const EdgeFitOptions& o) {
     sectors_ = o.sectors > 0 ? o.sectors : std::clamp(int(2 * kPi * r / 24), 16, 128);
-    const double inner = o.inner_px > 0 ? o.inner_px : std::clamp(0.0075 * r, 1.5, 3.5);
+    const double inner = o.inner_px > 0 ? o.inner_px : std::clamp(0.01 * r, 1.5, 5.0);
     const double lo = std::max(0.0, r - inner), hi = r + o.outer_px;
     const int x0 = std::max(0, int(std::floor(cx - hi))), x1 = std::min(img.width() - 1, int(std::ceil(cx + hi)));
     const int y0 = std::max(0, int(std::floor(cy - hi))), y1 = std::min(img.height() - 1, int(std::ceil(cy + hi)));
@@ -116,28 +117,28 @@ class EdgeProblem {
         const double dx = p.x - cx, dy = p.y - cy;
         const double d = std::max(1e-9, std::hypot(dx, dy));
         const BoxTerms t = IntegrateBox(r - d, dx / d, dy / d);
-        design_[i] = {t.outside + rho * t.inside, t.sqrt_depth};  // the coefficients of o_j, k_j
+        design_[i] = {t.outside + rho * t.inside, t.sqrt_depth, t.depth};  // the coefficients of o_j, k_j, m_j
       }
     });
-    std::vector<Eigen::Matrix2d> ata(std::size_t(sectors_), Eigen::Matrix2d::Zero());
-    std::vector<Eigen::Vector2d> atb(std::size_t(sectors_), Eigen::Vector2d::Zero());
+    std::vector<Eigen::Matrix3d> ata(std::size_t(sectors_), Eigen::Matrix3d::Zero());
+    std::vector<Eigen::Vector3d> atb(std::size_t(sectors_), Eigen::Vector3d::Zero());
     for (std::size_t i = 0; i < pixels_.size(); ++i) {
       const std::size_t s = std::size_t(pixels_[i].sector);
       const double w = inv_scale_[s];
-      const Eigen::Vector2d row(design_[i][0] * w, design_[i][1] * w);
+      const Eigen::Vector3d row(design_[i][0] * w, design_[i][1] * w, design_[i][2] * w);
       ata[s] += row * row.transpose();
       atb[s] += row * (pixels_[i].value * w);
     }
-    std::vector<Eigen::Vector2d> theta(static_cast<std::size_t>(sectors_));
+    std::vector<Eigen::Vector3d> theta(static_cast<std::size_t>(sectors_));
     for (std::size_t s = 0; s < std::size_t(sectors_); ++s) {
       const double ridge = 1e-12 * (ata[s].trace() + 1e-300);
-      theta[s] = (ata[s] + ridge * Eigen::Matrix2d::Identity()).ldlt().solve(atb[s]);
+      theta[s] = (ata[s] + ridge * Eigen::Matrix3d::Identity()).ldlt().solve(atb[s]);
     }
     res.resize(Eigen::Index(pixels_.size()));
     for (std::size_t i = 0; i < pixels_.size(); ++i) {
       const std::size_t s = std::size_t(pixels_[i].sector);
       const double w = inv_scale_[s];
-      res(Eigen::Index(i)) = w * (pixels_[i].value - design_[i][0] * theta[s](0) - design_[i][1] * theta[s](1));
+      res(Eigen::Index(i)) = w * (pixels_[i].value - design_[i][0] * theta[s](0) - design_[i][1] * theta[s](1) - design_[i][2] * theta[s](2));
     }
   }
 
@@ -145,7 +146,7 @@ class EdgeProblem {
   int sectors_ = 16;
   std::vector<EdgePixel> pixels_;
   std::vector<double> inv_scale_;
-  std::vector<std::array<double, 2>> design_;  // per pixel: the coefficients of o_j and k_j
+  std::vector<std::array<double, 3>> design_;  // per pixel: the coefficients of o_j and k_j
 };
 
 }  // namespace

@@ -9,28 +9,33 @@
 //
 // The model, per angular sector j of the annulus r - inner .. r + outer around the circle:
 //   outside (distance s past the edge):  o_j
-//   inside  (depth s within the ball):   rho * o_j + k_j * sqrt(s)
+//   inside  (depth s within the ball):   rho * o_j + k_j * sqrt(s) + m_j * s
 // At the rim the mirror reflects the grazing ray, i.e. what the camera sees just past the ball,
 // so the inside starts at rho times the outside (rho: the ball's reflectance at grazing angles,
 // one unknown for the whole ball); the reflected direction moves away from the hidden one as
-// sqrt(depth), so the content changes first as sqrt(s). Each pixel is the box integral of that
-// over its area (exact, for a straight edge across the pixel).
+// sqrt(depth), so the content changes first as sqrt(s) (its gradient there) and then as s (its
+// curvature). Each pixel is the box integral of that over its area (exact, for a straight edge
+// across the pixel).
 //
-// Where it holds: the rim's last pixel spans 2 sqrt(2 / r) radians from the hidden direction;
-// under ~10 degrees (r >= ~260 px) the content there is near its limit and the model wins
-// (0.13-0.23 px -> 0.03-0.06 px on the fixtures); on a 100 px ball the last pixel spans 16
-// degrees, the content outgrows the model and it does worse than the rays (0.29 vs 0.09 px), so
-// FindBall uses it from that radius up. It fits demosaiced (or single-channel) images, and a raw
-// mosaic's green sites (EdgeFitOptions::green_parity); a mosaic's luminance carries the CFA's
-// pattern across the edge, which it does not model.
+// Where it holds: the annulus reaches 0.01 r inside (1.5 to 5 px), the reflection's first ~16
+// degrees from the hidden direction. Measured on the demo's fixtures (440 px ball; sky and sun,
+// yaw 0 and 90, perspective, a real map, a 340 px ball): centre and radius within 0.05 px on
+// the mosaic's green sites. The curvature term m_j is what got it there: without it the
+// radius was 0.07-0.22 px off and the centre 0.08-0.2 (the inside's content bends within 16
+// degrees; a shallower annulus, where sqrt(s) alone would do, has too few pixels). Its worst
+// case, measured: a coarse map (2.8-degree texels) with the horizon through the hidden
+// direction, whose bilinear texels ramp over the rim's first 0.13 px and then bend: 0.15 px
+// (rays 0.26). On a 100 px ball the last pixel spans 16 degrees, the content outgrows the
+// model and it does worse than the rays, so FindBall uses it from ~260 px up. It fits
+// demosaiced (or single-channel) images, and a raw mosaic's green sites
+// (EdgeFitOptions::green_parity); a mosaic's luminance carries the CFA's pattern across the
+// edge, which it does not model.
 //
-// A limit, measured: the fit keeps the annulus of the circle it starts from. Refitted on the
-// annulus of its own answer until that stops moving, it settles 0.3 px off on the yaw-90
-// fixture (0.18 at yaw 0, 0.02 perspective; the mosaic's green sites 0.3): the model does not
-// hold over the whole annulus, and the one fit from the rays' circle, the measured procedure
-// (0.05-0.07 px), depends on that start.
+// A limit: the fit keeps the annulus of the circle it starts from (the rays' circle, within
+// ~0.3 px); refitting on the annulus of its own answer until it stops moving was measured to
+// drift (0.3 px on the yaw-90 fixture with the two-term model), so it is not done.
 //
-// Given the geometry (cx, cy, r) and rho, the o_j and k_j are linear (solved per sector); the
+// Given the geometry (cx, cy, r) and rho, o_j, k_j and m_j are linear (solved per sector); the
 // four nonlinear unknowns are fitted by Levenberg-Marquardt on the sector-normalised residuals.
 #pragma once
 
@@ -42,9 +47,9 @@
 namespace vbl {
 
 struct EdgeFitOptions {
-  // The annulus fitted: inner_px inside the circle (0: as deep as the reflection's first ~14
-  // degrees from the hidden direction, 0.0075 r, between 1.5 and 3.5 px: deeper, the content
-  // outgrows the model) ...
+  // The annulus fitted: inner_px inside the circle (0: as deep as the reflection's first ~16
+  // degrees from the hidden direction, 0.01 r, between 1.5 and 5 px; measured on the demo
+  // fixtures, 0.0075 r and 0.0125 r gave up to 0.08 px, 0.02 r 0.09) ...
   double inner_px = 0;
   double outer_px = 2.5;   // ... to outer_px outside it
   int sectors = 0;         // 0: one per ~24 px of circumference, 16 to 128

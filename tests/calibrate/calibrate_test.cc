@@ -309,7 +309,12 @@ TEST_F(CalibrateTiny, ColorFromTheTrueMapsAndThePlate) {
 // the edge model on the mosaic's green sites, within 0.15 px of the true centre and radius and
 // at least twice as close as the rays' circle it starts from (measured: 0.09 against 0.26 px;
 // at 360 px 0.22 against 0.31, at 280 px no gain, hence its 320 px threshold on a mosaic).
-TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
+// RMS over three seeds of the probe mode's centre and radius, and of the rays' centre (the fit
+// before the model), for a 440 px ball in a 1024 px frame lit by an `env_width` map.
+struct ProbeErrors {
+  double edge = 0, radius = 0, rays = 0;
+};
+ProbeErrors ProbeModeErrors(int env_width, int env_supersample) {
   double edge_sq = 0, rays_sq = 0, radius_sq = 0;
   for (int seed : {1, 2, 3}) {
     test::ScratchDir dir;
@@ -317,6 +322,9 @@ TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
     for (const std::string set : {"probe.width=1024", "probe.height=1024", "probe.ball_radius_px=440"}) {
       fixtures::ApplySetting(j, set);
     }
+    fixtures::ApplySetting(j, fmt::format("env.width={}", env_width));
+    fixtures::ApplySetting(j, fmt::format("env.height={}", env_width / 2));
+    fixtures::ApplySetting(j, fmt::format("env.supersample={}", env_supersample));
     fixtures::ApplySetting(j, "seed=" + std::to_string(seed));
     const fixtures::Fixture f(fixtures::FromJson(j, "test"));
     const MirrorBall truth = f.rig().BallAt(-1);
@@ -331,15 +339,33 @@ TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
     const ProbeCalibration p = LoadProbeCalibration(dir / "probe.json");
     edge_sq += std::pow(p.ball.cx - truth.cx, 2) + std::pow(p.ball.cy - truth.cy, 2);
     radius_sq += std::pow(p.ball.radius - truth.radius, 2);
-    // The rays' circle: the fit before the model (the report's Hough guess refined by FindBall).
     const auto c = report["rays_center_px"].get<std::vector<double>>();
     rays_sq += std::pow(c[0] - truth.cx, 2) + std::pow(c[1] - truth.cy, 2);
   }
-  const double edge = std::sqrt(edge_sq / 3), rays = std::sqrt(rays_sq / 3), radius = std::sqrt(radius_sq / 3);
-  std::printf("centre RMS: edge model %.3f px, rays %.3f px; radius RMS %.3f px\n", edge, rays, radius);
-  EXPECT_LT(edge, 0.15);
-  EXPECT_LT(radius, 0.15);
-  EXPECT_LT(edge, 0.5 * rays);
+  ProbeErrors e{std::sqrt(edge_sq / 3), std::sqrt(radius_sq / 3), std::sqrt(rays_sq / 3)};
+  std::printf("%d px map: centre RMS edge model %.3f px, rays %.3f px; radius RMS %.3f px\n", env_width,
+              e.edge, e.rays, e.radius);
+  return e;
+}
+
+TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
+  // One frame of the ball, the demo's map (512 x 256, supersampled): measured 0.03 / 0.02 px
+  // (the rays 0.26).
+  const ProbeErrors e = ProbeModeErrors(512, 3);
+  EXPECT_LT(e.edge, 0.08);
+  EXPECT_LT(e.radius, 0.08);
+  EXPECT_LT(e.edge, 0.3 * e.rays);
+}
+
+TEST(CalibrateProbe, TheEdgeModelsWorstCaseStillBeatsTheRays) {
+  // A coarse map (128 x 64, texels of 2.8 degrees) with its horizon through the hidden
+  // direction: bilinear texels ramp the content over the rim's first 0.13 px and then bend,
+  // which no smooth model of the inside follows (ball_edge_fit.h): measured 0.15 px centre,
+  // 0.08 radius, where the rays are 0.26 px off.
+  const ProbeErrors e = ProbeModeErrors(128, 4);
+  EXPECT_LT(e.edge, 0.2);
+  EXPECT_LT(e.radius, 0.15);
+  EXPECT_LT(e.edge, 0.75 * e.rays);
 }
 
 TEST_F(CalibrateTiny, BadInputIsNamed) {

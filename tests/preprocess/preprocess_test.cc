@@ -185,7 +185,9 @@ TEST(BallEdgeModel, RecoversACircleDrawnFromTheModel) {
 
 // On rendered probes (the rim reflecting the fixture's sky, sun and lights), orthographic and
 // perspective, the hidden direction along the view axis or across it: the edge model is within
-// 0.1 px (centre RMS and radius) where the rays' circle is off by 0.13-0.3 px.
+// 0.08 px (centre RMS) and 0.05 px (radius) where the rays' circle is off by 0.13-0.3 px
+// (measured 0.017-0.063 and 0.004-0.023; without the content's curvature term m_j the radius
+// was 0.03-0.06 off).
 TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
   for (const char* setting : {"probe.yaw_deg=90", "probe.yaw_deg=0", "probe.camera=perspective"}) {
     SCOPED_TRACE(setting);
@@ -207,8 +209,8 @@ TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
     }
     const double centre = std::sqrt(ss / 3), radius = std::sqrt(rr / 3), centre_rays = std::sqrt(ss_rays / 3);
     std::printf("%s: centre RMS %.3f px (rays %.3f), radius RMS %.3f px\n", setting, centre, centre_rays, radius);
-    EXPECT_LT(centre, 0.1);
-    EXPECT_LT(radius, 0.1);
+    EXPECT_LT(centre, 0.08);
+    EXPECT_LT(radius, 0.05);
     EXPECT_LT(centre, centre_rays);
   }
 }
