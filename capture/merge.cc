@@ -42,7 +42,7 @@ RunSummary RunMerge(const MergeOptions& o) {
   // revision: the merge's output changed (2: one interpolation per colour plane, the margin
   // under saturation), so frames merged before are merged again.
   const nlohmann::json params = {{"method", o.method == "ml" ? std::string("ml-order0") : o.method},
-                                 {"revision", 2}, {"rig", HashFile(o.rig)}};
+                                 {"revision", 3}, {"rig", HashFile(o.rig)}};
   ImageF hdr;
   MergeStats total;
   const ExrWriteOptions exr = o.out.ExrOptions();
@@ -102,6 +102,9 @@ RunSummary RunMerge(const MergeOptions& o) {
     m.timecode_frame = f;
     m.extra["vbl:colorspace"] = "camera native (the colour filters' primaries), reference-sensor electrons";
     m.extra["vbl:clipped_everywhere"] = std::to_string(stats.clipped_everywhere);
+    // How the colour planes were filled in: preprocess's ball tracker models a bilinear
+    // demosaic's blur of the edge (core/ball_edge_fit.h).
+    m.extra["vbl:demosaic"] = o.method == "ml" ? "bilinear " + rig.cfa : "local polynomial (" + o.method + ")";
     summary.sanitized += WriteExr(out_path, hdr.view(), m, exr).sanitized;
     ++summary.written;
     progress.Advance();

@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include "core/math.h"
 
@@ -60,11 +62,44 @@ struct EdgePixel {
   double x, y;   // pixel centre
   double value;  // luminance
   int sector;
+  int phase;     // 0..3: (y % 2) * 2 + x % 2, for the demosaic's taps
 };
+
+// The luminance of a bilinearly demosaiced Bayer image at a pixel of each CFA phase, as weights
+// on the mosaic's samples in the 3 x 3 neighbourhood (index (dy + 1) * 3 + dx + 1): each colour
+// plane is its own sample where the pixel has it, else the mean of its two or four nearest.
+using DemosaicTaps = std::array<std::array<double, 9>, 4>;
+DemosaicTaps LuminanceTaps(const std::string& cfa) {
+  DemosaicTaps taps{};
+  const double lum[3] = {0.2126, 0.7152, 0.0722};
+  auto colour = [&](int x, int y) {
+    const char c = cfa[std::size_t(((y & 1) << 1) | (x & 1))];
+    return c == 'R' ? 0 : c == 'G' ? 1 : 2;
+  };
+  for (int phase = 0; phase < 4; ++phase) {
+    const int x = phase & 1, y = phase >> 1;
+    for (int c = 0; c < 3; ++c) {
+      // The nearest ring holding colour c: the pixel itself, its edge neighbours, or its corners.
+      std::vector<int> ring;
+      for (int pass = 0; pass < 3 && ring.empty(); ++pass)
+        for (int j = -1; j <= 1; ++j)
+          for (int i = -1; i <= 1; ++i) {
+            const int dist = std::abs(i) + std::abs(j);
+            const bool in_pass = pass == 0 ? dist == 0 : pass == 1 ? dist == 1 : dist == 2;
+            if (in_pass && colour(x + i + 2, y + j + 2) == c) ring.push_back((j + 1) * 3 + i + 1);
+          }
+      for (int k : ring) taps[std::size_t(phase)][std::size_t(k)] += lum[c] / double(ring.size());
+    }
+  }
+  return taps;
+}
 
 class EdgeProblem {
  public:
   EdgeProblem(ImageView<const float> img, double cx, double cy, double r, const EdgeFitOptions& o) {
+    curvature_ = o.curvature;
+    demosaiced_ = !o.demosaiced_cfa.empty();
+    if (demosaiced_) demosaic_ = LuminanceTaps(o.demosaiced_cfa);
     sectors_ = o.sectors > 0 ? o.sectors : std::clamp(int(2 * kPi * r / 24), 16, 128);
     const double inner = o.inner_px > 0 ? o.inner_px : std::clamp(0.01 * r, 1.5, 5.0);
     const double lo = std::max(0.0, r - inner), hi = r + o.outer_px;
@@ -81,7 +116,7 @@ class EdgeProblem {
         if (!std::isfinite(v)) continue;
         const double angle = std::atan2(py - cy, px - cx) + kPi;
         const int s = std::clamp(int(angle / (2 * kPi) * sectors_), 0, sectors_ - 1);
-        pixels_.push_back({px, py, v, s});
+        pixels_.push_back({px, py, v, s, ((y & 1) << 1) | (x & 1)});
       }
     }
     // Each sector's residuals are relative to its own level, so a bright sector (the sun near
@@ -116,8 +151,25 @@ class EdgeProblem {
         const EdgePixel& p = pixels_[i];
         const double dx = p.x - cx, dy = p.y - cy;
         const double d = std::max(1e-9, std::hypot(dx, dy));
-        const BoxTerms t = IntegrateBox(r - d, dx / d, dy / d);
-        design_[i] = {t.outside + rho * t.inside, t.sqrt_depth, t.depth};  // the coefficients of o_j, k_j, m_j
+        if (!demosaiced_) {
+          const BoxTerms t = IntegrateBox(r - d, dx / d, dy / d);
+          design_[i] = {t.outside + rho * t.inside, t.sqrt_depth, curvature_ ? t.depth : 0.0};
+          continue;
+        }
+        // The demosaic's taps: the mosaic's box samples in the 3 x 3 neighbourhood (the edge
+        // treated as straight across it, with the pixel's normal).
+        std::array<double, 3> row{0, 0, 0};
+        const auto& w = demosaic_[std::size_t(p.phase)];
+        for (int k = 0; k < 9; ++k) {
+          if (w[std::size_t(k)] == 0) continue;
+          const double tx = dx + (k % 3 - 1), ty = dy + (k / 3 - 1);
+          const double e = r - (tx * dx + ty * dy) / d;  // signed distance along the normal
+          const BoxTerms t = IntegrateBox(e, dx / d, dy / d);
+          row[0] += w[std::size_t(k)] * (t.outside + rho * t.inside);
+          row[1] += w[std::size_t(k)] * t.sqrt_depth;
+          row[2] += w[std::size_t(k)] * (curvature_ ? t.depth : 0.0);
+        }
+        design_[i] = row;  // the coefficients of o_j, k_j, m_j
       }
     });
     std::vector<Eigen::Matrix3d> ata(std::size_t(sectors_), Eigen::Matrix3d::Zero());
@@ -132,6 +184,7 @@ class EdgeProblem {
     std::vector<Eigen::Vector3d> theta(static_cast<std::size_t>(sectors_));
     for (std::size_t s = 0; s < std::size_t(sectors_); ++s) {
       const double ridge = 1e-12 * (ata[s].trace() + 1e-300);
+      if (!curvature_) ata[s](2, 2) = 1;  // m_j = 0
       theta[s] = (ata[s] + ridge * Eigen::Matrix3d::Identity()).ldlt().solve(atb[s]);
     }
     res.resize(Eigen::Index(pixels_.size()));
@@ -144,6 +197,9 @@ class EdgeProblem {
 
  private:
   int sectors_ = 16;
+  bool curvature_ = true;
+  bool demosaiced_ = false;
+  DemosaicTaps demosaic_{};
   std::vector<EdgePixel> pixels_;
   std::vector<double> inv_scale_;
   std::vector<std::array<double, 3>> design_;  // per pixel: the coefficients of o_j and k_j
@@ -154,6 +210,11 @@ class EdgeProblem {
 EdgeFit FitBallEdge(ImageView<const float> image, double cx, double cy, double radius,
                     const EdgeFitOptions& o) {
   EdgeFit fit;
+  if (!o.demosaiced_cfa.empty() && o.demosaiced_cfa != "RGGB" && o.demosaiced_cfa != "BGGR" &&
+      o.demosaiced_cfa != "GRBG" && o.demosaiced_cfa != "GBRG") {
+    fit.why = fmt::format("'{}' is not a Bayer pattern (RGGB, BGGR, GRBG, GBRG)", o.demosaiced_cfa);
+    return fit;
+  }
   EdgeProblem problem(image, cx, cy, radius, o);
   fit.pixels = problem.pixels();
   if (fit.pixels < 64) {

@@ -27,9 +27,12 @@
 // direction, whose bilinear texels ramp over the rim's first 0.13 px and then bend: 0.15 px
 // (rays 0.26). On a 100 px ball the last pixel spans 16 degrees, the content outgrows the
 // model and it does worse than the rays, so FindBall uses it from ~260 px up. It fits
-// demosaiced (or single-channel) images, and a raw mosaic's green sites
-// (EdgeFitOptions::green_parity); a mosaic's luminance carries the CFA's pattern across the
-// edge, which it does not model.
+// full-resolution RGB or single-channel images; a raw mosaic's green sites
+// (EdgeFitOptions::green_parity); and bilinearly demosaiced images
+// (EdgeFitOptions::demosaiced_cfa: each pixel the demosaic's mix of the mosaic's box samples
+// around it; without it the demosaic's blur read as a ball 0.3 px bigger and 0.2 px off centre
+// on the demo's merged frames, with it 0.03 px). A mosaic's luminance carries the CFA's
+// pattern across the edge, which it does not model.
 //
 // A limit: the fit keeps the annulus of the circle it starts from (the rays' circle, within
 // ~0.3 px); refitting on the annulus of its own answer until it stops moving was measured to
@@ -52,12 +55,18 @@ struct EdgeFitOptions {
   // fixtures, 0.0075 r and 0.0125 r gave up to 0.08 px, 0.02 r 0.09) ...
   double inner_px = 0;
   double outer_px = 2.5;   // ... to outer_px outside it
+  bool curvature = true;   // the inside's m_j * depth term (false: rho * o_j + k_j sqrt(depth) only)
   int sectors = 0;         // 0: one per ~24 px of circumference, 16 to 128
   int iterations = 12;
   // >= 0: `image` is a raw Bayer mosaic (one channel, black subtracted) and only its green sites,
   // (x + y) % 2 == green_parity, are fitted: each is a box-pixel sample of one colour, which
   // the model describes, where the mosaic's luminance mixes the CFA's colours across the edge.
   int green_parity = -1;
+  // Not empty (e.g. "RGGB"): `image` is RGB demosaiced bilinearly from a mosaic of this pattern
+  // (vbl-capture merge's ml), and each pixel is modelled as the demosaic's mix of the mosaic's
+  // box samples around it: the interpolation blurs the edge by a pixel or two, which the
+  // box-pixel model alone reads as a larger ball.
+  std::string demosaiced_cfa;
 };
 
 struct EdgeFit {

@@ -30,6 +30,10 @@ struct TrackerOptions {
   double flat_inside = 0.1;   // largest log-luminance change 1.5-3 px inside a usable edge (0: off)
   bool edge_model = true;     // refine with the edge model (ball_edge_fit.h) ...
   double edge_model_min_radius_px = 260;  // ... on balls this large (where it holds)
+  // Not empty ("RGGB", ...): the probe was demosaiced bilinearly from a mosaic of this pattern
+  // (the merge's ml method says so in the frame's vbl:demosaic); the edge model then models the
+  // demosaic's taps (measured on the demo's merged frames: 0.15-0.3 px -> 0.03).
+  std::string demosaiced_cfa;
 };
 
 struct BallFit {

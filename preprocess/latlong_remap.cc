@@ -7,7 +7,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
 
 #include "core/envmap.h"
 
@@ -85,20 +89,44 @@ Footprint PrincipalAxes(const double (&ju)[2], const double (&jv)[2]) {
 // arguments: in a lambda reading members through `this`, the compiler must reload the tables'
 // pointers after every store to the output (a float store may alias them), which cost half the
 // time here.
+inline Float4 Texel(const float* data, std::ptrdiff_t stride, float cx, float cy,
+                    const std::uint32_t* first, const RemapTap* taps, int x) {
+  const std::uint32_t t0 = first[x], t1 = first[x + 1];
+  if (t1 == t0 + 1) {  // magnified texel: one bilinear tap of weight 1 (most texels)
+    return Bilinear3Inside(data, stride, cx + taps[t0].dx, cy + taps[t0].dy);
+  }
+  Float4 acc = Float4{0, 0, 0, 0};
+  for (std::uint32_t t = t0; t < t1; ++t) {
+    acc += taps[t].weight * Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
+  }
+  return acc;
+}
+
+typedef int Int4 __attribute__((vector_size(16)));
+
 void ResampleSpanInside(const float* data, std::ptrdiff_t stride, float cx, float cy,
                         const std::uint32_t* first, const RemapTap* taps, int x0, int x1,
                         float scale, float* __restrict dst) {
-  for (int x = x0; x < x1; ++x) {
-    const std::uint32_t t0 = first[x], t1 = first[x + 1];
-    Float4 acc;
-    if (t1 == t0 + 1) {  // magnified texel: one bilinear tap of weight 1 (most texels)
-      acc = Bilinear3Inside(data, stride, cx + taps[t0].dx, cy + taps[t0].dy);
-    } else {
-      acc = Float4{0, 0, 0, 0};
-      for (std::uint32_t t = t0; t < t1; ++t) {
-        acc += taps[t].weight * Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
-      }
+  int x = x0;
+#if defined(__SSE__)
+  // Four texels are twelve floats, three aligned vectors: written with streaming stores, which
+  // skip reading the output's cache lines before overwriting them (the map is 25 MB, far
+  // beyond the cache; that read was a quarter of the remap's memory traffic).
+  if ((reinterpret_cast<std::uintptr_t>(dst + 3 * x) & 15) == 0) {
+    for (; x + 4 <= x1; x += 4) {
+      const Float4 a0 = Texel(data, stride, cx, cy, first, taps, x) * scale;
+      const Float4 a1 = Texel(data, stride, cx, cy, first, taps, x + 1) * scale;
+      const Float4 a2 = Texel(data, stride, cx, cy, first, taps, x + 2) * scale;
+      const Float4 a3 = Texel(data, stride, cx, cy, first, taps, x + 3) * scale;
+      float* d = dst + 3 * x;
+      _mm_stream_ps(d, __m128(__builtin_shuffle(a0, a1, Int4{0, 1, 2, 4})));
+      _mm_stream_ps(d + 4, __m128(__builtin_shuffle(a1, a2, Int4{1, 2, 4, 5})));
+      _mm_stream_ps(d + 8, __m128(__builtin_shuffle(a2, a3, Int4{2, 4, 5, 6})));
     }
+  }
+#endif
+  for (; x < x1; ++x) {
+    const Float4 acc = Texel(data, stride, cx, cy, first, taps, x);
     dst[3 * x] = acc[0] * scale;
     dst[3 * x + 1] = acc[1] * scale;
     dst[3 * x + 2] = acc[2] * scale;
@@ -222,6 +250,9 @@ void LatLongRemap::Apply(ImageView<const float> probe, double cx, double cy,
         ResampleSpanInside(probe.data(), probe.row_stride(), float(cx), float(cy), first_.data() + row,
                            taps_.data(), tile.cols().begin(), tile.cols().end(), inv_reflectance_,
                            out.Row(y));
+#if defined(__SSE__)
+        _mm_sfence();  // the streaming stores are visible before the task ends
+#endif
       } else {
         ResampleSpanClamped(probe, float(cx), float(cy), first_.data() + row, taps_.data(),
                             tile.cols().begin(), tile.cols().end(), inv_reflectance_, out.Row(y));

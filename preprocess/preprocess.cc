@@ -27,8 +27,10 @@ namespace fs = std::filesystem;
 namespace vbl::preprocess {
 namespace {
 
+// `demosaiced_cfa` (optional): the CFA pattern when the merge filled the colour planes in
+// bilinearly (its vbl:demosaic attribute), else empty.
 ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame,
-                 SanitizeCounts* sanitized) {
+                 SanitizeCounts* sanitized, std::string* demosaiced_cfa = nullptr) {
   ExrReadOptions ro;
   const ExrImage img = ReadExr(path, ro);
   if (img.pixels.channels() < 3) {
@@ -41,6 +43,15 @@ ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame
   }
   sanitized->nan += img.nan_count;
   sanitized->inf += img.inf_count;
+  if (demosaiced_cfa) {
+    demosaiced_cfa->clear();
+    for (const AttributeText& a : img.part.attributes) {
+      const std::string prefix = "bilinear ";
+      if (a.name == "vbl:demosaic" && a.value.rfind(prefix, 0) == 0 && a.value.size() == prefix.size() + 4) {
+        *demosaiced_cfa = a.value.substr(prefix.size());
+      }
+    }
+  }
   return img.pixels;
 }
 
@@ -146,10 +157,10 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   if (o.stabilise) {
     Progress progress("vbl-preprocess: tracking", long(plan.frames.size()));
     MirrorBall guess = cal.ball;
-    const TrackerOptions tracker = o.tracker;
+    TrackerOptions tracker = o.tracker;
     for (std::size_t i = 0; i < plan.frames.size(); ++i) {
       SanitizeCounts ignored;
-      const ImageF probe = ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &ignored);
+      const ImageF probe = ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &ignored, &tracker.demosaiced_cfa);
       BallFit fit = FindBall(probe.view(), guess, tracker);
       if (!fit.found) {
         if (o.strict) {

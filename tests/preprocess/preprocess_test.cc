@@ -215,6 +215,70 @@ TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
   }
 }
 
+// The rendered ball as a merge would give it: each pixel keeps one colour of an RGGB mosaic,
+// and the other two are filled in bilinearly from the nearest sites of their colour.
+ImageF MosaicAndDemosaic(const ImageF& rgb) {
+  const int w = rgb.width(), h = rgb.height();
+  auto colour = [](int x, int y) { return (y & 1) == 0 ? ((x & 1) == 0 ? 0 : 1) : ((x & 1) == 0 ? 1 : 2); };
+  ImageF out(w, h, 3);
+  for (int y = 1; y + 1 < h; ++y)
+    for (int x = 1; x + 1 < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        // The nearest ring of sites of colour c: the pixel, its edge neighbours, or its corners.
+        double sum = 0;
+        int n = 0;
+        for (int ring = 0; ring < 3 && n == 0; ++ring)
+          for (int j = -1; j <= 1; ++j)
+            for (int i = -1; i <= 1; ++i)
+              if (std::abs(i) + std::abs(j) == ring && colour(x + i, y + j) == c) {
+                sum += rgb(x + i, y + j, c);
+                ++n;
+              }
+        out(x, y, c) = float(sum / n);
+      }
+  return out;
+}
+
+// Demosaicing blurs the edge by a pixel or two; the box-pixel model reads that as a bigger,
+// shifted ball (the demo's merged frames: 0.15-0.3 px); the model of the demosaic's taps
+// does not.
+TEST(BallEdgeModel, ModelsABilinearDemosaic) {
+  const Fixture f(Params({"frames=3", "probe.width=1024", "probe.height=1024", "probe.ball_radius_px=440",
+                          "env.width=512", "env.height=256", "env.supersample=3", "probe.vibration_step_px=1.5",
+                          "calib.checker_square_px=50"}));
+  double ss = 0, rr = 0, ss_plain = 0, rr_plain = 0;
+  for (int t = 0; t < 3; ++t) {
+    const MirrorBall ball = f.rig().BallAt(t);
+    const ImageF probe = MosaicAndDemosaic(f.rig().SensorRadiance(0, ball, f.TruthEnv(t).view()));
+    TrackerOptions demosaiced;
+    demosaiced.demosaiced_cfa = "RGGB";
+    const BallFit fit = FindBall(probe.view(), f.rig().BallAt(-1), demosaiced);
+    ASSERT_TRUE(fit.found && fit.edge_model) << fit.why;
+    ss += std::pow(fit.cx - ball.cx, 2) + std::pow(fit.cy - ball.cy, 2);
+    rr += std::pow(fit.radius - ball.radius, 2);
+    const BallFit plain = FindBall(probe.view(), f.rig().BallAt(-1));
+    ss_plain += std::pow(plain.cx - ball.cx, 2) + std::pow(plain.cy - ball.cy, 2);
+    rr_plain += std::pow(plain.radius - ball.radius, 2);
+  }
+  const double centre = std::sqrt(ss / 3), radius = std::sqrt(rr / 3);
+  const double centre_plain = std::sqrt(ss_plain / 3), radius_plain = std::sqrt(rr_plain / 3);
+  std::printf("demosaiced: centre RMS %.3f px, radius %.3f (box-pixel model: %.3f, %.3f)\n", centre, radius,
+              centre_plain, radius_plain);
+  // Measured 0.012 px centre, 0.065 radius (the box-pixel model 0.19, 0.33). The radius keeps
+  // a bias of its own (the tracker uses the centre; the radius is calibrate's).
+  EXPECT_LT(centre, 0.04);
+  EXPECT_LT(radius, 0.1);
+  EXPECT_LT(centre, 0.3 * centre_plain);
+  EXPECT_LT(radius, 0.5 * radius_plain);
+  // A pattern that is not Bayer is refused, not guessed.
+  EdgeFitOptions bad;
+  bad.demosaiced_cfa = "RGBW";
+  const ImageF flat(256, 256, 3, 1.0f);
+  const EdgeFit refused = FitBallEdge(flat.view(), 128, 128, 80, bad);
+  EXPECT_FALSE(refused.ok);
+  EXPECT_NE(refused.why.find("Bayer"), std::string::npos) << refused.why;
+}
+
 TEST(BallTracker, NoBallIsReportedNotGuessed) {
   const ImageF flat(256, 256, 3, 1.0f);
   MirrorBall b;
