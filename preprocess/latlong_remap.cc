@@ -96,10 +96,8 @@ inline Float4 Texel(const float* data, std::ptrdiff_t stride, float cx, float cy
     return Bilinear3Inside(data, stride, cx + taps[t0].dx, cy + taps[t0].dy);
   }
   Float4 acc = Float4{0, 0, 0, 0};
-  for (std::uint32_t t = t0; t < t1; ++t) {
-    acc += taps[t].weight * Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
-  }
-  return acc;
+  for (std::uint32_t t = t0; t < t1; ++t) acc += Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
+  return acc * (1.0f / float(t1 - t0));
 }
 
 typedef int Int4 __attribute__((vector_size(16)));
@@ -141,9 +139,10 @@ void ResampleSpanClamped(ImageView<const float> probe, float cx, float cy, const
     for (std::uint32_t t = first[x]; t < first[x + 1]; ++t) {
       float rgb[3];
       Bilinear3(probe, cx + taps[t].dx, cy + taps[t].dy, rgb);
-      for (int c = 0; c < 3; ++c) acc[c] += taps[t].weight * rgb[c];
+      for (int c = 0; c < 3; ++c) acc[c] += rgb[c];
     }
-    for (int c = 0; c < 3; ++c) dst[3 * x + c] = acc[c] * scale;
+    const float w = scale / float(std::max<std::uint32_t>(1, first[x + 1] - first[x]));
+    for (int c = 0; c < 3; ++c) dst[3 * x + c] = acc[c] * w;
   }
 }
 
@@ -194,7 +193,6 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
       const double l1 = f.major_px, l2 = f.minor_px;
       const int n1 = std::clamp(int(std::ceil(l1 - 0.5)), 1, max_taps_per_axis);
       const int n2 = std::clamp(int(std::ceil(l2 - 0.5)), 1, max_taps_per_axis);
-      const float w = 1.0f / float(n1 * n2);
       // Each tap is itself a tent of one pixel's half-width: spread the taps over the footprint
       // less that, so the filter's support matches the texel instead of overhanging it.
       const double s1 = l1 > 1 ? (l1 - 1) / l1 : 0.0, s2 = l2 > 1 ? (l2 - 1) / l2 : 0.0;
@@ -206,7 +204,7 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
               (n1 == 1 && n2 == 1)
                   ? c
                   : clamp_inside({c.x + a * f.major[0] + b * f.minor[0], c.y + a * f.major[1] + b * f.minor[1]});
-          row.push_back({float(p.x), float(p.y), w});
+          row.push_back({float(p.x), float(p.y)});
         }
       }
     }

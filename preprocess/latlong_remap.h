@@ -25,9 +25,10 @@ struct RemapStats {
   double build_ms = 0;
 };
 
-// One tap: an offset from the ball's centre (pixels) and its weight in the texel's filter.
+// One tap: an offset from the ball's centre (pixels). A texel's taps weigh alike (1/n): no
+// weight is stored, which keeps the table, read once per frame, a third smaller.
 struct RemapTap {
-  float dx, dy, weight;
+  float dx, dy;
 };
 
 class LatLongRemap {
