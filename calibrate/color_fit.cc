@@ -185,8 +185,26 @@ ColorTransform FitColor(const std::vector<Correspondence>& all, const ColorFitOp
     Fail("colour fit: the probe colours are near-singular (condition number {:.3g}): the plate "
          "sees too few distinct colours to fit a 3x3 matrix", cond);
   }
-  // Start from least squares; the robust loss then discounts the outliers.
+  // Start from least squares over the correspondences within 3 median residuals of a first
+  // least-squares fit: the outliers pull that first fit (6.6% off with 5% outliers), the trimmed
+  // one starts the robust loss near its optimum (Ceres then stops after 3 iterations; 100k
+  // synthetic correspondences with a Cauchy loss: 0.27-0.36 s -> 0.17-0.24 s on this noisy
+  // machine, the same answer).
   ColorTransform start = FitColorLeastSquares(fit);
+  {
+    std::vector<double> r(fit.size());
+    for (std::size_t i = 0; i < fit.size(); ++i) {
+      float p[3] = {float(fit[i].probe[0]), float(fit[i].probe[1]), float(fit[i].probe[2])};
+      start.Apply(p);
+      r[i] = std::hypot(fit[i].plate[0] - p[0], fit[i].plate[1] - p[1], fit[i].plate[2] - p[2]);
+    }
+    const double limit = 3 * Median(r);
+    std::vector<Correspondence> trimmed;
+    trimmed.reserve(fit.size());
+    for (std::size_t i = 0; i < fit.size(); ++i)
+      if (r[i] <= limit) trimmed.push_back(fit[i]);
+    if (trimmed.size() >= 30) start = FitColorLeastSquares(trimmed);
+  }
   double m[9], offset[3] = {0, 0, 0}, exponent[3] = {1, 1, 1};
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) m[3 * i + j] = start.matrix.m[i][j];

@@ -260,9 +260,10 @@ TEST_F(CalibrateTiny, SensorsRegisterProbe) {
     EXPECT_NEAR(s.read_noise_e / t["read_noise_e"].get<double>(), 1.0, 0.02);
     EXPECT_NEAR(s.black_level_dn, t["black_level_dn"].get<double>(), 0.05);
     EXPECT_EQ(s.saturation_dn, t["saturation_dn"].get<double>());
-    // A 256-px fixture with a dim third sensor leaves few blocks for the ratio: within 3% here
-    // (the demo-size numbers are in bench/calibrate and the README).
-    EXPECT_NEAR(s.exposure_ratio / t["exposure_ratio"].get<double>(), 1.0, 0.03);
+    // On a 256-px fixture the gains are 0.1-0.7% off, and every ratio inherits its sensor's and
+    // the reference's gain error: measured up to 0.77% over three seeds (the ratio fit's own
+    // error is smaller, exposure_ratio_test.cc; the demo-size numbers are in bench/calibrate).
+    EXPECT_NEAR(s.exposure_ratio / t["exposure_ratio"].get<double>(), 1.0, 0.015);
     // The homography against the truth, RMS over the image.
     const auto h = t["homography_to_reference"].get<std::vector<double>>();
     const Mat3 g = Mat3::FromRowMajor(h.data());
