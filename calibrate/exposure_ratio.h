@@ -1,13 +1,15 @@
-// The exposure x ND ratio between two sensors, from a frame both recorded (the ball).
+// The exposure x ND ratio between two sensors, from a frame both recorded (the ball; a sum of
+// still frames gives the dim sensor the photons it lacks).
 //
-// In 8 x 8 blocks every pixel of which the brighter sensor (`reference`) exposes well (10
+// Over 8 x 8 blocks every pixel of which the brighter sensor (`reference`) exposes well (10
 // read-noise sigmas above black, below 80% of saturation) and none of which the dimmer one clips,
-// the ratio of the electron sums over all blocks: the maximum-likelihood ratio for shot noise,
-// and unbiased however noisy the dimmer sensor is (a median of per-block ratios is not: the
-// ratio of two noisy sums is skewed, and with few blocks the median is also the noisier). Blocks
-// whose difference from that ratio exceeds 5 sigmas of the noise model (misregistration across an
-// edge) are left out and the ratio recomputed. Blocks make a few pixels of misregistration matter
-// only at their borders.
+// a weighted straight-line fit of the block sums: sensor = ratio * reference + offset. The
+// offset absorbs both black levels' errors, which a ratio of sums (or a median of block ratios)
+// takes in full: a few thousandths of a DN were 0.2-0.5% of the dimmest demo sensor's signal.
+// Weights come from the noise model at the fit's prediction (shot, read and quantisation
+// noise); blocks beyond 5 sigmas of it (misregistration across an edge) are left out and the fit
+// repeated until the blocks kept stop changing. Blocks make a few pixels of misregistration
+// matter only at their borders.
 #pragma once
 
 #include "core/image.h"
