@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "capture/merge_kernels.h"
+#include "core/bayer.h"
 #include "core/error.h"
 
 namespace vbl::capture {
@@ -55,13 +56,13 @@ void LocalJacobian(const Mat3& to_reference, const Mat3& to_sensor, double x, do
 }  // namespace
 
 CfaLayout CfaLayout::Parse(const std::string& cfa) {
-  if (cfa != "RGGB" && cfa != "BGGR" && cfa != "GRBG" && cfa != "GBRG") {
+  if (!IsBayerPattern(cfa)) {
     Fail("rig: cfa '{}' is not one of RGGB, BGGR, GRBG, GBRG", cfa);
   }
   CfaLayout l{};
   for (int i = 0; i < 4; ++i) {
     const char c = cfa[std::size_t(i)];
-    l.site[i] = c == 'R' ? 0 : c == 'G' ? 1 : 2;
+    l.site[i] = BayerChannel(cfa, i & 1, i >> 1);
     if (c == 'R') l.red_x = i & 1, l.red_y = i >> 1;
     if (c == 'B') l.blue_x = i & 1, l.blue_y = i >> 1;
   }

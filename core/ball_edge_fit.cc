@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/bayer.h"
 #include "core/math.h"
 
 namespace vbl {
@@ -72,10 +73,6 @@ using DemosaicTaps = std::array<std::array<double, 9>, 4>;
 DemosaicTaps LuminanceTaps(const std::string& cfa) {
   DemosaicTaps taps{};
   const double lum[3] = {0.2126, 0.7152, 0.0722};
-  auto colour = [&](int x, int y) {
-    const char c = cfa[std::size_t(((y & 1) << 1) | (x & 1))];
-    return c == 'R' ? 0 : c == 'G' ? 1 : 2;
-  };
   for (int phase = 0; phase < 4; ++phase) {
     const int x = phase & 1, y = phase >> 1;
     for (int c = 0; c < 3; ++c) {
@@ -86,7 +83,7 @@ DemosaicTaps LuminanceTaps(const std::string& cfa) {
           for (int i = -1; i <= 1; ++i) {
             const int dist = std::abs(i) + std::abs(j);
             const bool in_pass = pass == 0 ? dist == 0 : pass == 1 ? dist == 1 : dist == 2;
-            if (in_pass && colour(x + i + 2, y + j + 2) == c) ring.push_back((j + 1) * 3 + i + 1);
+            if (in_pass && BayerChannel(cfa, x + i + 2, y + j + 2) == c) ring.push_back((j + 1) * 3 + i + 1);
           }
       for (int k : ring) taps[std::size_t(phase)][std::size_t(k)] += lum[c] / double(ring.size());
     }
@@ -101,7 +98,9 @@ class EdgeProblem {
     demosaiced_ = !o.demosaiced_cfa.empty();
     if (demosaiced_) demosaic_ = LuminanceTaps(o.demosaiced_cfa);
     sectors_ = o.sectors > 0 ? o.sectors : std::clamp(int(2 * kPi * r / 24), 16, 128);
-    const double inner = o.inner_px > 0 ? o.inner_px : std::clamp(0.01 * r, 1.5, 5.0);
+    // A demosaic blurs the rim's first pixel into the next: one pixel deeper.
+    const double inner = o.inner_px > 0 ? o.inner_px
+                                        : std::clamp(0.01 * r, 1.5, 5.0) + (o.demosaiced_cfa.empty() ? 0 : 1);
     const double lo = std::max(0.0, r - inner), hi = r + o.outer_px;
     const int x0 = std::max(0, int(std::floor(cx - hi))), x1 = std::min(img.width() - 1, int(std::ceil(cx + hi)));
     const int y0 = std::max(0, int(std::floor(cy - hi))), y1 = std::min(img.height() - 1, int(std::ceil(cy + hi)));
@@ -210,8 +209,7 @@ class EdgeProblem {
 EdgeFit FitBallEdge(ImageView<const float> image, double cx, double cy, double radius,
                     const EdgeFitOptions& o) {
   EdgeFit fit;
-  if (!o.demosaiced_cfa.empty() && o.demosaiced_cfa != "RGGB" && o.demosaiced_cfa != "BGGR" &&
-      o.demosaiced_cfa != "GRBG" && o.demosaiced_cfa != "GBRG") {
+  if (!o.demosaiced_cfa.empty() && !IsBayerPattern(o.demosaiced_cfa)) {
     fit.why = fmt::format("'{}' is not a Bayer pattern (RGGB, BGGR, GRBG, GBRG)", o.demosaiced_cfa);
     return fit;
   }

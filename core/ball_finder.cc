@@ -181,8 +181,6 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
   if (o.edge_model && c.r >= o.edge_model_min_radius_px) {
     EdgeFitOptions eo;
     eo.demosaiced_cfa = o.demosaiced_cfa;
-    // The demosaic blurs the rim's first pixel into the next: one pixel deeper.
-    if (!eo.demosaiced_cfa.empty()) eo.inner_px = std::clamp(0.01 * c.r, 1.5, 5.0) + 1;
     const EdgeFit edge = FitBallEdge(probe, c.cx, c.cy, c.r, eo);
     if (edge.ok) {
       fit.cx = edge.cx;

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "core/atomic_file.h"
+#include "core/bayer.h"
 #include "core/config.h"
 #include "core/error.h"
 
@@ -143,7 +144,7 @@ RigCalibration LoadRigCalibration(const std::string& path) {
   ConfigFile file(path, "vbl.rig", 1);
   ConfigNode& r = file.root();
   RigCalibration rig;
-  rig.cfa = r.Choice("cfa", "RGGB", {"RGGB", "BGGR", "GRBG", "GBRG"});
+  rig.cfa = r.Choice("cfa", "RGGB", BayerPatterns());
   rig.bits = r.Integer("bits", 12, 8, 32);
   rig.fps = r.Number("fps", 30, 1e-3, 1e5);
   for (ConfigNode& s : r.Array("sensors")) {

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "core/atomic_file.h"
+#include "core/bayer.h"
 #include "core/calibration_files.h"
 #include "core/config.h"
 #include "core/content_hash.h"
@@ -45,11 +46,15 @@ ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame
   sanitized->inf += img.inf_count;
   if (demosaiced_cfa) {
     demosaiced_cfa->clear();
+    // Other values (a local-polynomial merge, none at all) leave the plain edge model.
     for (const AttributeText& a : img.part.attributes) {
       const std::string prefix = "bilinear ";
-      if (a.name == "vbl:demosaic" && a.value.rfind(prefix, 0) == 0 && a.value.size() == prefix.size() + 4) {
-        *demosaiced_cfa = a.value.substr(prefix.size());
+      if (a.name != "vbl:demosaic" || a.value.rfind(prefix, 0) != 0) continue;
+      const std::string cfa = a.value.substr(prefix.size());
+      if (!IsBayerPattern(cfa)) {
+        Fail("{}: frame {}: vbl:demosaic '{}' names no Bayer pattern (RGGB, BGGR, GRBG, GBRG)", path, frame, a.value);
       }
+      *demosaiced_cfa = cfa;
     }
   }
   return img.pixels;
