@@ -427,6 +427,15 @@ TEST_F(PreprocessRun, BadInputNamesFrameAndValue) {
   EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("frame 1: ball not found"), std::string::npos);
   o.strict = false;
   EXPECT_EQ(RunPreprocess(o).written, 2);
+  // A merged frame whose vbl:demosaic names no Bayer pattern: named, not silently ignored.
+  m.extra["vbl:demosaic"] = "bilinear RGBW";
+  WriteExr(dir_ / "bad_cfa/p.0001.exr", blank.view(), m);
+  o = o_;
+  o.input = dir_ / "bad_cfa/p.####.exr";
+  o.output = dir_ / "bad_cfa_out/env.####.exr";
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("p.0001.exr: frame 1: vbl:demosaic 'bilinear RGBW' names no Bayer pattern"),
+            std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "bad_cfa_out/env.0001.exr")) << "nothing written";
   // A missing frame is an error unless --missing says otherwise.
   std::filesystem::remove(dir_ / "shot/truth/probe.0002.exr");
   o = o_;
