@@ -51,13 +51,11 @@ ImageF Thumbnail(ImageView<const float> img, int width) {
   return t;
 }
 
-// Median over texels of |s e - t| / t, s the least-squares scale of e onto t (the maps' units
-// differ: the probe's are the merge's), t looked up bilinearly at each texel of e (the sizes may
-// differ); truth texels at or below 0 are left out. Robust to the hidden cone, a small part of
-// the sphere.
-// The median relative error of the estimate's luminance, scaled to the truth by the median
-// ratio (robust: a least-squares scale is set by the brightest texels, and a sun clipped in every
-// sensor is a fraction of its true value there), and that scale.
+// Median over texels of |s e - t| / t of the luminances, and s: the scale of e onto t (the
+// maps' units differ: the probe's are the merge's) is the median ratio t / e — a least-squares
+// scale is set by the brightest texels, and a sun clipped in every sensor is a fraction of its
+// true value there. t is looked up bilinearly at each texel of e (the sizes may differ); truth
+// texels at or below 0 are left out. Robust to the hidden cone, a small part of the sphere.
 std::pair<double, double> ScaledMedianRelError(ImageView<const float> e, ImageView<const float> t) {
   std::vector<std::pair<double, double>> v;  // (estimate, truth) luminance
   v.reserve(std::size_t(e.width()) * e.height());
