@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <filesystem>
@@ -215,27 +216,27 @@ TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
   }
 }
 
-// The rendered ball as a merge would give it: each pixel keeps one colour of an RGGB mosaic,
-// and the other two are filled in bilinearly from the nearest sites of their colour.
+// The rendered ball as a merge would give it: an RGGB mosaic of it (16 bits, the 99th
+// percentile at 20000, the sun clipped), demosaiced by OpenCV's bilinear Bayer conversion — an
+// implementation independent of the edge model's own account of the demosaic.
 ImageF MosaicAndDemosaic(const ImageF& rgb) {
   const int w = rgb.width(), h = rgb.height();
-  auto colour = [](int x, int y) { return (y & 1) == 0 ? ((x & 1) == 0 ? 0 : 1) : ((x & 1) == 0 ? 1 : 2); };
+  std::vector<float> sorted(rgb.pixels());
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() * 99 / 100, sorted.end());
+  const float scale = 20000.0f / std::max(sorted[sorted.size() * 99 / 100], 1e-30f);
+  cv::Mat mosaic(h, w, CV_16U);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int c = (y & 1) == 0 ? ((x & 1) == 0 ? 0 : 1) : ((x & 1) == 0 ? 1 : 2);  // RGGB
+      mosaic.at<std::uint16_t>(y, x) = std::uint16_t(std::min(65535L, std::lround(scale * rgb(x, y, c))));
+    }
+  cv::Mat demosaiced;
+  // OpenCV names a Bayer layout by its second row's second and third sites: RGGB is "BG".
+  cv::cvtColor(mosaic, demosaiced, cv::COLOR_BayerBG2RGB);
   ImageF out(w, h, 3);
-  for (int y = 1; y + 1 < h; ++y)
-    for (int x = 1; x + 1 < w; ++x)
-      for (int c = 0; c < 3; ++c) {
-        // The nearest ring of sites of colour c: the pixel, its edge neighbours, or its corners.
-        double sum = 0;
-        int n = 0;
-        for (int ring = 0; ring < 3 && n == 0; ++ring)
-          for (int j = -1; j <= 1; ++j)
-            for (int i = -1; i <= 1; ++i)
-              if (std::abs(i) + std::abs(j) == ring && colour(x + i, y + j) == c) {
-                sum += rgb(x + i, y + j, c);
-                ++n;
-              }
-        out(x, y, c) = float(sum / n);
-      }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) out(x, y, c) = float(demosaiced.at<cv::Vec3w>(y, x)[c]) / scale;
   return out;
 }
 
