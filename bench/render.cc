@@ -121,6 +121,7 @@ struct Budget {
   Estimator estimator;
   std::string label;
   RenderOptions options;
+  EnvSamplerKind sampler = EnvSamplerKind::kCdf;
 };
 
 std::vector<Budget> Budgets(const RenderOptions& base) {
@@ -146,6 +147,16 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
       o.smc.particles = n;
       o.smc.source = CandidateSource::kMix;
     });
+  // The alias tables beside the CDFs where map draws dominate: the same estimates, other draws.
+  const std::size_t cdf_budgets = b.size();
+  for (std::size_t i = 0; i < cdf_budgets; ++i) {
+    const std::string& l = b[i].label;
+    if (l == "N_L=16" || l == "N_rho=N_L=4" || l == "N_rho=N_L=15" || l == "M=100 N=8 mix" || l == "N=8 K=3 mix") {
+      Budget a = b[i];
+      a.sampler = EnvSamplerKind::kAlias;
+      b.push_back(a);
+    }
+  }
   return b;
 }
 
@@ -156,14 +167,14 @@ struct Measured {
 
 // One estimator on a static map. SMC is timed on the frames after the first (its steady state:
 // propagation, not initialisation), averaged over `smc_frames`.
-Measured Run(const Scene& scene, const EmbreeScene& rt, const ImageF& map, const EnvCdfSampler& sampler,
+Measured Run(const Scene& scene, const EmbreeScene& rt, const ImageF& map, EnvSampling sampler,
              const RenderOptions& o, int repeats, int smc_frames) {
   Measured m;
-  const EnvFrame env{map.view(), &sampler, {}};
+  const EnvFrame env{map.view(), sampler, {}};
   if (o.estimator == Estimator::kSmc) {
     SmcField smc;
     RenderFrame(scene, rt, env, {}, o, 0, &smc);
-    const EnvFrame next{map.view(), &sampler, map.view()};
+    const EnvFrame next{map.view(), sampler, map.view()};
     const auto t0 = std::chrono::steady_clock::now();
     for (int t = 1; t <= smc_frames; ++t) m.layers = RenderFrame(scene, rt, next, {}, o, t, &smc);
     m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / smc_frames;
@@ -366,14 +377,14 @@ int main(int argc, char** argv) {
     EnvCdfSampler sampler;
     const double table_s = bench::BestSeconds(5, [&] { sampler.Build(map.view()); });
     EnvAliasSampler alias;
-    const double alias_s = bench::BestSeconds(3, [&] { alias.Build(map.view()); });
+    const double alias_s = bench::BestSeconds(5, [&] { alias.Build(map.view()); });
     const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
                                    {"resolution", fmt::format("{}x{}", c.w, c.h)}};
     RenderOptions ref_o = base;
     ref_o.estimator = Estimator::kReference;
     ref_o.reference_samples = reference_samples;
     ref_o.seed = 99;
-    const Measured ref = Run(scene, rt, map, sampler, ref_o, 1, 1);
+    const Measured ref = Run(scene, rt, map, &sampler, ref_o, 1, 1);
     nlohmann::json p = params;
     p["budget"] = fmt::format("N_rho=N_L={}", reference_samples);
     report.Add("reference", false, p, ref.seconds,
@@ -382,22 +393,26 @@ int main(int argc, char** argv) {
     std::map<std::string, bench::Series> series;
     double mis_paper_s = 0;
     for (const Budget& b : Budgets(base)) {
-      const Measured m = Run(scene, rt, map, sampler, b.options, repeats, smc_frames);
+      const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
+      const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), b.options,
+                             repeats, smc_frames);
       const Error e = Compare(m.layers, ref.layers, mask);
       const double mrays = (m.layers.shadow_rays + m.layers.camera_rays) / m.seconds * 1e-6;
       nlohmann::json bp = params;
       bp["budget"] = b.label;
+      bp["env_sampler"] = EnvSamplerName(b.sampler);
       report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, m.seconds,
                  {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse}, {"mrays_per_s", mrays},
                   {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
-                  {"table_build_ms", 1e3 * table_s}});
+                  {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}});
       const bool mix = b.label.find("mix") != std::string::npos;
-      const std::string key = std::string(EstimatorName(b.estimator)) + (mix ? "-mix" : "");
+      const std::string key =
+          std::string(EstimatorName(b.estimator)) + (mix ? "-mix" : "") + (alias_tables ? "-alias" : "");
       bench::Series& s = series[key];
       s.name = key;
       s.x.push_back(m.seconds);
       s.y.push_back(e.relmse);
-      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15) mis_paper_s = m.seconds;
+      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && !alias_tables) mis_paper_s = m.seconds;
     }
     const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
     report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
@@ -496,11 +511,13 @@ int main(int argc, char** argv) {
     std::vector<ImageF> frames;
     for (int t = 0; t < seq_frames; ++t) frames.push_back(fx.TruthEnv(t));
     std::vector<EnvCdfSampler> samplers(frames.size());
-    double build = 0;
+    std::vector<EnvAliasSampler> aliases(frames.size());
+    double build = 0, alias_build = 0;
     for (std::size_t t = 0; t < frames.size(); ++t) {
       build += bench::BestSeconds(1, [&] { samplers[t].Build(frames[t].view()); });
+      alias_build += bench::BestSeconds(1, [&] { aliases[t].Build(frames[t].view()); });
     }
-    const double table_ms = 1e3 * build / seq_frames;
+    const double table_ms = 1e3 * build / seq_frames, alias_ms = 1e3 * alias_build / seq_frames;
     RenderOptions ref_o = base;
     ref_o.estimator = Estimator::kReference;
     ref_o.reference_samples = reference_samples;
@@ -514,7 +531,9 @@ int main(int argc, char** argv) {
       FrameLayers last;
       double seconds = 0;
       for (int t = 0; t < seq_frames; ++t) {
-        const EnvFrame env{frames[t].view(), &samplers[t], t ? frames[t - 1].view() : ImageView<const float>()};
+        const EnvSampling tables = b.sampler == EnvSamplerKind::kAlias ? EnvSampling(&aliases[std::size_t(t)])
+                                                                         : EnvSampling(&samplers[std::size_t(t)]);
+        const EnvFrame env{frames[t].view(), tables, t ? frames[t - 1].view() : ImageView<const float>()};
         const auto t0 = std::chrono::steady_clock::now();
         last = RenderFrame(scene, rt, env, {}, b.options, t, &smc);
         if (t > 0) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -523,10 +542,12 @@ int main(int argc, char** argv) {
       const Error e = Compare(last, ref, mask);
       nlohmann::json bp = params;
       bp["budget"] = b.label;
+      bp["env_sampler"] = EnvSamplerName(b.sampler);
       report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, seconds,
                  {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
                   {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
-                  {"table_build_ms", table_ms}, {"smc_initialised_last_frame", last.smc.initialised}});
+                  {"table_build_ms", b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms},
+                  {"smc_initialised_last_frame", last.smc.initialised}});
     }
   }
   report.Finish();

@@ -4,8 +4,9 @@
 //   L = sum_i L(w_i) f(w_i) V(w_i) cos(w_i) / (N_rho q_rho(w_i) + N_L q_L(w_i)).
 // With N_L = 0 or N_rho = 0 it is plain BSDF or map sampling. Samples whose contribution is 0 (below
 // the horizon, a black texel) trace no shadow ray: `visible` is only called for the others.
-// Templates over the visibility test and the random source, so the CPU (Embree) and a GPU
-// back end share the estimator.
+// Templates over the map's tables (EnvCdfSampler, EnvAliasSampler or the EnvSampling handle),
+// the visibility test and the random source, so the CPU (Embree) and a GPU back end share the
+// estimator.
 #pragma once
 
 #include <algorithm>
@@ -86,8 +87,7 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     contribute(SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2), 0, -1.0f);
   }
   for (int i = 0; i < counts.light; ++i) {
-    const float u1 = rng(), u2 = rng();
-    const EnvSample e = sampler.Sample(u1, u2);
+    const EnvSample e = sampler.Draw(rng);
     contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
   }
   return sum;
@@ -127,21 +127,21 @@ struct BisCounts {
 // The candidates' density; without map tables it is the BSDF's whatever the source says.
 struct Proposal {
   CandidateSource source = CandidateSource::kBsdf;
-  const EnvCdfSampler* env = nullptr;
+  EnvSampling env;
 
   CandidateSource effective() const { return env ? source : CandidateSource::kBsdf; }
   template <class Rng>
   Vec3 Sample(const ShadingPoint& sp, Rng&& rng) const {
     const CandidateSource s = effective();
+    if (s == CandidateSource::kEnv || (s == CandidateSource::kMix && rng() < 0.5f)) return env.Draw(rng).direction;
     const float u1 = rng(), u2 = rng();
-    const bool use_env = s == CandidateSource::kEnv || (s == CandidateSource::kMix && rng() < 0.5f);
-    return use_env ? env->Sample(u1, u2).direction : SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+    return SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
   }
   float Pdf(const ShadingPoint& sp, Vec3 d) const {
     switch (effective()) {
       case CandidateSource::kBsdf: return BsdfPdf(sp.material, sp.normal, sp.wo, d);
-      case CandidateSource::kEnv: return env->Pdf(d);
-      case CandidateSource::kMix: return 0.5f * (BsdfPdf(sp.material, sp.normal, sp.wo, d) + env->Pdf(d));
+      case CandidateSource::kEnv: return env.Pdf(d);
+      case CandidateSource::kMix: return 0.5f * (BsdfPdf(sp.material, sp.normal, sp.wo, d) + env.Pdf(d));
     }
     return 0.0f;
   }
@@ -205,7 +205,7 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
 
 // `env` (the map's tables) is needed for candidates from the map or the mixture.
 template <class Visible, class Rng>
-Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const EnvCdfSampler* env,
+Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, EnvSampling env,
                        const BisCounts& counts, Visible&& visible, Rng&& rng, bool self_normalised = false,
                        int* shadow_rays = nullptr) {
   CandidateSet c;
@@ -228,7 +228,7 @@ Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const
 template <class Visible, class Rng>
 Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, const BisCounts& counts,
                        Visible&& visible, Rng&& rng, bool self_normalised = false, int* shadow_rays = nullptr) {
-  return EstimateDirectBis(sp, map, nullptr, counts, visible, rng, self_normalised, shadow_rays);
+  return EstimateDirectBis(sp, map, EnvSampling(), counts, visible, rng, self_normalised, shadow_rays);
 }
 
 }  // namespace vbl::render

@@ -1,13 +1,16 @@
 // Importance sampling of a lat-long environment map (ALGORITHMS.md §2), two ways:
 //  - EnvCdfSampler: tabulated marginal (rows) and conditional (columns) CDFs, inverted by binary
 //    search, then a uniform point inside the texel — the paper's method; keeps stratification.
-//  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample.
+//  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample: two
+//    independent reads (slot, then maybe its alias) where the CDFs take ~20 dependent ones down
+//    two binary searches, which is what a draw costs once the tables outgrow the caches.
 // Both draw texel (x, y) with probability w_xy / sum w, w = luminance x sin(theta) (the texel's
 // share of the sphere), then (u, v) uniformly inside it, so p(u, v) = W H w_xy / sum w and
 // p(omega) = p(u, v) / (2 pi^2 sin theta); sin theta = 0 gives pdf 0.
 // Tables are prefix sums in double, normalised, the last entry forced to 1; a zero row gets a
 // uniform conditional (it is never drawn); an all-zero map falls back to uniform. Header-only,
-// no exceptions in the sampling path, so a CUDA build can share it.
+// no exceptions in the sampling path, so a CUDA build can share it. EnvSampling is the handle the
+// estimators take: either table, chosen per run (`--env-sampler`), without virtual calls.
 #pragma once
 
 #include <algorithm>
@@ -109,6 +112,13 @@ class EnvCdfSampler {
   int height() const { return h_; }
   bool uniform() const { return uniform_; }
 
+  // Two uniforms from rng (named, so their order is fixed).
+  template <class Rng>
+  EnvSample Draw(Rng&& rng) const {
+    const float u1 = rng(), u2 = rng();
+    return Sample(u1, u2);
+  }
+
   // u1 picks the row, u2 the column; u1 and u2 are then reused for the point inside the texel.
   EnvSample Sample(float u1, float u2) const {
     EnvSample s;
@@ -149,7 +159,8 @@ class EnvCdfSampler {
   std::vector<double> row_probability_, texel_probability_;
 };
 
-// Walker/Vose alias table over the texels.
+// Walker/Vose alias table over the texels. A slot holds what a draw needs (its threshold, its
+// alias and both texels' probabilities) in 16 bytes, so a draw reads one cache line.
 class EnvAliasSampler {
  public:
   EnvAliasSampler() = default;
@@ -168,41 +179,59 @@ class EnvAliasSampler {
       total = 4 * kPi;
     }
     probability_.resize(n);
-    threshold_.assign(n, 1.0f);
-    alias_.resize(n);
+    slots_.resize(n);
     std::vector<double> scaled(n);
     std::vector<std::uint32_t> small, large;
+    small.reserve(n);
+    large.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
       probability_[i] = p[i] / total;
-      scaled[i] = probability_[i] * n;
-      alias_[i] = std::uint32_t(i);
+      scaled[i] = probability_[i] * double(n);
+      slots_[i] = {1.0f, std::uint32_t(i), 0, 0};
       (scaled[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
     }
     while (!small.empty() && !large.empty()) {
       const std::uint32_t s = small.back(), l = large.back();
       small.pop_back();
-      threshold_[s] = float(scaled[s]);
-      alias_[s] = l;
+      slots_[s].threshold = float(scaled[s]);
+      slots_[s].alias = l;
       scaled[l] -= 1.0 - scaled[s];
       if (scaled[l] < 1.0) {
         large.pop_back();
         small.push_back(l);
       }
     }
+    // Slots left in either list by rounding keep their own texel (threshold 1).
+    for (Slot& slot : slots_) {
+      slot.probability = float(probability_[std::size_t(&slot - slots_.data())]);
+      slot.alias_probability = float(probability_[slot.alias]);
+    }
   }
 
-  // u1 picks a slot and its coin; u2, u3 place the point inside the texel.
-  EnvSample Sample(float u1, float u2, float u3) const {
-    const std::size_t n = probability_.size();
-    const float scaled = u1 * float(n);
-    std::size_t i = std::min(std::size_t(scaled), n - 1);
-    const float coin = scaled - float(i);
-    if (coin >= threshold_[i]) i = alias_[i];
+  // The slot and its coin from one uniform of 48 bits (two of rng's 24-bit floats), then two for
+  // the point inside the texel.
+  template <class Rng>
+  EnvSample Draw(Rng&& rng) const {
+    const float hi = rng(), lo = rng(), u2 = rng(), u3 = rng();
+    return Sample(double(hi) + double(lo) * (1.0 / 16777216.0), u2, u3);
+  }
+
+  // u1 picks a slot and its coin; u2, u3 place the point inside the texel. u1 needs the slot's
+  // bits and the coin's: a float's 24 would leave a 2^21-texel map 3 bits of coin (every
+  // threshold rounded to 1/8) and give the slots of a map whose size is not a power of two
+  // unequal shares of the floats; hence a double.
+  EnvSample Sample(double u1, float u2, float u3) const {
+    const std::size_t n = slots_.size();
+    const double scaled = u1 * double(n);
+    const std::size_t i = std::min(std::size_t(scaled), n - 1);
+    const Slot& slot = slots_[i];
+    const bool own = scaled - double(i) < double(slot.threshold);
+    const std::size_t t = own ? i : slot.alias;
     EnvSample s;
-    s.x = int(i % std::size_t(w_));
-    s.y = int(i / std::size_t(w_));
+    s.x = int(t % std::size_t(w_));
+    s.y = int(t / std::size_t(w_));
     s.direction = LatLongToDirection((s.x + u2) / w_, (s.y + u3) / h_);
-    s.pdf = EnvDirectionPdf(probability_[i], w_, h_, s.direction);
+    s.pdf = EnvDirectionPdf(own ? slot.probability : slot.alias_probability, w_, h_, s.direction);
     return s;
   }
 
@@ -211,11 +240,67 @@ class EnvAliasSampler {
   }
   float PdfAtTexel(std::size_t texel, Vec3 unit_d) const { return EnvDirectionPdf(probability_[texel], w_, h_, unit_d); }
 
+  double TexelProbability(int x, int y) const { return probability_[std::size_t(y) * w_ + x]; }
+
  private:
+  struct Slot {
+    float threshold;  // keep the slot's own texel when the coin is below it
+    std::uint32_t alias;
+    float probability, alias_probability;  // of the two texels (for the pdf)
+  };
   int w_ = 0, h_ = 0;
-  std::vector<double> probability_;
-  std::vector<float> threshold_;
-  std::vector<std::uint32_t> alias_;
+  std::vector<double> probability_;  // per texel, for Pdf of directions drawn otherwise
+  std::vector<Slot> slots_;
+};
+
+enum class EnvSamplerKind { kCdf, kAlias };
+
+inline const char* EnvSamplerName(EnvSamplerKind k) { return k == EnvSamplerKind::kCdf ? "cdf" : "alias"; }
+
+// Either table, by pointer (the owner keeps it alive); empty when neither is set. The branch on
+// which one is the same for every sample of a frame, so it predicts perfectly.
+class EnvSampling {
+ public:
+  EnvSampling() = default;
+  EnvSampling(std::nullptr_t) {}
+  EnvSampling(const EnvCdfSampler* cdf) : cdf_(cdf) {}
+  EnvSampling(const EnvAliasSampler* alias) : alias_(alias) {}
+
+  explicit operator bool() const { return cdf_ != nullptr || alias_ != nullptr; }
+  EnvSamplerKind kind() const { return alias_ ? EnvSamplerKind::kAlias : EnvSamplerKind::kCdf; }
+
+  template <class Rng>
+  EnvSample Draw(Rng&& rng) const {
+    return alias_ ? alias_->Draw(rng) : cdf_->Draw(rng);
+  }
+  float Pdf(Vec3 d) const { return alias_ ? alias_->Pdf(d) : cdf_->Pdf(d); }
+  float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
+    return alias_ ? alias_->PdfAtTexel(texel, unit_d) : cdf_->PdfAtTexel(texel, unit_d);
+  }
+
+ private:
+  const EnvCdfSampler* cdf_ = nullptr;
+  const EnvAliasSampler* alias_ = nullptr;
+};
+
+// The tables of one kind for a map, rebuilt when asked; sampling() hands them to the estimators.
+class EnvTables {
+ public:
+  explicit EnvTables(EnvSamplerKind kind = EnvSamplerKind::kCdf) : kind_(kind) {}
+  void Build(ImageView<const float> map) {
+    if (kind_ == EnvSamplerKind::kCdf) {
+      cdf_.Build(map);
+    } else {
+      alias_.Build(map);
+    }
+  }
+  EnvSamplerKind kind() const { return kind_; }
+  EnvSampling sampling() const { return kind_ == EnvSamplerKind::kCdf ? EnvSampling(&cdf_) : EnvSampling(&alias_); }
+
+ private:
+  EnvSamplerKind kind_;
+  EnvCdfSampler cdf_;
+  EnvAliasSampler alias_;
 };
 
 }  // namespace vbl::render

@@ -78,6 +78,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   const RenderOptions& r = o.render;
   const nlohmann::json params = {
       {"estimator", EstimatorName(r.estimator)},
+      {"env_sampler", EnvSamplerName(o.env_sampler)},
       {"mis", {r.mis.bsdf, r.mis.light}},
       {"bis", {r.bis.candidates, r.bis.resampled, CandidateSourceName(r.bis.source)}},
       {"smc", {{"particles", r.smc.particles}, {"intermediate", r.smc.intermediate},
@@ -89,7 +90,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       {"max_rounds", r.max_rounds},
       {"samples_per_pixel", r.samples_per_axis * r.samples_per_axis},
       {"seed", r.seed}};
-  EnvCdfSampler sampler;
+  EnvTables tables(o.env_sampler);
   std::string sampler_hash;
   // SMC: the particles and the previous frame's map.
   SmcField smc;
@@ -125,7 +126,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     // A map whose content did not change keeps its sampling tables.
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
-      sampler.Build(map.pixels.view());
+      tables.Build(map.pixels.view());
       table_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       ++tables_built;
       sampler_hash = inputs["env"];
@@ -138,7 +139,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
              plate_img.height(), o.scene.camera.width, o.scene.camera.height);
       }
     }
-    EnvFrame env_frame{map.pixels.view(), &sampler,
+    EnvFrame env_frame{map.pixels.view(), tables.sampling(),
                        prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>()};
     const FrameLayers layers = RenderFrame(o.scene, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
                                            o.render, f.frame, &smc);

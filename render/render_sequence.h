@@ -23,6 +23,7 @@ struct RenderSequenceOptions {
   std::string out;         // output folder
   bool previews = true;
   RenderOptions render;
+  EnvSamplerKind env_sampler = EnvSamplerKind::kCdf;  // which tables the map gets
   FrameOptions frames;
   OutputOptions output;
 };

@@ -266,7 +266,7 @@ struct SmcResult {
 template <class Visible, class Rng>
 SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
                             SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
-                            SmcStats* stats = nullptr, int* shadow_rays = nullptr, const EnvCdfSampler* env = nullptr) {
+                            SmcStats* stats = nullptr, int* shadow_rays = nullptr, EnvSampling env = {}) {
   const Proposal q{p.source, env};
   bool fresh = reinit || !*s.valid || prev.empty();
   if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats)) {

@@ -63,7 +63,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   if (!plate.empty() && (plate.width() != w || plate.height() != h)) {
     Fail("the plate is {}x{} but the camera is {}x{}", plate.width(), plate.height(), w, h);
   }
-  if (env.sampler == nullptr) Fail("RenderFrame: no sampling tables for the map");
+  if (!env.sampler) Fail("RenderFrame: no sampling tables for the map");
   if (n < 1 || n > 16) Fail("camera samples per pixel {}: must be 1 .. 256 (n x n, n <= 16)", n * n);
   const bool use_smc = o.estimator == Estimator::kSmc;
   if (use_smc && smc == nullptr) Fail("RenderFrame: the smc estimator needs particle state");
@@ -99,7 +99,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   tbb::combinable<SmcStats> smc_stats;
   const auto visible = [&](Vec3 p, Vec3 d) { return rt.Visible(p, d); };
   const ImageView<const float> map = env.map;
-  const EnvCdfSampler& sampler = *env.sampler;
+  const EnvSampling sampler = env.sampler;
 
   // One estimate for the camera sample (i, j) of pixel (x, y).
   auto shade = [&](const Hit& hit, Vec3 d, std::size_t point, Pcg32& rng, int& rays, SmcStats& stats) {
@@ -123,7 +123,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       const bool reinit = smc_reinit_all || Dot(moved, moved) > 1e-10f * (1 + Dot(hit.position, hit.position));
       *state.key = hit.position;
       const SmcResult r =
-          EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays, &sampler);
+          EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays, sampler);
       (ground ? s.with : s.object) = r.visible;
       s.without = ground ? r.unoccluded : Vec3{};
       return s;
@@ -135,7 +135,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       s.with = r.visible;
       s.without = r.unoccluded;
     } else {
-      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, &sampler, o.bis, visible, rng, false, &rays)
+      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, sampler, o.bis, visible, rng, false, &rays)
                                                  : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
     }
     return s;

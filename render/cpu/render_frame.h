@@ -53,7 +53,7 @@ inline constexpr int kMinRounds = 16;
 // map (empty when there is none: the particles are then drawn afresh).
 struct EnvFrame {
   ImageView<const float> map;
-  const EnvCdfSampler* sampler = nullptr;
+  EnvSampling sampler;  // CDF or alias tables of `map`
   ImageView<const float> prev;
 };
 

@@ -12,7 +12,7 @@ int main(int argc, char** argv) {
                "vbl-render"};
   vbl::CommonOptions common;
   vbl::render::RenderSequenceOptions o;
-  std::string scene_file, shot, estimator = "mis";
+  std::string scene_file, shot, estimator = "mis", env_sampler = "cdf";
   int spp = 4;
   vbl::SetupTool(app, common,
                  {"vbl-render --scene scene.json --env 'env/env.####.exr' --plate 'plate/plate.####.exr' --out render",
@@ -27,6 +27,9 @@ int main(int argc, char** argv) {
   app.add_option("--out", o.out, "output folder");
   app.add_option("--estimator", estimator, "mis, brdf, env, bis, smc or reference (converged MIS)")
       ->check(CLI::IsMember({"mis", "brdf", "env", "bis", "smc", "reference"}))->capture_default_str();
+  app.add_option("--env-sampler", env_sampler,
+                 "the map's tables: cdf (marginal and conditional CDFs, the paper's) or alias (O(1) draws)")
+      ->check(CLI::IsMember({"cdf", "alias"}))->capture_default_str();
   app.add_option("--spp", spp, "camera samples per pixel (a square: 1, 4, 9, ...)")->capture_default_str();
   app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample")->capture_default_str();
   app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample")->capture_default_str();
@@ -67,6 +70,7 @@ int main(int argc, char** argv) {
   vbl::AddOutputOptions(app, o.output);
   return vbl::RunTool(app, common, argc, argv, [&] {
     o.render.estimator = vbl::render::ParseEstimator(estimator);
+    o.env_sampler = env_sampler == "alias" ? vbl::render::EnvSamplerKind::kAlias : vbl::render::EnvSamplerKind::kCdf;
     o.render.bis.source = vbl::render::ParseCandidateSource(bis_source);
     o.render.smc.source = vbl::render::ParseCandidateSource(smc_source);
     if (o.render.target_error > 0 && o.render.estimator == vbl::render::Estimator::kSmc) {

@@ -82,6 +82,7 @@ vbl_cli_test(cli.render_smc_no_target_error
   COMMAND ${EXPECT} 1 "--target-error does not combine with --estimator smc" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --estimator smc --target-error 0.1)
 vbl_cli_test(cli.render_bad_smc_n COMMAND ${EXPECT} 2 "--smc-n" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --smc-n 0)
 vbl_cli_test(cli.render_bad_source COMMAND ${EXPECT} 2 "--bis-source" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --bis-source sky)
+vbl_cli_test(cli.render_bad_env_sampler COMMAND ${EXPECT} 2 "--env-sampler" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --env-sampler walker)
 # SMC across a short sequence, candidates from the mixture, then a rerun that skips every frame.
 add_test(NAME cli.render_smc_shot
   COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=3 --out ${CMAKE_CURRENT_BINARY_DIR}/smc && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4 && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4")

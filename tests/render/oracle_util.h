@@ -74,4 +74,13 @@ Stats Repeat(int k, F&& estimate) {
 
 inline const auto kAlwaysVisible = [](Vec3, Vec3) { return true; };
 
+// The oracles hold for either sampling table.
+inline constexpr EnvSamplerKind kEnvSamplerKinds[] = {EnvSamplerKind::kCdf, EnvSamplerKind::kAlias};
+
+inline EnvTables TablesOf(const ImageF& map, EnvSamplerKind kind) {
+  EnvTables t(kind);
+  t.Build(map.view());
+  return t;
+}
+
 }  // namespace vbl::render

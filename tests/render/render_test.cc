@@ -232,6 +232,26 @@ TEST(RenderSequence, WritesLayersAndSkipsUpToDateFrames) {
   EXPECT_TRUE(std::filesystem::exists(dir / "render/comp.0002.exr"));
   EXPECT_TRUE(std::filesystem::exists(dir / "render/preview/comp.0001.png"));
   EXPECT_EQ(RenderSequence(o).skipped, 2);
+
+  // The alias tables: another parameter, so the frames are rendered again; the same light.
+  auto mean_object = [&](int frame) {
+    const ImageF b = ReadExr(dir / ("render/beauty.000" + std::to_string(frame) + ".exr")).pixels;
+    double sum = 0;
+    int n = 0;
+    for (int y = 0; y < b.height(); ++y)
+      for (int x = 0; x < b.width(); ++x)
+        if (b(x, y, 3) >= 1) {
+          sum += b(x, y, 1);
+          ++n;
+        }
+    return n ? sum / n : 0.0;
+  };
+  const double cdf_mean = mean_object(1);
+  o.env_sampler = EnvSamplerKind::kAlias;
+  EXPECT_EQ(RenderSequence(o).written, 2);
+  EXPECT_GT(cdf_mean, 0.2);
+  EXPECT_NEAR(mean_object(1), cdf_mean, 0.01 * cdf_mean);
+  EXPECT_EQ(RenderSequence(o).skipped, 2);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include "render/bsdf.h"
 #include "render/direct_light.h"
 #include "render/envmap_sampling.h"
+#include "render/random.h"
 #include "tests/render/oracle_util.h"
 #include "tests/test_util.h"
 
@@ -82,6 +83,31 @@ TEST(EnvSampling, ChiSquaredOfTexelCounts) {
     const double q = k * std::pow(1 - 2 / (9 * k) + z * std::sqrt(2 / (9 * k)), 3);
     EXPECT_LT(chi2, q) << (which == 0 ? "cdf" : "alias") << " dof " << dof;
   }
+}
+
+// A 2048x1024 map (2^21 texels) whose columns alternate luminance 1 and 3, so 3/4 of the draws
+// land in odd columns, whatever the rows' sin(theta). The alias draw, with its 48-bit
+// slot-and-coin uniform, holds that within 4 sigma; fed one of the generator's 24-bit floats it
+// has 3 bits of coin, every threshold is rounded up to 1/8 and the small (even) slots keep their
+// own texel too often: many sigma off (the negative test shows the check can fail).
+TEST(EnvSampling, AliasDrawsUnbiasedOnLargeMaps) {
+  const int w = 2048, h = 1024;
+  ImageF map(w, h, 3, 0.0f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) map(x, y, c) = x % 2 ? 3.0f : 1.0f;
+  const EnvAliasSampler alias(map.view());
+  const int n = 400000;
+  const double sd = std::sqrt(0.75 * 0.25 / n);
+  Pcg32 u(21, 1);
+  int odd = 0, odd_float = 0;
+  for (int i = 0; i < n; ++i) odd += alias.Draw(u).x % 2;
+  for (int i = 0; i < n; ++i) {
+    const float u1 = u(), u2 = u(), u3 = u();
+    odd_float += alias.Sample(double(u1), u2, u3).x % 2;
+  }
+  EXPECT_NEAR(double(odd) / n, 0.75, 4 * sd);
+  EXPECT_GT(std::fabs(double(odd_float) / n - 0.75), 10 * sd) << "a 24-bit slot-and-coin uniform should be biased";
 }
 
 TEST(EnvSampling, AllBlackMapFallsBackToUniform) {
@@ -159,9 +185,11 @@ TEST(Oracles, CosineSkyTiltedSurface) {
     const float v = std::max(0.0f, d.y);
     return Vec3{v, v, v};
   });
-  const EnvCdfSampler sampler(map.view());
+  for (EnvSamplerKind kind : kEnvSamplerKinds)
   for (double gamma : {0.0, 0.5, 1.2}) {
-    SCOPED_TRACE(gamma);
+    SCOPED_TRACE(fmt::format("{} gamma {}", EnvSamplerName(kind), gamma));
+    const EnvTables tables = TablesOf(map, kind);
+    const EnvSampling sampler = tables.sampling();
     ShadingPoint sp;
     sp.normal = {float(std::sin(gamma)), float(std::cos(gamma)), 0};
     sp.wo = sp.normal;
@@ -183,16 +211,20 @@ TEST(Oracles, SunCap) {
     const float v = Dot(d, sun) >= std::cos(delta) ? 1000.0f : 0.0f;
     return Vec3{v, v, v};
   });
-  const EnvCdfSampler sampler(map.view());
   ShadingPoint sp;
   sp.normal = {0, 1, 0};
   sp.wo = sp.normal;
   sp.material.kd = {1, 1, 1};
   const double analytic = kPi * std::pow(std::sin(delta), 2) * 1000 * std::cos(theta_s) / kPi;
-  Uniform u(5);
-  const Stats s = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {1, 8}, kAlwaysVisible, u).y; });
-  // The map's cap is made of whole texels: 3% discretisation at this resolution.
-  EXPECT_NEAR(s.mean, analytic, 0.03 * analytic + 4 * s.sd_mean);
+  for (EnvSamplerKind kind : kEnvSamplerKinds) {
+    SCOPED_TRACE(EnvSamplerName(kind));
+    const EnvTables tables = TablesOf(map, kind);
+    Uniform u(5);
+    const Stats s =
+        Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), tables.sampling(), {1, 8}, kAlwaysVisible, u).y; });
+    // The map's cap is made of whole texels: 3% discretisation at this resolution.
+    EXPECT_NEAR(s.mean, analytic, 0.03 * analytic + 4 * s.sd_mean);
+  }
 }
 
 // Oracle 5: the single-texel map: map sampling has (almost) no variance, BSDF sampling a large
@@ -211,6 +243,9 @@ TEST(Oracles, SingleTexelMap) {
   ASSERT_GT(quad, 0);
   Uniform u(6);
   const Stats env = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {0, 4}, kAlwaysVisible, u).y; });
+  const EnvAliasSampler alias(map.view());
+  const Stats env_alias =
+      Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), alias, {0, 4}, kAlwaysVisible, u).y; });
   // BSDF sampling rarely finds a texel of 4e-5 sr: a million samples, judged by the variance a
   // hit-or-miss estimator of that hit probability has.
   const int n_bsdf = 1000000;
@@ -221,6 +256,8 @@ TEST(Oracles, SingleTexelMap) {
   const Stats mis = Repeat(400, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {2, 2}, kAlwaysVisible, u).y; });
   EXPECT_NEAR(env.mean, quad, 0.02 * quad);  // the texel's sub-pixel cosine variation only
   EXPECT_LT(env.sd_mean, 0.01 * quad);
+  EXPECT_NEAR(env_alias.mean, quad, 0.02 * quad);
+  EXPECT_LT(env_alias.sd_mean, 0.01 * quad);
   EXPECT_NEAR(bsdf_mean, quad, 5 * sd_bsdf);
   // Per sample, BSDF sampling is far noisier than map sampling.
   EXPECT_GT(sd_bsdf * std::sqrt(double(n_bsdf)), 100 * env.sd_mean * std::sqrt(200.0 * 4));
@@ -290,16 +327,20 @@ TEST(Mis, UnbiasedOverSeeds) {
     const float v = 0.2f + 4 * std::max(0.0f, d.y);
     return Vec3{v, v, v};
   });
-  const EnvCdfSampler sampler(map.view());
   ShadingPoint sp;
   sp.normal = Normalize(Vec3{0.3f, 1, 0});
   sp.wo = sp.normal;
   sp.material.kind = MaterialKind::kBlinnPhong;
   sp.material.exponent = 50;
   const double ref = Quadrature(map, sp, 4);
-  Uniform u(11);
-  const Stats s = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {15, 15}, kAlwaysVisible, u).y; });
-  EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+  for (EnvSamplerKind kind : kEnvSamplerKinds) {
+    SCOPED_TRACE(EnvSamplerName(kind));
+    const EnvTables tables = TablesOf(map, kind);
+    Uniform u(11);
+    const Stats s = Repeat(
+        200, [&](int) { return EstimateDirectMis(sp, map.view(), tables.sampling(), {15, 15}, kAlwaysVisible, u).y; });
+    EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+  }
 }
 
 }  // namespace
