@@ -510,12 +510,20 @@ int main(int argc, char** argv) {
     const std::vector<std::uint8_t> mask = HitMask(scene, rt);
     std::vector<ImageF> frames;
     for (int t = 0; t < seq_frames; ++t) frames.push_back(fx.TruthEnv(t));
+    // Table builds timed as vbl-render does them: one set of tables, rebuilt for each new frame
+    // (its memory reused; the first frame's allocation is not timed).
     std::vector<EnvCdfSampler> samplers(frames.size());
     std::vector<EnvAliasSampler> aliases(frames.size());
     double build = 0, alias_build = 0;
-    for (std::size_t t = 0; t < frames.size(); ++t) {
-      build += bench::BestSeconds(1, [&] { samplers[t].Build(frames[t].view()); });
-      alias_build += bench::BestSeconds(1, [&] { aliases[t].Build(frames[t].view()); });
+    {
+      EnvCdfSampler cdf_tables(frames.back().view());
+      EnvAliasSampler alias_tables(frames.back().view());
+      for (std::size_t t = 0; t < frames.size(); ++t) {
+        build += bench::BestSeconds(1, [&] { cdf_tables.Build(frames[t].view()); });
+        alias_build += bench::BestSeconds(1, [&] { alias_tables.Build(frames[t].view()); });
+        samplers[t].Build(frames[t].view());
+        aliases[t].Build(frames[t].view());
+      }
     }
     const double table_ms = 1e3 * build / seq_frames, alias_ms = 1e3 * alias_build / seq_frames;
     RenderOptions ref_o = base;

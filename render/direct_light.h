@@ -41,6 +41,8 @@ VBL_HD inline Vec3 EnvRadiance(ImageView<const float> map, Vec3 d) {
   return {px[0], px[1], px[2]};
 }
 
+VBL_HD inline Vec3 TexelRadiance(const EnvTexel& t) { return {t.r, t.g, t.b}; }
+
 // The unoccluded integrand L(w) f(w) cos(w) toward wi (colour), 0 below the horizon.
 VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map, Vec3 wi) {
   const float cos = Dot(sp.normal, wi);
@@ -71,10 +73,10 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
     if (f.x + f.y + f.z <= 0) return;
     if (light_pdf < 0) texel = EnvTexelIndex(wi, w, map.height());
-    const float* px = map.Pixel(int(texel % std::size_t(w)), int(texel / std::size_t(w)));
-    const Vec3 radiance{px[0], px[1], px[2]};
+    const EnvTexel& t = sampler.Texel(texel);  // radiance and density in one read
+    const Vec3 radiance = TexelRadiance(t);
     if (radiance.x + radiance.y + radiance.z <= 0) return;
-    if (light_pdf < 0) light_pdf = nl > 0 ? sampler.PdfAtTexel(texel, wi) : 0.0f;
+    if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
     const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * light_pdf;
     if (!(denom > 0)) return;
     const Vec3 value = radiance * f * (cos / denom);
@@ -137,6 +139,27 @@ struct Proposal {
     const float u1 = rng(), u2 = rng();
     return SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
   }
+  // The density of candidate d and the integrand L f cos there (colour), its texel read once:
+  // the tables' record (radiance and density) where there are tables, else the map's pixel;
+  // nothing read where the integrand is 0 and the density is the BSDF's.
+  float Evaluate(const ShadingPoint& sp, ImageView<const float> map, Vec3 d, Vec3* value) const {
+    const CandidateSource s = effective();
+    const float cos = Dot(sp.normal, d);
+    const Vec3 f = cos > 0 ? EvalBsdf(sp.material, sp.normal, sp.wo, d) : Vec3{};
+    const bool lit = cos > 0 && f.x + f.y + f.z > 0;
+    const float bsdf_pdf = s == CandidateSource::kEnv ? 0.0f : BsdfPdf(sp.material, sp.normal, sp.wo, d);
+    *value = {};
+    if (s == CandidateSource::kBsdf) {
+      if (lit && bsdf_pdf > 0) *value = (env ? TexelRadiance(env.Texel(EnvTexelIndex(d, map.width(), map.height())))
+                                             : EnvRadiance(map, d)) * f * cos;
+      return bsdf_pdf;
+    }
+    const EnvTexel& t = env.Texel(EnvTexelIndex(d, map.width(), map.height()));
+    const float env_pdf = EnvDirectionPdf(t.probability, map.width(), map.height(), Normalize(d));
+    const float q = s == CandidateSource::kEnv ? env_pdf : 0.5f * (bsdf_pdf + env_pdf);
+    if (lit && q > 0) *value = TexelRadiance(t) * f * cos;
+    return q;
+  }
   float Pdf(const ShadingPoint& sp, Vec3 d) const {
     switch (effective()) {
       case CandidateSource::kBsdf: return BsdfPdf(sp.material, sp.normal, sp.wo, d);
@@ -193,8 +216,8 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
   c->cdf[0] = 0;
   for (int j = 0; j < c->count; ++j) {
     const Vec3 d = proposal.Sample(sp, rng);
-    const float q = proposal.Pdf(sp, d);
-    const Vec3 v = q > 0 ? Integrand(sp, map, d) : Vec3{};
+    Vec3 v;
+    const float q = proposal.Evaluate(sp, map, d, &v);
     const float g = Luminance(v);
     c->dir[j] = d;
     c->value[j] = v;

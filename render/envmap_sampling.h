@@ -30,10 +30,27 @@ struct EnvSample {
   int x = 0, y = 0;
 };
 
-// Texel weights of a map: luminance x sin(theta) at the row centre, non-negative, finite.
-inline std::vector<double> EnvTexelWeights(ImageView<const float> map) {
+// What a sample's evaluation needs of its texel, in one 16-byte record: the radiance (a copy of
+// the map's) and the probability of drawing the texel. The estimators' time goes to random reads
+// of the map and of the densities (a 1024x512 map and its tables are ~14 MB), so one cache line
+// instead of two for every direction evaluated was 12-17% of a MIS frame (bench/render).
+struct EnvTexel {
+  float r = 0, g = 0, b = 0;
+  float probability = 0;
+};
+
+inline EnvTexel EnvTexelOf(ImageView<const float> map, int x, int y, double probability) {
+  const float* p = map.Pixel(x, y);
+  return {p[0], p[1], p[2], float(probability)};
+}
+
+// Texel weights of a map: luminance x sin(theta) at the row centre, non-negative, finite. Into
+// a buffer the caller keeps: a new one per frame costs its page faults again (a 1024x512 map's
+// tables took 25 ms that way instead of 3).
+inline void EnvTexelWeights(ImageView<const float> map, std::vector<double>* out) {
   const int w = map.width(), h = map.height();
-  std::vector<double> weights(std::size_t(w) * h);
+  std::vector<double>& weights = *out;
+  weights.resize(std::size_t(w) * h);
   for (int y = 0; y < h; ++y) {
     const double s = std::sin(kPi * (y + 0.5) / h);
     for (int x = 0; x < w; ++x) {
@@ -42,7 +59,6 @@ inline std::vector<double> EnvTexelWeights(ImageView<const float> map) {
       weights[std::size_t(y) * w + x] = std::isfinite(l) && l > 0 ? l * s : 0.0;
     }
   }
-  return weights;
 }
 
 // Solid-angle density of drawing direction d, given the probability of its texel.
@@ -67,11 +83,11 @@ class EnvCdfSampler {
   void Build(ImageView<const float> map) {
     w_ = map.width();
     h_ = map.height();
-    const std::vector<double> weights = EnvTexelWeights(map);
-    conditional_.assign(std::size_t(w_ + 1) * h_, 0.0f);
+    EnvTexelWeights(map, &weights_);
+    const std::vector<double>& weights = weights_;
+    conditional_.resize(std::size_t(w_ + 1) * h_);
     marginal_.assign(std::size_t(h_) + 1, 0.0f);
-    row_probability_.assign(std::size_t(h_), 0.0);
-    texel_probability_.assign(std::size_t(w_) * h_, 0.0);
+    texels_.resize(std::size_t(w_) * h_);
     std::vector<double> row_sum(std::size_t(h_), 0.0);
     double total = 0;
     for (int y = 0; y < h_; ++y) {
@@ -83,6 +99,7 @@ class EnvCdfSampler {
     uniform_ = !(total > 0);
     for (int y = 0; y < h_; ++y) {
       float* cdf = &conditional_[std::size_t(y) * (w_ + 1)];
+      cdf[0] = 0.0f;
       double acc = 0;
       const double rs = row_sum[std::size_t(y)];
       for (int x = 0; x < w_; ++x) {
@@ -95,14 +112,13 @@ class EnvCdfSampler {
     for (int y = 0; y < h_; ++y) {
       // Uniform fallback: rows in proportion to their solid angle.
       const double p = uniform_ ? LatLongTexelSolidAngle(y, w_, h_) * w_ / (4 * kPi) : row_sum[std::size_t(y)] / total;
-      row_probability_[std::size_t(y)] = p;
       acc += p;
       marginal_[std::size_t(y) + 1] = float(acc);
       for (int x = 0; x < w_; ++x) {
         const double px = uniform_ || row_sum[std::size_t(y)] <= 0
                               ? 1.0 / w_
                               : weights[std::size_t(y) * w_ + x] / row_sum[std::size_t(y)];
-        texel_probability_[std::size_t(y) * w_ + x] = p * px;
+        texels_[std::size_t(y) * w_ + x] = EnvTexelOf(map, x, y, p * px);
       }
     }
     marginal_[std::size_t(h_)] = 1.0f;
@@ -127,19 +143,20 @@ class EnvCdfSampler {
     s.x = Invert(&conditional_[std::size_t(s.y) * (w_ + 1)], w_, u2, &r2);
     const float u = (s.x + r2) / w_, v = (s.y + r1) / h_;
     s.direction = LatLongToDirection(u, v);
-    s.pdf = EnvDirectionPdf(texel_probability_[std::size_t(s.y) * w_ + s.x], w_, h_, s.direction);
+    s.pdf = EnvDirectionPdf(texels_[std::size_t(s.y) * w_ + s.x].probability, w_, h_, s.direction);
     return s;
   }
 
   float Pdf(Vec3 d) const {
-    return EnvDirectionPdf(texel_probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
+    return EnvDirectionPdf(texels_[EnvTexelIndex(d, w_, h_)].probability, w_, h_, Normalize(d));
   }
   // The same for a unit direction whose texel index is known (saves the lookup).
   float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
-    return EnvDirectionPdf(texel_probability_[texel], w_, h_, unit_d);
+    return EnvDirectionPdf(texels_[texel].probability, w_, h_, unit_d);
   }
 
-  double TexelProbability(int x, int y) const { return texel_probability_[std::size_t(y) * w_ + x]; }
+  double TexelProbability(int x, int y) const { return texels_[std::size_t(y) * w_ + x].probability; }
+  const EnvTexel& Texel(std::size_t texel) const { return texels_[texel]; }
 
  private:
   // The step of `cdf` (n + 1 entries, cdf[0] = 0, cdf[n] = 1) holding u, and u's position inside
@@ -156,7 +173,8 @@ class EnvCdfSampler {
   int w_ = 0, h_ = 0;
   bool uniform_ = true;
   std::vector<float> conditional_, marginal_;
-  std::vector<double> row_probability_, texel_probability_;
+  std::vector<EnvTexel> texels_;
+  std::vector<double> weights_;  // scratch of Build, kept for the next frame
 };
 
 // Walker/Vose alias table over the texels. A slot holds what a draw needs (its threshold, its
@@ -169,7 +187,8 @@ class EnvAliasSampler {
   void Build(ImageView<const float> map) {
     w_ = map.width();
     h_ = map.height();
-    std::vector<double> p = EnvTexelWeights(map);
+    EnvTexelWeights(map, &weights_);
+    std::vector<double>& p = weights_;  // becomes each texel's probability
     const std::size_t n = p.size();
     double total = 0;
     for (double v : p) total += v;
@@ -178,33 +197,33 @@ class EnvAliasSampler {
         for (int x = 0; x < w_; ++x) p[std::size_t(y) * w_ + x] = LatLongTexelSolidAngle(y, w_, h_);
       total = 4 * kPi;
     }
-    probability_.resize(n);
     slots_.resize(n);
-    std::vector<double> scaled(n);
-    std::vector<std::uint32_t> small, large;
-    small.reserve(n);
-    large.reserve(n);
+    scaled_.resize(n);
+    small_.clear();
+    large_.clear();
     for (std::size_t i = 0; i < n; ++i) {
-      probability_[i] = p[i] / total;
-      scaled[i] = probability_[i] * double(n);
+      p[i] /= total;
+      scaled_[i] = p[i] * double(n);
       slots_[i] = {1.0f, std::uint32_t(i), 0, 0};
-      (scaled[i] < 1.0 ? small : large).push_back(std::uint32_t(i));
+      (scaled_[i] < 1.0 ? small_ : large_).push_back(std::uint32_t(i));
     }
-    while (!small.empty() && !large.empty()) {
-      const std::uint32_t s = small.back(), l = large.back();
-      small.pop_back();
-      slots_[s].threshold = float(scaled[s]);
+    while (!small_.empty() && !large_.empty()) {
+      const std::uint32_t s = small_.back(), l = large_.back();
+      small_.pop_back();
+      slots_[s].threshold = float(scaled_[s]);
       slots_[s].alias = l;
-      scaled[l] -= 1.0 - scaled[s];
-      if (scaled[l] < 1.0) {
-        large.pop_back();
-        small.push_back(l);
+      scaled_[l] -= 1.0 - scaled_[s];
+      if (scaled_[l] < 1.0) {
+        large_.pop_back();
+        small_.push_back(l);
       }
     }
     // Slots left in either list by rounding keep their own texel (threshold 1).
-    for (Slot& slot : slots_) {
-      slot.probability = float(probability_[std::size_t(&slot - slots_.data())]);
-      slot.alias_probability = float(probability_[slot.alias]);
+    texels_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      slots_[i].probability = float(p[i]);
+      slots_[i].alias_probability = float(p[slots_[i].alias]);
+      texels_[i] = EnvTexelOf(map, int(i % std::size_t(w_)), int(i / std::size_t(w_)), p[i]);
     }
   }
 
@@ -236,11 +255,16 @@ class EnvAliasSampler {
   }
 
   float Pdf(Vec3 d) const {
-    return EnvDirectionPdf(probability_[EnvTexelIndex(d, w_, h_)], w_, h_, Normalize(d));
+    return EnvDirectionPdf(texels_[EnvTexelIndex(d, w_, h_)].probability, w_, h_, Normalize(d));
   }
-  float PdfAtTexel(std::size_t texel, Vec3 unit_d) const { return EnvDirectionPdf(probability_[texel], w_, h_, unit_d); }
+  float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
+    return EnvDirectionPdf(texels_[texel].probability, w_, h_, unit_d);
+  }
 
-  double TexelProbability(int x, int y) const { return probability_[std::size_t(y) * w_ + x]; }
+  double TexelProbability(int x, int y) const { return texels_[std::size_t(y) * w_ + x].probability; }
+  const EnvTexel& Texel(std::size_t texel) const { return texels_[texel]; }
+  int width() const { return w_; }
+  int height() const { return h_; }
 
  private:
   struct Slot {
@@ -249,8 +273,11 @@ class EnvAliasSampler {
     float probability, alias_probability;  // of the two texels (for the pdf)
   };
   int w_ = 0, h_ = 0;
-  std::vector<double> probability_;  // per texel, for Pdf of directions drawn otherwise
   std::vector<Slot> slots_;
+  std::vector<EnvTexel> texels_;  // for directions drawn otherwise
+  // Scratch of Build, kept for the next frame.
+  std::vector<double> weights_, scaled_;
+  std::vector<std::uint32_t> small_, large_;
 };
 
 enum class EnvSamplerKind { kCdf, kAlias };
@@ -277,6 +304,9 @@ class EnvSampling {
   float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
     return alias_ ? alias_->PdfAtTexel(texel, unit_d) : cdf_->PdfAtTexel(texel, unit_d);
   }
+  const EnvTexel& Texel(std::size_t texel) const { return alias_ ? alias_->Texel(texel) : cdf_->Texel(texel); }
+  int width() const { return alias_ ? alias_->width() : cdf_ ? cdf_->width() : 0; }
+  int height() const { return alias_ ? alias_->height() : cdf_ ? cdf_->height() : 0; }
 
  private:
   const EnvCdfSampler* cdf_ = nullptr;

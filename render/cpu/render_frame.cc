@@ -64,6 +64,10 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     Fail("the plate is {}x{} but the camera is {}x{}", plate.width(), plate.height(), w, h);
   }
   if (!env.sampler) Fail("RenderFrame: no sampling tables for the map");
+  if (env.sampler.width() != env.map.width() || env.sampler.height() != env.map.height()) {
+    Fail("RenderFrame: the sampling tables are {}x{} but the map is {}x{}", env.sampler.width(), env.sampler.height(),
+         env.map.width(), env.map.height());
+  }
   if (n < 1 || n > 16) Fail("camera samples per pixel {}: must be 1 .. 256 (n x n, n <= 16)", n * n);
   const bool use_smc = o.estimator == Estimator::kSmc;
   if (use_smc && smc == nullptr) Fail("RenderFrame: the smc estimator needs particle state");
