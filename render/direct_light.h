@@ -139,9 +139,9 @@ struct Proposal {
     const float u1 = rng(), u2 = rng();
     return SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
   }
-  // The density of candidate d and the integrand L f cos there (colour), its texel read once:
-  // the tables' record (radiance and density) where there are tables, else the map's pixel;
-  // nothing read where the integrand is 0 and the density is the BSDF's.
+  // The density of candidate d, and the integrand L f cos there (colour) in *value, its texel
+  // read once: the tables' record (radiance and density) where there are tables, else the map's
+  // pixel; nothing read where the integrand is 0 and the density is the BSDF's.
   float Evaluate(const ShadingPoint& sp, ImageView<const float> map, Vec3 d, Vec3* value) const {
     const CandidateSource s = effective();
     const float cos = Dot(sp.normal, d);
@@ -150,15 +150,14 @@ struct Proposal {
     const float bsdf_pdf = s == CandidateSource::kEnv ? 0.0f : BsdfPdf(sp.material, sp.normal, sp.wo, d);
     *value = {};
     if (s == CandidateSource::kBsdf) {
-      if (lit && bsdf_pdf > 0) *value = (env ? TexelRadiance(env.Texel(EnvTexelIndex(d, map.width(), map.height())))
-                                             : EnvRadiance(map, d)) * f * cos;
+      if (lit) *value = (env ? TexelRadiance(env.Texel(EnvTexelIndex(d, map.width(), map.height())))
+                             : EnvRadiance(map, d)) * f * cos;
       return bsdf_pdf;
     }
     const EnvTexel& t = env.Texel(EnvTexelIndex(d, map.width(), map.height()));
     const float env_pdf = EnvDirectionPdf(t.probability, map.width(), map.height(), Normalize(d));
-    const float q = s == CandidateSource::kEnv ? env_pdf : 0.5f * (bsdf_pdf + env_pdf);
-    if (lit && q > 0) *value = TexelRadiance(t) * f * cos;
-    return q;
+    if (lit) *value = TexelRadiance(t) * f * cos;
+    return s == CandidateSource::kEnv ? env_pdf : 0.5f * (bsdf_pdf + env_pdf);
   }
   float Pdf(const ShadingPoint& sp, Vec3 d) const {
     switch (effective()) {
@@ -218,6 +217,7 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
     const Vec3 d = proposal.Sample(sp, rng);
     Vec3 v;
     const float q = proposal.Evaluate(sp, map, d, &v);
+    if (!(q > 0)) v = {};
     const float g = Luminance(v);
     c->dir[j] = d;
     c->value[j] = v;

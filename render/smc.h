@@ -132,17 +132,18 @@ VBL_HD inline double LogBridge(float g_prev, float g_cur, double a) {
 }
 
 // Density of the MH proposal from x to y: nu x uniform cap of radius delta + (1 - nu) x the
-// independent proposal q.
-VBL_HD inline double ProposalPdf(const ShadingPoint& sp, const Proposal& q, Vec3 x, Vec3 y, double nu, float cos_delta) {
+// independent proposal q, whose density at y is q_y.
+VBL_HD inline double ProposalPdf(Vec3 x, Vec3 y, double nu, float cos_delta, float q_y) {
   const double cap = Dot(x, y) >= cos_delta ? 1.0 / (2 * kPi * (1.0 - cos_delta)) : 0.0;
-  return nu * cap + (nu < 1 ? (1 - nu) * q.Pdf(sp, y) : 0.0);
+  return nu * cap + (nu < 1 ? (1 - nu) * q_y : 0.0);
 }
 
-// Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur follow.
+// Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur and the
+// proposal's density q follow.
 template <class Rng>
-void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, Rng&& rng) {
+void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, float* q, Rng&& rng) {
   Vec3 d[kMaxSmcParticles];
-  float gp[kMaxSmcParticles], gc[kMaxSmcParticles];
+  float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qq[kMaxSmcParticles];
   const double u0 = rng();
   double acc = weight[0];
   int j = 0;
@@ -152,11 +153,13 @@ void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, Rng&
     d[k] = dir[j];
     gp[k] = g_prev[j];
     gc[k] = g_cur[j];
+    qq[k] = q[j];
   }
   for (int k = 0; k < n; ++k) {
     dir[k] = d[k];
     g_prev[k] = gp[k];
     g_cur[k] = gc[k];
+    q[k] = qq[k];
     weight[k] = 1.0f / n;
   }
 }
@@ -186,10 +189,13 @@ template <class Rng>
 bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, const Proposal& q,
                SmcPoint s, const SmcParams& p, Rng&& rng, SmcStats* stats) {
   const int n = p.particles, k_steps = std::max(1, p.intermediate);
-  float gp[kMaxSmcParticles], gc[kMaxSmcParticles];
+  // g at t-1 and t, and q's density, per particle; g_t and q from one read of the texel.
+  float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qx[kMaxSmcParticles];
   for (int i = 0; i < n; ++i) {
     gp[i] = Target(sp, prev, s.dir[i]);
-    gc[i] = Target(sp, map, s.dir[i]);
+    Vec3 v;
+    qx[i] = q.Evaluate(sp, map, s.dir[i], &v);
+    gc[i] = Luminance(v);
   }
   const double z_prev = *s.z;
   double z = z_prev;
@@ -216,7 +222,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
     const double ess = sq > 0 ? 1.0 / sq : 0.0;
     if (stats) stats->min_ess_fraction = std::min(stats->min_ess_fraction, ess / n);
     if (ess < p.ess_fraction * n) {
-      Resample(n, s.dir, s.weight, gp, gc, rng);
+      Resample(n, s.dir, s.weight, gp, gc, qx, rng);
       if (stats) ++stats->resampled;
     }
     // One MH move per particle, invariant to the bridge g_k.
@@ -233,10 +239,12 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       }
       if (stats) ++stats->moves;
       const float gpy = a < 1 ? Target(sp, prev, y) : 0.0f;
-      const float gcy = Target(sp, map, y);
+      Vec3 vy;
+      const float qy = q.Evaluate(sp, map, y, &vy);
+      const float gcy = Luminance(vy);
       const double log_ty = LogBridge(gpy, gcy, a);
       if (!std::isfinite(log_ty)) continue;
-      const double fwd = ProposalPdf(sp, q, x, y, nu, cos_delta), back = ProposalPdf(sp, q, y, x, nu, cos_delta);
+      const double fwd = ProposalPdf(x, y, nu, cos_delta, qy), back = ProposalPdf(y, x, nu, cos_delta, qx[i]);
       if (!(fwd > 0)) continue;
       const double log_tx = LogBridge(gp[i], gc[i], a);
       const double log_ratio = log_ty - log_tx + std::log(back) - std::log(fwd);
@@ -244,6 +252,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       s.dir[i] = y;
       gp[i] = a < 1 ? gpy : Target(sp, prev, y);
       gc[i] = gcy;
+      qx[i] = qy;
       if (stats) ++stats->accepted;
     }
   }
@@ -280,7 +289,8 @@ SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, 
   Vec3 vis{}, unocc{};
   for (int i = 0; i < p.particles; ++i) {
     if (!(s.weight[i] > 0)) continue;
-    const Vec3 v = Integrand(sp, map, s.dir[i]);
+    Vec3 v;
+    q.Evaluate(sp, map, s.dir[i], &v);
     const float g = Luminance(v);
     if (!(g > 0)) continue;
     const Vec3 h = v * (s.weight[i] / g);
