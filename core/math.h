@@ -10,6 +10,13 @@
 #define VBL_HD
 #endif
 
+// A hint to start loading the cache line at p (no effect on results; none on a GPU).
+#if defined(__GNUC__) && !defined(__CUDA_ARCH__)
+#define VBL_PREFETCH(p) __builtin_prefetch(p)
+#else
+#define VBL_PREFETCH(p) ((void)0)
+#endif
+
 namespace vbl {
 
 inline constexpr double kPi = 3.14159265358979323846;

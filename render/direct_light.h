@@ -65,15 +65,15 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   DirectPair sum{};
   const float nb = float(counts.bsdf), nl = float(counts.light);
   const int w = map.width();
-  // texel: the sample's texel when the map sampler drew it (its density then comes along), else
-  // looked up once for both the radiance and the density.
+  // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
+  // record holds both the radiance and the density; light_pdf < 0: a BSDF sample, its map
+  // density read from the record.
   auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
     const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
     if (f.x + f.y + f.z <= 0) return;
-    if (light_pdf < 0) texel = EnvTexelIndex(wi, w, map.height());
-    const EnvTexel& t = sampler.Texel(texel);  // radiance and density in one read
+    const EnvTexel& t = sampler.Texel(texel);
     const Vec3 radiance = TexelRadiance(t);
     if (radiance.x + radiance.y + radiance.z <= 0) return;
     if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
@@ -84,13 +84,33 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     if (shadow_rays) ++*shadow_rays;
     if (visible(sp.position, wi)) sum.visible = sum.visible + value;
   };
-  for (int i = 0; i < counts.bsdf; ++i) {
-    const float u1 = rng(), u2 = rng();
-    contribute(SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2), 0, -1.0f);
+  // Samples in batches: directions and texels first (each record prefetched), then each one
+  // evaluated with its shadow ray. A record is a cache miss (random texels of a map of
+  // megabytes); one sample at a time, a shadow ray between each, the misses came one after
+  // another, in a batch they overlap. The random numbers are drawn in the same order.
+  constexpr int kBatch = 16;
+  Vec3 dirs[kBatch];
+  std::size_t texels[kBatch];
+  float pdfs[kBatch];
+  for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
+    const int m = std::min(kBatch, counts.bsdf - i0);
+    for (int k = 0; k < m; ++k) {
+      const float u1 = rng(), u2 = rng();
+      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+      texels[k] = Dot(sp.normal, dirs[k]) > 0 ? EnvTexelIndex(dirs[k], w, map.height()) : 0;
+      VBL_PREFETCH(&sampler.Texel(texels[k]));
+    }
+    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
   }
-  for (int i = 0; i < counts.light; ++i) {
-    const EnvSample e = sampler.Draw(rng);
-    contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
+  for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
+    const int m = std::min(kBatch, counts.light - i0);
+    for (int k = 0; k < m; ++k) {
+      const EnvSample e = sampler.Draw(rng);
+      dirs[k] = e.direction;
+      texels[k] = std::size_t(e.y) * std::size_t(w) + std::size_t(e.x);
+      pdfs[k] = e.pdf;
+    }
+    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], pdfs[k]);
   }
   return sum;
 }
