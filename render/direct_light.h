@@ -163,6 +163,10 @@ struct Proposal {
   // read once: the tables' record (radiance and density) where there are tables, else the map's
   // pixel; nothing read where the integrand is 0 and the density is the BSDF's.
   float Evaluate(const ShadingPoint& sp, ImageView<const float> map, Vec3 d, Vec3* value) const {
+    return Evaluate(sp, map, d, EnvTexelIndex(d, map.width(), map.height()), value);
+  }
+  // The same with d's texel known.
+  float Evaluate(const ShadingPoint& sp, ImageView<const float> map, Vec3 d, std::size_t texel, Vec3* value) const {
     const CandidateSource s = effective();
     const float cos = Dot(sp.normal, d);
     const Vec3 f = cos > 0 ? EvalBsdf(sp.material, sp.normal, sp.wo, d) : Vec3{};
@@ -170,14 +174,21 @@ struct Proposal {
     const float bsdf_pdf = s == CandidateSource::kEnv ? 0.0f : BsdfPdf(sp.material, sp.normal, sp.wo, d);
     *value = {};
     if (s == CandidateSource::kBsdf) {
-      if (lit) *value = (env ? TexelRadiance(env.Texel(EnvTexelIndex(d, map.width(), map.height())))
-                             : EnvRadiance(map, d)) * f * cos;
+      if (lit) {
+        const float* px = map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
+        *value = (env ? TexelRadiance(env.Texel(texel)) : Vec3{px[0], px[1], px[2]}) * f * cos;
+      }
       return bsdf_pdf;
     }
-    const EnvTexel& t = env.Texel(EnvTexelIndex(d, map.width(), map.height()));
+    const EnvTexel& t = env.Texel(texel);
     const float env_pdf = EnvDirectionPdf(t.probability, map.width(), map.height(), Normalize(d));
     if (lit) *value = TexelRadiance(t) * f * cos;
     return s == CandidateSource::kEnv ? env_pdf : 0.5f * (bsdf_pdf + env_pdf);
+  }
+  // Where Evaluate will read texel (to prefetch it).
+  const void* TexelAddress(ImageView<const float> map, std::size_t texel) const {
+    if (env) return &env.Texel(texel);
+    return map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
   }
   float Pdf(const ShadingPoint& sp, Vec3 d) const {
     switch (effective()) {
@@ -233,16 +244,27 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
                     CandidateSet* c) {
   c->count = std::clamp(m, 1, kMaxCandidates);
   c->cdf[0] = 0;
-  for (int j = 0; j < c->count; ++j) {
-    const Vec3 d = proposal.Sample(sp, rng);
-    Vec3 v;
-    const float q = proposal.Evaluate(sp, map, d, &v);
-    if (!(q > 0)) v = {};
-    const float g = Luminance(v);
-    c->dir[j] = d;
-    c->value[j] = v;
-    c->target[j] = g;
-    c->cdf[j + 1] = c->cdf[j] + (g > 0 ? double(g) / q : 0.0);
+  // In batches: directions and texels first, each texel prefetched, then evaluated (as in MIS,
+  // so that the texels' cache misses overlap).
+  constexpr int kBatch = 16;
+  std::size_t texels[kBatch];
+  for (int j0 = 0; j0 < c->count; j0 += kBatch) {
+    const int n = std::min(kBatch, c->count - j0);
+    for (int k = 0; k < n; ++k) {
+      c->dir[j0 + k] = proposal.Sample(sp, rng);
+      texels[k] = EnvTexelIndex(c->dir[j0 + k], map.width(), map.height());
+      VBL_PREFETCH(proposal.TexelAddress(map, texels[k]));
+    }
+    for (int k = 0; k < n; ++k) {
+      const int j = j0 + k;
+      Vec3 v;
+      const float q = proposal.Evaluate(sp, map, c->dir[j], texels[k], &v);
+      if (!(q > 0)) v = {};
+      const float g = Luminance(v);
+      c->value[j] = v;
+      c->target[j] = g;
+      c->cdf[j + 1] = c->cdf[j] + (g > 0 ? double(g) / q : 0.0);
+    }
   }
 }
 
