@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <optional>
 #include <set>
 
 #include "core/atomic_file.h"
@@ -22,6 +23,7 @@
 #include "core/sequence.h"
 #include "core/up_to_date.h"
 #include "preprocess/latlong_remap.h"
+#include "preprocess/track_file.h"
 
 namespace fs = std::filesystem;
 
@@ -60,65 +62,6 @@ ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame
   return img.pixels;
 }
 
-// Writes the track, keeping the frames of an earlier run on other frames (a run over --frames
-// 1-10 and one over 11-20, or farm tasks side by side, leave one file with all 20) unless it was
-// made for another reference centre or radius. An exclusive lock (flock on <track>.lock) keeps
-// concurrent tasks from losing each other's frames.
-void MergeTrackFile(const std::string& path, nlohmann::json track) {
-  const std::string lock_path = path + ".lock";
-  if (fs::path(path).has_parent_path()) fs::create_directories(fs::path(path).parent_path());
-  const int fd = ::open(lock_path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0644);
-  if (fd < 0) Fail("{}: cannot create the lock file", lock_path);
-  while (::flock(fd, LOCK_EX) != 0 && errno == EINTR) {
-  }
-  try {
-    if (fs::exists(path)) {
-      nlohmann::json old;
-      try {
-        old = ParseJsonFile(path);
-      } catch (const Error& e) {
-        spdlog::warn("{}: unreadable ({}); replaced", path, e.what());
-      }
-      if (old.is_object() && old.value("reference_center_px", nlohmann::json()) == track["reference_center_px"] &&
-          old.value("radius_px", nlohmann::json()) == track["radius_px"] && old["frames"].is_array()) {
-        std::set<int> fresh;
-        for (const auto& f : track["frames"]) fresh.insert(f["frame"].get<int>());
-        for (const auto& f : old["frames"])
-          if (!fresh.count(f["frame"].get<int>())) track["frames"].push_back(f);
-        std::sort(track["frames"].begin(), track["frames"].end(),
-                  [](const nlohmann::json& a, const nlohmann::json& b) { return a["frame"].get<int>() < b["frame"].get<int>(); });
-      }
-    }
-    WriteTextAtomically(path, track.dump(2) + "\n");
-  } catch (...) {
-    ::close(fd);
-    throw;
-  }
-  ::close(fd);  // releases the lock
-}
-
-nlohmann::json TrackJson(const std::vector<TrackPoint>& track, const ProbeCalibration& cal) {
-  nlohmann::json frames = nlohmann::json::array();
-  for (const auto& t : track) {
-    frames.push_back({{"frame", t.frame},
-                      {"status", t.status},
-                      {"center_px", {t.cx, t.cy}},
-                      {"fit",
-                       {{"found", t.fit.found},
-                        {"center_px", {t.fit.cx, t.fit.cy}},
-                        {"radius_px", t.fit.radius},
-                        {"edge_points", t.fit.edge_points},
-                        {"rms_px", t.fit.rms_px},
-                        {"method", t.fit.edge_model ? "edge model" : "rays"},
-                        {"rim_ratio", t.fit.rim_ratio},
-                        {"why", t.fit.why}}}});
-  }
-  return {{"schema", "vbl.track/1"},
-          {"reference_center_px", {cal.ball.cx, cal.ball.cy}},
-          {"radius_px", cal.ball.radius},
-          {"frames", frames}};
-}
-
 }  // namespace
 
 void ValidateOptions(const PreprocessOptions& o) {
@@ -150,7 +93,15 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   const ExrWriteOptions exr = o.out.ExrOptions();
 
   // 1. The track (stabilisation): every frame, before any output, so repairs can look ahead.
+  // Fits of frames tracked before (same content, calibration and tracker) come from the track
+  // file instead of being read and tracked again.
+  const std::string track_file =
+      o.track_file.empty()
+          ? (fs::path(output.text()).parent_path() / "track.json").string()
+          : o.track_file;
+  const nlohmann::json tracker_key = TrackerKey(o.tracker, HashFile(o.probe_file));
   std::vector<TrackPoint> track;
+  std::vector<std::string> frame_hashes;
   for (const FrameSource& f : plan.frames) {
     TrackPoint t;
     t.frame = f.frame;
@@ -158,15 +109,26 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     t.cy = cal.ball.cy;
     t.status = "reference";
     track.push_back(t);
+    frame_hashes.push_back(HashFile(f.path));
   }
   if (o.stabilise) {
+    const std::map<int, CachedFit> cached = o.out.force ? std::map<int, CachedFit>() : LoadCachedFits(track_file, tracker_key, cal);
     Progress progress("vbl-preprocess: tracking", long(plan.frames.size()));
     MirrorBall guess = cal.ball;
     TrackerOptions tracker = o.tracker;
+    int reused = 0;
     for (std::size_t i = 0; i < plan.frames.size(); ++i) {
-      SanitizeCounts ignored;
-      const ImageF probe = ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &ignored, &tracker.demosaiced_cfa);
-      BallFit fit = FindBall(probe.view(), guess, tracker);
+      const auto it = cached.find(plan.frames[i].frame);
+      BallFit fit;
+      if (it != cached.end() && it->second.input == frame_hashes[i]) {
+        fit = it->second.fit;
+        ++reused;
+      } else {
+        SanitizeCounts ignored;
+        const ImageF probe =
+            ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &ignored, &tracker.demosaiced_cfa);
+        fit = FindBall(probe.view(), guess, tracker);
+      }
       if (!fit.found) {
         if (o.strict) {
           Fail("{}: frame {}: ball not found: {}", plan.frames[i].path, plan.frames[i].frame, fit.why);
@@ -181,18 +143,23 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
       progress.Advance();
     }
     progress.Finish();
+    if (reused > 0) spdlog::info("{}: {} of {} fits reused (frames unchanged)", track_file, reused, plan.frames.size());
     RepairTrack(track);
   }
-  const std::string track_file =
-      o.track_file.empty()
-          ? (fs::path(output.text()).parent_path() / "track.json").string()
-          : o.track_file;
-  MergeTrackFile(track_file, TrackJson(track, cal));
+  MergeTrackFile(track_file, TrackJson(track, frame_hashes, tracker_key, cal));
 
   // 2-4. Lat-long, hidden region, colour.
-  const LatLongRemap remap(cal, width, height, o.max_taps_per_axis);
-  spdlog::info("remap tables {}x{}: {:.2f} taps per texel (at most {}), built in {:.0f} ms", width,
-               height, remap.stats().mean_taps, remap.stats().max_taps, remap.stats().build_ms);
+  // The remap tables, built when the first frame needs writing (a rerun with every frame up to
+  // date builds nothing).
+  std::optional<LatLongRemap> remap;
+  auto tables = [&]() -> const LatLongRemap& {
+    if (!remap) {
+      remap.emplace(cal, width, height, o.max_taps_per_axis);
+      spdlog::info("remap tables {}x{}: {:.2f} taps per texel (at most {}), built in {:.0f} ms", width, height,
+                   remap->stats().mean_taps, remap->stats().max_taps, remap->stats().build_ms);
+    }
+    return *remap;
+  };
   const nlohmann::json calib_hashes = {
       {"probe", HashFile(o.probe_file)},
       {"color", o.color_file.empty() ? std::string("none") : HashFile(o.color_file)}};
@@ -212,7 +179,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
         {"pixel_type", o.out.pixel_type},
         {"compression", CompressionName(exr.compression)}};
     if (f.held) params["held_from"] = f.source_frame;
-    const nlohmann::json inputs = {{"frame", HashFile(f.path)}, {"calibration", calib_hashes}};
+    const nlohmann::json inputs = {{"frame", frame_hashes[i]}, {"calibration", calib_hashes}};
     if (!NeedsWrite(out_path, params, inputs, o.out.force)) {
       ++summary.skipped;
       progress.Advance();
@@ -220,7 +187,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     }
     const ImageF probe = ReadProbe(f.path, cal, f.frame, &summary.sanitized);
     ImageF env(width, height, 3);
-    remap.Apply(probe.view(), track[i].cx, track[i].cy, env.view());
+    tables().Apply(probe.view(), track[i].cx, track[i].cy, env.view());
     if (o.blur_hidden) BlurHiddenRegion(env.view(), cal, o.hidden);
     if (!color.identity()) {
       for (std::size_t p = 0; p < env.pixel_count(); ++p) color.Apply(env.data() + 3 * p);

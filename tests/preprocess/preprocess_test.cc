@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "core/calibration_files.h"
+#include "core/config.h"
 #include "core/envmap.h"
 #include "core/error.h"
 #include "core/exr_read.h"
@@ -389,6 +390,43 @@ TEST_F(PreprocessRun, StabilisedMapsMatchTheTruthAndReruunsSkip) {
   o_.out.force = true;
   EXPECT_EQ(RunPreprocess(o_).written, 3);
   EXPECT_TRUE(std::filesystem::exists(dir_ / "env/track.json"));
+}
+
+// A rerun takes the fits of frames it tracked before from track.json (same frame content, same
+// calibration, same tracker); a changed frame or other tracker options track again. Seen
+// through a fit edited in the file: reused, the edit reaches the centre used.
+TEST_F(PreprocessRun, RerunsReuseTheFitsOfUnchangedFrames) {
+  RunPreprocess(o_);
+  const std::string track_path = dir_ / "env/track.json";
+  const nlohmann::json first = ParseJsonFile(track_path);
+  ASSERT_EQ(first["frames"].size(), 3u);
+  for (const auto& f : first["frames"]) EXPECT_TRUE(f.contains("input"));
+  const double cx1 = first["frames"][1]["center_px"][0].get<double>();
+  auto edit_fit = [&](double dx) {
+    nlohmann::json j = ParseJsonFile(track_path);
+    for (auto& f : j["frames"]) {
+      f["fit"]["center_px"][0] = f["fit"]["center_px"][0].get<double>() + dx;
+    }
+    std::ofstream(track_path) << j.dump(2);
+  };
+  auto center_used = [&](int i) { return ParseJsonFile(track_path)["frames"][i]["center_px"][0].get<double>(); };
+  edit_fit(0.25);
+  o_.output = dir_ / "env/env.####.exr";
+  RunPreprocess(o_);  // the maps move with the centre: rewritten
+  EXPECT_NEAR(center_used(1), cx1 + 0.25, 1e-9) << "the cached fit should have been used";
+  // Frame 2 changed on disk: tracked again, the others still from the file.
+  const std::string frame2 = dir_ / "shot/truth/probe.0002.exr";
+  ExrImage probe = ReadExr(frame2);
+  probe.pixels(0, 0, 0) += 1e-3f;  // a corner far from the ball: the same fit, another hash
+  WriteExr(frame2, probe.pixels.view(), Metadata{});
+  RunPreprocess(o_);
+  EXPECT_NEAR(center_used(1), cx1, 0.01);
+  EXPECT_NEAR(center_used(0), first["frames"][0]["center_px"][0].get<double>() + 0.25, 1e-9);
+  // Other tracker options: every frame again.
+  o_.tracker.rays = 300;
+  RunPreprocess(o_);
+  EXPECT_NEAR(center_used(0), first["frames"][0]["center_px"][0].get<double>(), 0.05);
+  EXPECT_EQ(ParseJsonFile(track_path)["tracker"]["rays"], 300);
 }
 
 TEST_F(PreprocessRun, BadInputNamesFrameAndValue) {
