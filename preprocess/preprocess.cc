@@ -146,7 +146,8 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     if (reused > 0) spdlog::info("{}: {} of {} fits reused (frames unchanged)", track_file, reused, plan.frames.size());
     RepairTrack(track);
   }
-  MergeTrackFile(track_file, TrackJson(track, frame_hashes, tracker_key, cal));
+  // Only tracked frames carry their input hash: a run without stabilisation leaves nothing to reuse.
+  MergeTrackFile(track_file, TrackJson(track, o.stabilise ? frame_hashes : std::vector<std::string>(), tracker_key, cal));
 
   // 2-4. Lat-long, hidden region, colour.
   // The remap tables, built when the first frame needs writing (a rerun with every frame up to

@@ -54,7 +54,7 @@ std::map<int, CachedFit> LoadCachedFits(const std::string& path, const nlohmann:
   if (!SameReference(old, reference) || old.value("tracker", nlohmann::json()) != key) return fits;
   try {
     for (const auto& f : old["frames"]) {
-      if (!f.contains("input") || !f.contains("fit")) continue;
+      if (!f.contains("input") || !f.contains("fit") || f.value("status", "") == "reference") continue;
       const nlohmann::json& j = f["fit"];
       CachedFit c;
       c.input = f["input"].get<std::string>();

@@ -396,11 +396,19 @@ TEST_F(PreprocessRun, StabilisedMapsMatchTheTruthAndReruunsSkip) {
 // calibration, same tracker); a changed frame or other tracker options track again. Seen
 // through a fit edited in the file: reused, the edit reaches the centre used.
 TEST_F(PreprocessRun, RerunsReuseTheFitsOfUnchangedFrames) {
-  RunPreprocess(o_);
   const std::string track_path = dir_ / "env/track.json";
+  // A run without stabilisation tracks nothing, so leaves nothing to reuse.
+  PreprocessOptions fixed = o_;
+  fixed.stabilise = false;
+  RunPreprocess(fixed);
+  for (const auto& f : ParseJsonFile(track_path)["frames"]) EXPECT_FALSE(f.contains("input"));
+  RunPreprocess(o_);
   const nlohmann::json first = ParseJsonFile(track_path);
   ASSERT_EQ(first["frames"].size(), 3u);
-  for (const auto& f : first["frames"]) EXPECT_TRUE(f.contains("input"));
+  for (const auto& f : first["frames"]) {
+    EXPECT_TRUE(f.contains("input"));
+    EXPECT_EQ(f["status"], "tracked");
+  }
   const double cx1 = first["frames"][1]["center_px"][0].get<double>();
   auto edit_fit = [&](double dx) {
     nlohmann::json j = ParseJsonFile(track_path);

@@ -142,6 +142,19 @@ TEST(RenderFrame, SmcCarriesParticlesAcrossFrames) {
   EXPECT_THROW(RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1), Error);
 }
 
+// The tables hold a copy of their map's radiance: tables of another map are refused, naming both sizes.
+TEST(RenderFrame, TablesOfAnotherMapAreRefused) {
+  const Scene scene = SphereScene(false);
+  const EmbreeScene rt(scene);
+  const ImageF env(64, 32, 3, 1.0f), other(128, 64, 3, 1.0f);
+  const EnvCdfSampler tables(other.view());
+  EXPECT_NE(test::ErrorOf([&] { RenderFrame(scene, rt, EnvFrame{env.view(), &tables, {}}, {}, {}, 1); })
+                .find("the sampling tables are 128x64 but the map is 64x32"),
+            std::string::npos);
+  EXPECT_NE(test::ErrorOf([&] { RenderFrame(scene, rt, EnvFrame{env.view(), {}, {}}, {}, {}, 1); }).find("no sampling tables"),
+            std::string::npos);
+}
+
 // --target-error: rounds until the pixel's relative standard error is below E. On a constant map
 // (a L exactly) the error of each pixel falls to about E, and pixels stop early where they can.
 TEST(RenderFrame, TargetErrorSamplesUntilThePixelIsGoodEnough) {
