@@ -1,9 +1,10 @@
 // Importance sampling of a lat-long environment map (ALGORITHMS.md §2), two ways:
 //  - EnvCdfSampler: tabulated marginal (rows) and conditional (columns) CDFs, inverted by binary
 //    search, then a uniform point inside the texel — the paper's method; keeps stratification.
-//  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample: two
-//    independent reads (slot, then maybe its alias) where the CDFs take ~20 dependent ones down
-//    two binary searches, which is what a draw costs once the tables outgrow the caches.
+//  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample, one 16-byte
+//    slot read where the CDFs take ~20 dependent reads down two binary searches; but a peaked
+//    map's CDF walks stay in the few cache lines of its bright rows while alias slots are
+//    uniform over all texels: measured within +-20% of each other (docs/findings.md).
 // Both draw texel (x, y) with probability w_xy / sum w, w = luminance x sin(theta) (the texel's
 // share of the sphere), then (u, v) uniformly inside it, so p(u, v) = W H w_xy / sum w and
 // p(omega) = p(u, v) / (2 pi^2 sin theta); sin theta = 0 gives pdf 0.
