@@ -88,10 +88,9 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   // evaluated with its shadow ray. A record is a cache miss (random texels of a map of
   // megabytes); one sample at a time, a shadow ray between each, the misses came one after
   // another, in a batch they overlap. The random numbers are drawn in the same order.
-  constexpr int kBatch = 16;
+  constexpr int kBatch = kEnvBatch;
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
-  float pdfs[kBatch];
   for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
     const int m = std::min(kBatch, counts.bsdf - i0);
     for (int k = 0; k < m; ++k) {
@@ -102,15 +101,14 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     }
     for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
   }
+  EnvSample drawn[kBatch];
   for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
     const int m = std::min(kBatch, counts.light - i0);
+    sampler.DrawBatch(rng, m, drawn);
     for (int k = 0; k < m; ++k) {
-      const EnvSample e = sampler.Draw(rng);
-      dirs[k] = e.direction;
-      texels[k] = std::size_t(e.y) * std::size_t(w) + std::size_t(e.x);
-      pdfs[k] = e.pdf;
+      const EnvSample& e = drawn[k];
+      contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
     }
-    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], pdfs[k]);
   }
   return sum;
 }

@@ -76,6 +76,9 @@ inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
   return std::size_t(y) * std::size_t(w) + std::size_t(x);
 }
 
+// The most draws one DrawBatch call makes.
+inline constexpr int kEnvBatch = 16;
+
 class EnvCdfSampler {
  public:
   EnvCdfSampler() = default;
@@ -136,6 +139,34 @@ class EnvCdfSampler {
     return Sample(u1, u2);
   }
 
+  // n <= kEnvBatch draws at once, the same as n Draw calls: the binary searches run in
+  // lockstep, one level of all n at a time, so their loads (each a cache miss on a map whose
+  // light is spread) are in flight together instead of one chain after another.
+  template <class Rng>
+  void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
+    float u1[kEnvBatch], u2[kEnvBatch];
+    int at[kEnvBatch];
+    for (int k = 0; k < n; ++k) {
+      u1[k] = rng();
+      u2[k] = rng();
+    }
+    LastAtMost(marginal_.data(), h_, u1, n, at);
+    const float* rows[kEnvBatch];
+    float r1[kEnvBatch];
+    for (int k = 0; k < n; ++k) {
+      out[k].y = Step(marginal_.data(), h_, u1[k], at[k], &r1[k]);
+      rows[k] = &conditional_[std::size_t(out[k].y) * (w_ + 1)];
+    }
+    LastAtMost(rows, w_, u2, n, at);
+    for (int k = 0; k < n; ++k) {
+      float r2 = 0;
+      EnvSample& s = out[k];
+      s.x = Step(rows[k], w_, u2[k], at[k], &r2);
+      s.direction = LatLongToDirection((s.x + r2) / w_, (s.y + r1[k]) / h_);
+      s.pdf = EnvDirectionPdf(texels_[std::size_t(s.y) * w_ + s.x].probability, w_, h_, s.direction);
+    }
+  }
+
   // u1 picks the row, u2 the column; u1 and u2 are then reused for the point inside the texel.
   EnvSample Sample(float u1, float u2) const {
     EnvSample s;
@@ -164,11 +195,29 @@ class EnvCdfSampler {
   // it; a zero-width step (never drawn by a u inside it) is guarded.
   static int Invert(const float* cdf, int n, float u, float* remainder) {
     const float* it = std::upper_bound(cdf, cdf + n + 1, u);
-    int i = int(it - cdf) - 1;
+    return Step(cdf, n, u, int(it - cdf) - 1, remainder);
+  }
+  // The step i (clamped to the n steps) and u's position inside it.
+  static int Step(const float* cdf, int n, float u, int i, float* remainder) {
     i = std::clamp(i, 0, n - 1);
     const float width = cdf[i + 1] - cdf[i];
     *remainder = width > 0 ? std::clamp((u - cdf[i]) / width, 0.0f, 0.99999994f) : 0.5f;
     return i;
+  }
+  // For each k, the last index of cdf (n + 1 entries, cdf[0] = 0 <= u) whose entry is <= u[k]
+  // (upper_bound - 1), by branch-free halving of all k together.
+  static void LastAtMost(const float* const* cdf, int n, const float* u, int count, int* at) {
+    for (int k = 0; k < count; ++k) at[k] = 0;
+    for (int len = n + 1; len > 1;) {
+      const int half = len / 2;
+      for (int k = 0; k < count; ++k) at[k] = cdf[k][at[k] + half] <= u[k] ? at[k] + half : at[k];
+      len -= half;
+    }
+  }
+  static void LastAtMost(const float* cdf, int n, const float* u, int count, int* at) {
+    const float* same[kEnvBatch];
+    for (int k = 0; k < count; ++k) same[k] = cdf;
+    LastAtMost(same, n, u, count, at);
   }
 
   int w_ = 0, h_ = 0;
@@ -236,6 +285,11 @@ class EnvAliasSampler {
     return Sample(double(hi) + double(lo) * (1.0 / 16777216.0), u2, u3);
   }
 
+  template <class Rng>
+  void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
+    for (int k = 0; k < n; ++k) out[k] = Draw(rng);
+  }
+
   // u1 picks a slot and its coin; u2, u3 place the point inside the texel. u1 needs the slot's
   // bits and the coin's: a float's 24 would leave a 2^21-texel map 3 bits of coin (every
   // threshold rounded to 1/8) and give the slots of a map whose size is not a power of two
@@ -300,6 +354,10 @@ class EnvSampling {
   template <class Rng>
   EnvSample Draw(Rng&& rng) const {
     return alias_ ? alias_->Draw(rng) : cdf_->Draw(rng);
+  }
+  template <class Rng>
+  void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
+    alias_ ? alias_->DrawBatch(rng, n, out) : cdf_->DrawBatch(rng, n, out);
   }
   float Pdf(Vec3 d) const { return alias_ ? alias_->Pdf(d) : cdf_->Pdf(d); }
   float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {
