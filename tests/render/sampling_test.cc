@@ -110,6 +110,41 @@ TEST(EnvSampling, AliasDrawsUnbiasedOnLargeMaps) {
   EXPECT_GT(std::fabs(double(odd_float) / n - 0.75), 10 * sd) << "a 24-bit slot-and-coin uniform should be biased";
 }
 
+// DrawBatch's lockstep searches pick exactly what one Draw at a time picks, zero-width steps
+// (black texels, a black row) and batch sizes that do not fill 16 included.
+TEST(EnvSampling, BatchDrawsAreTheSingleDraws) {
+  ImageF map = MapOf(37, 19, [](Vec3 d) {
+    const float v = d.x > 0.3f ? 0.0f : 0.5f + std::max(0.0f, d.y) * 9;
+    return Vec3{v, v, v};
+  });
+  for (int x = 0; x < 37; ++x)
+    for (int c = 0; c < 3; ++c) map(x, 7, c) = 0.0f;  // a black row
+  const EnvCdfSampler cdf(map.view());
+  const EnvAliasSampler alias(map.view());
+  for (int n : {1, 5, 16}) {
+    Pcg32 one(3, std::uint64_t(n)), batch(3, std::uint64_t(n));
+    for (int round = 0; round < 500; ++round) {
+      EnvSample b[kEnvBatch], a[kEnvBatch];
+      cdf.DrawBatch(batch, n, b);
+      alias.DrawBatch(batch, n, a);
+      for (int k = 0; k < n; ++k) {
+        const EnvSample s = cdf.Draw(one);
+        ASSERT_EQ(s.x, b[k].x);
+        ASSERT_EQ(s.y, b[k].y);
+        ASSERT_EQ(s.pdf, b[k].pdf);
+        ASSERT_EQ(s.direction.x, b[k].direction.x);
+        ASSERT_EQ(s.direction.z, b[k].direction.z);
+        ASSERT_GT(s.pdf, 0.0f);
+      }
+      for (int k = 0; k < n; ++k) {
+        const EnvSample s = alias.Draw(one);
+        ASSERT_EQ(s.x, a[k].x);
+        ASSERT_EQ(s.y, a[k].y);
+      }
+    }
+  }
+}
+
 TEST(EnvSampling, AllBlackMapFallsBackToUniform) {
   const ImageF black(64, 32, 3, 0.0f);
   const EnvCdfSampler cdf(black.view());
