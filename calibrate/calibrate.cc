@@ -54,6 +54,12 @@ struct BallCapture {
 BallCapture ReadBall(const CaptureFolder& cap, int k) {
   BallCapture b;
   const fs::path single = fs::path(cap.dir) / "ball" / (SensorId(k) + ".exr");
+  const SequencePattern pattern = SequencePattern::Parse((fs::path(cap.dir) / "ball" / (SensorId(k) + ".####.exr")).string());
+  const std::vector<int> frames = pattern.FramesOnDisk();
+  if (fs::exists(single) && !frames.empty()) {
+    Fail("{}: both {} and {} ({} frames): which is the ball? remove one", cap.dir, single.string(), pattern.text(),
+         frames.size());
+  }
   if (fs::exists(single)) {
     b.path = single.string();
     b.first = ReadRaw(b.path);
@@ -61,8 +67,6 @@ BallCapture ReadBall(const CaptureFolder& cap, int k) {
     b.frames = 1;
     return b;
   }
-  const SequencePattern pattern = SequencePattern::Parse((fs::path(cap.dir) / "ball" / (SensorId(k) + ".####.exr")).string());
-  const std::vector<int> frames = pattern.FramesOnDisk();
   if (frames.empty()) Fail("{}: no ball capture (neither {} nor {})", cap.dir, single.string(), pattern.text());
   b.path = pattern.text();
   for (int f : frames) {

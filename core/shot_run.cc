@@ -200,6 +200,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
               "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
     for (const auto& a : ExtraArgs(*col)) s.args.push_back(a);
     s.inputs = {camera};
+    s.input_sequences = {F + "/env_nocolor/env.####.exr", plate};
     s.outputs = {F + "/calib/color.json"};
     plan.steps.push_back(s);
     ShotStep p{"preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps", {}, {}, {}, {}};
@@ -259,6 +260,10 @@ namespace {
 nlohmann::json StepRecord(const ShotStep& s) {
   nlohmann::json in = nlohmann::json::object(), out = nlohmann::json::object();
   for (const auto& f : s.inputs) in[f] = HashFile(f);
+  for (const auto& text : s.input_sequences) {
+    const SequencePattern seq = SequencePattern::Parse(text);
+    for (int frame : seq.FramesOnDisk()) in[seq.PathFor(frame)] = HashFile(seq.PathFor(frame));
+  }
   for (const auto& f : s.outputs) out[f] = fs::exists(f) ? HashFile(f) : "";
   return {{"args", s.args}, {"inputs", in}, {"outputs", out}};
 }

@@ -40,6 +40,10 @@ struct ShotStep {
   // For steps without per-frame skipping: the files whose content decides whether to rerun,
   // and the files the step writes. Empty `outputs`: the stage skips up-to-date frames itself.
   std::vector<std::string> inputs, outputs;
+  // Sequences (patterns) whose frames on disk are inputs too, expanded when the step is checked:
+  // they may be written by an earlier step of the same run (the colour fit reads preprocess's
+  // maps).
+  std::vector<std::string> input_sequences;
   // Files the step reads that the run itself generates (path, content): written, when they
   // differ, just before the step is checked and run, so planning (and --dry-run) writes nothing.
   std::vector<std::pair<std::string, std::string>> generated;

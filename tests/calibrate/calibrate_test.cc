@@ -349,6 +349,25 @@ ProbeErrors ProbeModeErrors(int env_width, int env_supersample) {
   return e;
 }
 
+// A single ball frame beside a still sequence: calibrate cannot know which is this take's ball
+// and says so; the fixture, writing a shot over one of the other layout, removes the stale file
+// (this is how the demo's exposure ratio read 1.2% instead of 0.2%: a ball frame of an older
+// shot was taken for the take's).
+TEST(CalibrateProbe, BothBallLayoutsAreAnErrorAndTheFixtureRemovesTheStaleOne) {
+  test::ScratchDir dir;
+  const fixtures::Fixture f(fixtures::FromJson(fixtures::PresetJson("tiny"), "test"));
+  fixtures::WriteShot(f, dir / "shot", {});
+  const std::string single = dir / "shot/calib/ball/sensor0.exr";
+  std::filesystem::copy_file(dir / "shot/calib/ball/sensor0.0001.exr", single);
+  SaveRigCalibration(dir / "rig.json", fixtures::TrueRigCalibration(f));
+  const CaptureFolder cap{dir / "shot/calib", f.rig().sensor_count()};
+  EXPECT_NE(test::ErrorOf([&] { RunProbe(cap, dir / "rig.json", dir / "probe.json", {}); }).find("which is the ball? remove one"),
+            std::string::npos);
+  fixtures::WriteShot(f, dir / "shot", {});
+  EXPECT_FALSE(std::filesystem::exists(single));
+  EXPECT_NO_THROW(RunProbe(cap, dir / "rig.json", dir / "probe.json", {}));
+}
+
 TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {
   // One frame of the ball, the demo's map (512 x 256, supersampled): measured 0.03 / 0.02 px
   // (the rays 0.26).

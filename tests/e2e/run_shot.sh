@@ -37,6 +37,12 @@ grep -q "calibrate *up to date" "$work/run2.log" || fail "calibrate redone"
 grep -q "color *up to date" "$work/run2.log" || fail "color redone"
 if grep -E "[1-9][0-9]* written" "$work/run2.log"; then fail "a frame stage rewrote frames"; fi
 
+# 2b. A changed plate frame refits the colour (the fit reads the plate and preprocess's maps,
+# which its record now hashes), and what follows from it.
+cp "$work/shot/plate/plate.0002.exr" "$work/shot/plate/plate.0001.exr"
+"$bin/vbl" run "$work/shot.json" >"$work/run2b.log" 2>&1 || { cat "$work/run2b.log"; fail "run after a plate change"; }
+grep -q "color *fit the colour" "$work/run2b.log" || { cat "$work/run2b.log"; fail "a changed plate did not refit the colour"; }
+
 # 3. kill -9 in the middle, then resume.
 rm -rf "$work/shot/env" "$work/shot/env_nocolor" "$work/shot/render" "$work/shot/hdr"
 setsid "$bin/vbl" run "$work/shot.json" >"$work/run3.log" 2>&1 &
