@@ -144,7 +144,8 @@ struct BisCounts {
   CandidateSource source = CandidateSource::kBsdf;
 };
 
-// The candidates' density; without map tables it is the BSDF's whatever the source says.
+// Where candidates come from: their draws, and their density and value (Evaluate); without map
+// tables the density is the BSDF's whatever the source says.
 struct Proposal {
   CandidateSource source = CandidateSource::kBsdf;
   EnvSampling env;
@@ -187,14 +188,6 @@ struct Proposal {
   const void* TexelAddress(ImageView<const float> map, std::size_t texel) const {
     if (env) return &env.Texel(texel);
     return map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
-  }
-  float Pdf(const ShadingPoint& sp, Vec3 d) const {
-    switch (effective()) {
-      case CandidateSource::kBsdf: return BsdfPdf(sp.material, sp.normal, sp.wo, d);
-      case CandidateSource::kEnv: return env.Pdf(d);
-      case CandidateSource::kMix: return 0.5f * (BsdfPdf(sp.material, sp.normal, sp.wo, d) + env.Pdf(d));
-    }
-    return 0.0f;
   }
 };
 
@@ -249,9 +242,12 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
   for (int j0 = 0; j0 < c->count; j0 += kBatch) {
     const int n = std::min(kBatch, c->count - j0);
     for (int k = 0; k < n; ++k) {
-      c->dir[j0 + k] = proposal.Sample(sp, rng);
-      texels[k] = EnvTexelIndex(c->dir[j0 + k], map.width(), map.height());
-      VBL_PREFETCH(proposal.TexelAddress(map, texels[k]));
+      const Vec3 d = proposal.Sample(sp, rng);
+      c->dir[j0 + k] = d;
+      // Below the horizon a BSDF candidate's value is 0 and its density needs no texel.
+      const bool read = proposal.effective() != CandidateSource::kBsdf || Dot(sp.normal, d) > 0;
+      texels[k] = read ? EnvTexelIndex(d, map.width(), map.height()) : 0;
+      if (read) VBL_PREFETCH(proposal.TexelAddress(map, texels[k]));
     }
     for (int k = 0; k < n; ++k) {
       const int j = j0 + k;
