@@ -130,6 +130,11 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads)->capture_default_str();
   app.add_option("--repeats", repeats, "best of N for timings")->capture_default_str();
   app.add_option("--preset", preset, "fixture preset (tiny: a smoke test)")->capture_default_str();
+  bool only_ml = false;
+  int lanes = 0;
+  app.add_option("--lanes", lanes, "the ML kernel's vector width: 0 the widest this CPU runs, 1 scalar, 4, 8, 16")
+      ->capture_default_str();
+  app.add_flag("--only-ml", only_ml, "time the ML merge alone (for profiling: no LPA, peers, recorder or flats)");
   CLI11_PARSE(app, argc, argv);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   cv::setNumThreads(threads);
@@ -153,19 +158,45 @@ int main(int argc, char** argv) {
   // frame, as a stream of frames would; var_over_crb from flat fields (capture/merge_efficiency.h).
   const EfficiencyCase flats(preset);
   ImageF hdr;
-  for (capture::MergeMethod m : {capture::MergeMethod::kMl, capture::MergeMethod::kLpa0, capture::MergeMethod::kLpa1}) {
-    const capture::HdrMerger merger(rig, capture::MergeSettings{m});
+  // ml at the widest vector width this CPU runs ("vbl-ml"), then at the narrower ones (the
+  // same numbers to float rounding; what a CPU without AVX-512 or AVX2 gets), then the LPA.
+  struct Config {
+    std::string name;
+    capture::MergeSettings settings;
+  };
+  std::vector<Config> configs = {{"vbl-ml", {}}};
+  const std::vector<int> lanes_here = capture::MlMergeLanes();
+  for (auto l = lanes_here.rbegin() + 1; l != lanes_here.rend() && *l > 1; ++l) {
+    capture::MergeSettings narrow;
+    narrow.lanes = *l;
+    configs.push_back({fmt::format("vbl-ml-lanes{}", *l), narrow});
+  }
+  configs.push_back({"vbl-lpa0", capture::MergeSettings{capture::MergeMethod::kLpa0}});
+  configs.push_back({"vbl-lpa1", capture::MergeSettings{capture::MergeMethod::kLpa1}});
+  for (const Config& config : only_ml ? std::vector<Config>{} : configs) {
+    const capture::HdrMerger merger(rig, config.settings);
+    const bool ml = config.settings.method == capture::MergeMethod::kMl;
     capture::MergeStats stats;
     merger.Merge(ptrs, &hdr, &stats);  // warm: the output's pages
-    const double s = bench::BestSeconds(m == capture::MergeMethod::kMl ? repeats : 1,
-                                        [&] { merger.Merge(ptrs, &hdr, nullptr); });
+    // ml takes ~40 ms a frame: best of many, against the machine's noise.
+    const double s = bench::BestSeconds(ml ? 5 * repeats : 1, [&] { merger.Merge(ptrs, &hdr, nullptr); });
     const Error e = Compare(hdr, truth, false);
-    const double var_over_crb = flats.WorstRatio(capture::MergeSettings{m});
-    report.Add("vbl-" + capture::MergeMethodName(m), false, params, s,
+    nlohmann::json row_params = params;
+    if (ml) row_params["lanes"] = merger.lanes();
+    report.Add(config.name, false, row_params, s,
                {{"fps", 1 / s}, {"ms_per_frame", 1e3 * s}, {"rel_rmse", e.rel_rmse}, {"rel_bias", e.bias},
-                {"var_over_crb", var_over_crb}, {"pixels", e.pixels},
+                {"var_over_crb", flats.WorstRatio(config.settings)}, {"pixels", e.pixels},
                 {"skipped_sensor_tiles", double(stats.skipped_sensor_tiles()) / double(std::max<std::int64_t>(1, stats.sensor_tiles))},
                 {"target_fps", 30}});
+  }
+
+  if (only_ml) {  // not written to out/bench (a partial table would replace the full one)
+    fmt::print("vbl-ml alone, {} lanes: {:.1f} ms per frame (best of {})\n", lanes, 1e3 * bench::BestSeconds(repeats, [&] {
+      capture::MergeSettings ml;
+      ml.lanes = lanes;
+      capture::HdrMerger(rig, ml).Merge(ptrs, &hdr, nullptr);
+    }), repeats);
+    return 0;
   }
 
   // OpenCV: each sensor demosaiced, warped to the reference, quantised to 8 bits.

@@ -10,6 +10,8 @@
 #include "core/bayer.h"
 #include "core/error.h"
 
+#include <fmt/ranges.h>
+
 namespace vbl::capture {
 namespace {
 
@@ -18,6 +20,16 @@ struct SensorInTile {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // the sensor pixels the tile reads
   std::uint32_t lo = 0, hi = 0;         // their smallest and largest raw value
 };
+
+// The smallest and largest of row[0 .. n) folded into *lo, *hi; compiled for AVX2 and AVX-512
+// too (chosen at load time: the baseline x86-64 has no unsigned vector min).
+[[gnu::target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")]] void RowMinMax(const std::uint32_t* row, int n,
+                                                                                   std::uint32_t* lo,
+                                                                                   std::uint32_t* hi) {
+  std::uint32_t l = *lo, h = *hi;
+  for (int x = 0; x < n; ++x) l = std::min(l, row[x]), h = std::max(h, row[x]);
+  *lo = l, *hi = h;
+}
 
 // What a sensor sees of a tile: the sensor pixels the tile can read (its corners through the
 // inverse homography, widened by the largest window, 3 px), scanned for the smallest and
@@ -34,12 +46,8 @@ SensorInTile Classify(const HdrMerger::Sensor& s, int x0, int y0, int x1, int y1
   if (sx0 >= sx1 || sy0 >= sy1) return r;
   r.covers = true;
   r.x0 = sx0, r.y0 = sy0, r.x1 = sx1, r.y1 = sy1;
-  std::uint32_t lo = ~0u, hi = 0;
-  for (int y = sy0; y < sy1; ++y) {
-    const std::uint32_t* row = s.raw + std::size_t(y) * s.width;
-    for (int x = sx0; x < sx1; ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
-  }
-  r.lo = lo, r.hi = hi;
+  r.lo = ~0u, r.hi = 0;
+  for (int y = sy0; y < sy1; ++y) RowMinMax(s.raw + std::size_t(y) * s.width + sx0, sx1 - sx0, &r.lo, &r.hi);
   return r;
 }
 
@@ -87,10 +95,15 @@ HdrMerger::HdrMerger(const RigCalibration& rig, MergeSettings settings) : rig_(r
     Fail("merge: the rig has {} sensors; the merge takes at most {}", rig.sensors.size(), kMaxSensors);
   }
   if (settings.tile < 8) Fail("merge: tile {} px is below 8", settings.tile);
+  const std::vector<int> lanes = MlMergeLanes();
+  lanes_ = settings.lanes == 0 ? lanes.back() : settings.lanes;
+  if (std::find(lanes.begin(), lanes.end(), lanes_) == lanes.end()) {
+    Fail("merge: {} lanes is not one of this CPU's {}", settings.lanes, fmt::join(lanes, ", "));
+  }
   CfaLayout::Parse(rig.cfa);
   for (const SensorCalibration& s : rig.sensors) {
-    tables_.emplace_back(s, rig.bits);
-    max_estimate_ = std::max(max_estimate_, tables_.back().max_estimate());
+    models_.emplace_back(s, rig.bits);
+    max_estimate_ = std::max(max_estimate_, models_.back().max_estimate());
     if (std::fabs(Determinant(s.homography_to_reference)) < 1e-12) {
       Fail("rig: sensor {}: homography_to_reference is singular", s.id);
     }
@@ -116,7 +129,7 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
   const int tiles_x = (w + t - 1) / t, tiles_y = (h + t - 1) / t;
   std::vector<Sensor> base(static_cast<std::size_t>(n));
   for (int k = 0; k < n; ++k) {
-    base[std::size_t(k)] = Sensor{raws[std::size_t(k)]->data(), w, h, &tables_[std::size_t(k)],
+    base[std::size_t(k)] = Sensor{raws[std::size_t(k)]->data(), w, h, &models_[std::size_t(k)],
                                   Inverse(rig_.sensors[std::size_t(k)].homography_to_reference), {{1, 0}, {0, 1}}};
   }
   // Sensors by exposure, longest first: a below-floor sensor is skipped only where a longer one
@@ -152,14 +165,14 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       const SensorInTile u = Classify(s, x0, y0, x1, y1);
       if (!u.covers) continue;
       ++c.covered;
-      const bool clipped = u.lo >= s.table->clip_dn();
+      const bool clipped = u.lo >= s.model->clip_dn();
       const bool below_floor = measures_all != nullptr &&
                                measures_all_max_e * cal.exposure_ratio / measures_all_ratio < cal.read_noise_e;
       if (settings_.skip_sensors && (clipped || below_floor)) {
         ++(clipped ? c.skip_clipped : c.skip_floor);
         continue;
       }
-      if (measures_all == nullptr && u.hi < s.table->clip_dn()) {
+      if (measures_all == nullptr && u.hi < s.model->clip_dn()) {
         measures_all = &s;
         measures_all_max_e = std::max(0.0, (u.hi - cal.black_level_dn) / cal.gain_dn_per_e);
         measures_all_ratio = cal.exposure_ratio;
@@ -171,8 +184,8 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       }
       windows[std::size_t(count - 1)] = {u.x0 & ~1, u.y0 & ~1, u.x1, u.y1};  // from an even corner
     }
-    // Each used sensor's window looked up once, into this thread's reused buffers: per sensor,
-    // four planes of values then four of variances.
+    // Each used sensor's window converted to estimates once, into this thread's reused
+    // buffers: per sensor, four planes of values then four of variances.
     thread_local std::vector<std::vector<float>> buffers;
     if (buffers.size() < std::size_t(count)) buffers.resize(std::size_t(count));
     for (int q = 0; q < count; ++q) {
@@ -182,30 +195,27 @@ void HdrMerger::Merge(const std::vector<const ImageU32*>& raws, ImageF* out, Mer
       std::vector<float>& b = buffers[std::size_t(q)];
       b.resize(8 * plane);
       Sensor& a = list[q];
-      a.window_x = wx0, a.window_y = wy0, a.plane_stride = pw;
+      a.window_x = wx0, a.window_y = wy0, a.plane_stride = pw, a.plane_size = std::ptrdiff_t(plane);
       for (int p = 0; p < 4; ++p) {
         a.value[p] = b.data() + std::size_t(p) * plane;
         a.variance[p] = b.data() + std::size_t(4 + p) * plane;
       }
-      const SampleTable& table = *a.table;
       for (int y = wy0; y < wy1; ++y) {
         const std::uint32_t* raw = a.raw + std::size_t(y) * w;
         const std::ptrdiff_t row = std::ptrdiff_t((y - wy0) >> 1) * pw;
         float* v[2] = {b.data() + std::size_t(Sensor::Plane(0, y)) * plane + row,
                        b.data() + std::size_t(Sensor::Plane(1, y)) * plane + row};
-        float* s2[2] = {v[0] + 4 * plane, v[1] + 4 * plane};
-        int x = wx0, col = 0;  // wx0 is even: pairs of (even, odd) columns
-        for (; x + 1 < wx1; x += 2, ++col) {
-          const Sample &e = table[raw[x]], &o = table[raw[x + 1]];
-          v[0][col] = e.value, s2[0][col] = e.variance;
-          v[1][col] = o.value, s2[1][col] = o.variance;
+        const int pairs = (wx1 - wx0) / 2;  // wx0 is even: (even, odd) column pairs, then an odd tail
+        a.model->ConvertPairs(raw + wx0, pairs, v[0], v[0] + 4 * plane, v[1], v[1] + 4 * plane);
+        if (wx0 + 2 * pairs < wx1) {
+          const Sample e = (*a.model)(raw[wx0 + 2 * pairs]);
+          v[0][pairs] = e.value, v[0][4 * plane + std::size_t(pairs)] = e.variance;
         }
-        if (x < wx1) v[0][col] = table[raw[x]].value, s2[0][col] = table[raw[x]].variance;
       }
     }
     const MergeTile tile{x0, y0, x1, y1, list, count};
     c.clipped = settings_.method == MergeMethod::kMl
-                    ? MergeTileMl(cfa, tile, max_estimate, view, settings_.vectorised)
+                    ? MergeTileMl(cfa, tile, max_estimate, view, lanes_)
                     : MergeTileLpa(cfa, tile, settings_.method == MergeMethod::kLpa1 ? 1 : 0, max_estimate, view);
   });
   if (stats) {

@@ -1,6 +1,6 @@
 // Multi-sensor HDR merge (ALGORITHMS.md §8, Kronander et al. 2013). Every raw sample is an
 // estimate of the scene in reference-sensor electrons with a variance from the noise model
-// (capture/sample_table.h); clipped samples have none. Two reconstructions of the reference
+// (capture/sample_model.h); clipped samples have none. Two reconstructions of the reference
 // sensor's pixel grid, both in camera-native linear RGB (the colour filters' own primaries):
 //
 //  - kMl, the maximum-likelihood merge (the fast default): each sensor's colour planes are
@@ -29,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "capture/sample_table.h"
+#include "capture/sample_model.h"
 #include "core/calibration_files.h"
 #include "core/image.h"
 
@@ -43,8 +43,14 @@ struct MergeSettings {
   MergeMethod method = MergeMethod::kMl;
   int tile = 64;              // tile side, px
   bool skip_sensors = true;   // false: every sensor everywhere (for comparisons)
-  bool vectorised = true;     // false: ml's scalar kernel alone (the same numbers; for tests)
+  // ml's kernel: its vector width, 0 the widest this CPU runs (MlMergeLanes: 16 with AVX-512,
+  // 8 with AVX2 + FMA, 4 on any x86-64), 1 the scalar kernel alone; the same numbers to float
+  // rounding (for tests and comparisons).
+  int lanes = 0;
 };
+
+// The vector widths of ml's kernel this CPU runs, 1 (scalar) and 4 first.
+std::vector<int> MlMergeLanes();
 
 struct MergeStats {
   std::int64_t clipped_everywhere = 0;  // pixel-channels no sensor measured
@@ -64,6 +70,7 @@ class HdrMerger {
   void Merge(const std::vector<const ImageU32*>& raws, ImageF* out, MergeStats* stats) const;
 
   const MergeSettings& settings() const { return settings_; }
+  int lanes() const { return lanes_; }  // ml's kernel width on this CPU
   // What a pixel-channel no sensor measured is written as: the largest estimate any sensor holds.
   float clipped_value() const { return float(max_estimate_); }
 
@@ -72,8 +79,9 @@ class HdrMerger {
  private:
   RigCalibration rig_;
   MergeSettings settings_;
-  std::vector<SampleTable> tables_;
+  std::vector<SampleModel> models_;
   double max_estimate_ = 0;
+  int lanes_ = 1;  // settings_.lanes resolved
 };
 
 // One frame, for callers that merge once.

@@ -39,6 +39,7 @@ RunSummary RunMerge(const MergeOptions& o) {
   const SequencePattern output = SequencePattern::Parse(o.output);
   const std::vector<int> frames = o.frames.Resolve(inputs[0]);
   const HdrMerger merger(rig, MergeSettings{ParseMergeMethod(o.method)});
+  if (o.method == "ml") spdlog::info("merge (ml): {} pixels per vector step on this CPU", merger.lanes());
   // revision: the merge's output changed (2: one interpolation per colour plane, the margin
   // under saturation), so frames merged before are merged again.
   const nlohmann::json params = {{"method", o.method == "ml" ? std::string("ml-order0") : o.method},

@@ -21,11 +21,11 @@ struct CfaLayout {
 struct HdrMerger::Sensor {
   const std::uint32_t* raw = nullptr;
   int width = 0, height = 0;
-  const SampleTable* table = nullptr;
+  const SampleModel* model = nullptr;
   Mat3 to_sensor;         // reference pixel -> this sensor's pixel (pixel centres at +0.5)
   double jacobian[2][2];  // d(reference) / d(sensor) at the tile's centre (the LPA's offsets)
-  // The part of the sensor a tile reads, already looked up in the table (one lookup per
-  // sample instead of one per tap, and a window that stays in cache), from an even corner
+  // The part of the sensor a tile reads, already converted to estimates (once per sample
+  // instead of once per tap, and a window that stays in cache), from an even corner
   // (window_x, window_y), split by the 2x2 CFA cell into four planes of one colour site each,
   // values and variances apart: the sites of one colour a row of output pixels reads are then
   // consecutive in memory, so four lanes load them as one vector. Sensor pixel (x, y) is plane
@@ -33,6 +33,8 @@ struct HdrMerger::Sensor {
   const float* value[4] = {};
   const float* variance[4] = {};
   int window_x = 0, window_y = 0, plane_stride = 0;
+  std::ptrdiff_t plane_size = 0;  // the planes lie in one buffer: value[p] = value[0] + p * plane_size,
+                                  // variance[p] = value[0] + (4 + p) * plane_size
   static int Plane(int x, int y) { return (y & 1) * 2 + (x & 1); }
   std::ptrdiff_t Offset(int x, int y) const {
     return std::ptrdiff_t((y - window_y) >> 1) * plane_stride + ((x - window_x) >> 1);
@@ -86,9 +88,9 @@ struct MergeTile {
 };
 
 // Both write every pixel of the tile and return the pixel-channels no sensor measured (those
-// get `max_estimate`).
+// get `max_estimate`). `lanes`: ml's kernel, one of MlMergeLanes() (1 the scalar kernel).
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
-                         bool vectorised);
+                         int lanes);
 std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order, float max_estimate,
                           ImageView<float> out);
 

@@ -1,9 +1,13 @@
 // The maximum-likelihood merge's tile kernel: per output pixel and sensor, each colour plane
 // interpolated bilinearly over its own lattice at the pixel's position in that sensor, then
 // inverse-variance weighted across sensors (capture/hdr_merge.h).
+#include <immintrin.h>
+
 #include <cmath>
+#include <vector>
 
 #include "capture/merge_kernels.h"
+#include "core/error.h"
 
 namespace vbl::capture {
 namespace {
@@ -67,82 +71,6 @@ inline bool GreenPlane(const HdrMerger::Sensor& s, float X, float Y, int parity,
                {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb}, e);
 }
 
-// Four output pixels of one column parity at once (x, x + 2, x + 4, x + 6; GCC vector
-// extensions: SSE2 on the baseline target, no intrinsics). Their positions in a sensor step by
-// ~2 px, so each one's taps are the next sites of the same colour plane: consecutive in the
-// window's planes (HdrMerger::Sensor), four lanes loaded as one vector. Exact: the weights are
-// each lane's own; where the four do not fall on consecutive sites (a registration's rotation
-// or scale carries the step across a site, ~1% of groups), at the sensor's border, and for a
-// row's tail, the scalar functions above do the work, identically.
-typedef float F4 __attribute__((vector_size(16)));
-typedef int I4 __attribute__((vector_size(16)));
-
-inline I4 Floor4(F4 v) {
-  const I4 i = __builtin_convertvector(v, I4);
-  return i + (v < __builtin_convertvector(i, F4));  // a true compare is -1
-}
-
-inline F4 Load4(const float* p) {
-  F4 v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-
-inline bool Consecutive(I4 i) { return i[1] == i[0] + 1 && i[2] == i[0] + 2 && i[3] == i[0] + 3; }
-inline bool Same(I4 i) { return i[1] == i[0] && i[2] == i[0] && i[3] == i[0]; }
-
-// Blend of four taps per lane, tap q's four lanes at value[q] / variance[q] (consecutive);
-// adds value / var and 1 / var of the lanes whose taps with weight > 0 are all unclipped.
-inline void Blend4(const float* const (&value)[4], const float* const (&variance)[4], const F4 (&w)[4], F4* num,
-                   F4* den) {
-  F4 v = {0, 0, 0, 0}, var = {0, 0, 0, 0};
-  I4 bad = {0, 0, 0, 0};
-  for (int q = 0; q < 4; ++q) {
-    const F4 a = Load4(value[q]), s = Load4(variance[q]);
-    bad |= (s < 0) & (w[q] > 0);
-    v += w[q] * a;
-    var += w[q] * w[q] * s;
-  }
-  const I4 ok = ~bad & (var > 0);
-  const F4 inv = 1 / var;
-  *num += (F4)((I4)(v * inv) & ok);
-  *den += (F4)((I4)inv & ok);
-}
-
-// False (nothing added) where the lanes' sites are not consecutive.
-inline bool SquarePlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int ox, int oy, F4* num, F4* den) {
-  const F4 u = (X - float(ox)) * 0.5f, v = (Y - float(oy)) * 0.5f;
-  const I4 iu = Floor4(u), iv = Floor4(v);
-  if (!Consecutive(iu) || !Same(iv)) return false;
-  const F4 tx = u - __builtin_convertvector(iu, F4), ty = v - __builtin_convertvector(iv, F4);
-  const int x = 2 * iu[0] + ox, y = 2 * iv[0] + oy;
-  const int p = HdrMerger::Sensor::Plane(x, y);
-  const std::ptrdiff_t o = s.Offset(x, y), d = s.plane_stride;
-  const float* const value[4] = {s.value[p] + o, s.value[p] + o + 1, s.value[p] + o + d, s.value[p] + o + d + 1};
-  const float* const variance[4] = {s.variance[p] + o, s.variance[p] + o + 1, s.variance[p] + o + d,
-                                    s.variance[p] + o + d + 1};
-  const F4 w[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
-  Blend4(value, variance, w, num, den);
-  return true;
-}
-
-inline bool GreenPlane4(const HdrMerger::Sensor& s, F4 X, F4 Y, int parity, F4* num, F4* den) {
-  const F4 a = (X + Y - float(parity)) * 0.5f, b = (X - Y + float(parity)) * 0.5f;
-  const I4 ia = Floor4(a), ib = Floor4(b);
-  if (!Consecutive(ia) || !Consecutive(ib)) return false;
-  const F4 ta = a - __builtin_convertvector(ia, F4), tb = b - __builtin_convertvector(ib, F4);
-  // Lane l's sites: (i + 2l, j), (i + 1 + 2l, j + 1), (i + 1 + 2l, j - 1), (i + 2 + 2l, j).
-  const int i = ia[0] + ib[0], j = ia[0] - ib[0] + parity;
-  const int p0 = HdrMerger::Sensor::Plane(i, j), p1 = HdrMerger::Sensor::Plane(i + 1, j + 1);
-  const std::ptrdiff_t o0 = s.Offset(i, j), up = s.Offset(i + 1, j + 1), down = s.Offset(i + 1, j - 1);
-  const float* const value[4] = {s.value[p0] + o0, s.value[p1] + up, s.value[p1] + down, s.value[p0] + o0 + 1};
-  const float* const variance[4] = {s.variance[p0] + o0, s.variance[p1] + up, s.variance[p1] + down,
-                                    s.variance[p0] + o0 + 1};
-  const F4 w[4] = {(1 - ta) * (1 - tb), ta * (1 - tb), (1 - ta) * tb, ta * tb};
-  Blend4(value, variance, w, num, den);
-  return true;
-}
-
 // One sensor's three planes at one pixel, scalar (the border, the tail of a row).
 inline void AddSensor(const CfaLayout& cfa, const HdrMerger::Sensor& s, float X, float Y, float* num, float* den) {
   if (X < -1 || Y < -1 || X > s.width || Y > s.height) return;  // off this sensor
@@ -152,88 +80,106 @@ inline void AddSensor(const CfaLayout& cfa, const HdrMerger::Sensor& s, float X,
   if (SquarePlane(s, X, Y, cfa.blue_x, cfa.blue_y, &e)) num[2] += e.value / e.variance, den[2] += 1 / e.variance;
 }
 
-}  // namespace
-
-std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
-                         bool vectorised) {
-  std::int64_t clipped = 0;
-  RowMap maps[kMaxSensors];
-  for (int y = tile.y0; y < tile.y1; ++y) {
-    float* row = out.Row(y);
-    for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
-    auto finish = [&](int x, const float* num, const float* den) {
-      float* o = row + 3 * x;
-      for (int c = 0; c < 3; ++c) {
-        if (den[c] > 0) {
-          o[c] = num[c] / den[c];
-        } else {
-          o[c] = max_estimate;
-          ++clipped;
-        }
-      }
-    };
-    int x = tile.x0;
-    for (; vectorised && x + 7 < tile.x1; x += 8) {
-      for (int parity = 0; parity < 2; ++parity) {  // x, x + 2, ... then x + 1, x + 3, ...
-        const int x0 = x + parity;
-        F4 num[3] = {}, den[3] = {};
-        for (int k = 0; k < tile.count; ++k) {
-          const HdrMerger::Sensor& s = tile.sensors[k];
-          F4 X, Y;  // index coordinates
-          if (maps[k].affine()) {
-            double sx, sy;
-            maps[k].At(x0, &sx, &sy);
-            const F4 step = {0, 2, 4, 6};
-            X = float(sx) + float(maps[k].dx()) * step;
-            Y = float(sy) + float(maps[k].dy()) * step;
-          } else {
-            for (int l = 0; l < 4; ++l) {
-              double sx, sy;
-              maps[k].At(x0 + 2 * l, &sx, &sy);
-              X[l] = float(sx), Y[l] = float(sy);
-            }
-          }
-          // Every tap inside the sensor: X, Y within [2, size - 3].
-          const I4 inside = (X >= 2.0f) & (X <= float(s.width - 3)) & (Y >= 2.0f) & (Y <= float(s.height - 3));
-          bool done[3] = {false, false, false};
-          if (inside[0] & inside[1] & inside[2] & inside[3]) {
-            done[0] = SquarePlane4(s, X, Y, cfa.red_x, cfa.red_y, &num[0], &den[0]);
-            done[1] = GreenPlane4(s, X, Y, cfa.green_parity, &num[1], &den[1]);
-            done[2] = SquarePlane4(s, X, Y, cfa.blue_x, cfa.blue_y, &num[2], &den[2]);
-          }
-          if (done[0] && done[1] && done[2]) continue;
-          for (int l = 0; l < 4; ++l) {
-            float n[3] = {0, 0, 0}, d[3] = {0, 0, 0};
-            AddSensor(cfa, s, X[l], Y[l], n, d);
-            for (int c = 0; c < 3; ++c) {
-              if (!done[c]) num[c][l] += n[c], den[c][l] += d[c];
-            }
-          }
-        }
-        F4 value[3];
-        for (int c = 0; c < 3; ++c) {
-          const I4 measured = den[c] > 0;
-          const F4 q = num[c] / den[c];
-          value[c] = (F4)(((I4)q & measured) | ((I4)(F4{1, 1, 1, 1} * max_estimate) & ~measured));
-          clipped += 4 + measured[0] + measured[1] + measured[2] + measured[3];  // a measured lane is -1
-        }
-        for (int l = 0; l < 4; ++l) {
-          float* o = row + 3 * (x0 + 2 * l);
-          o[0] = value[0][l], o[1] = value[1][l], o[2] = value[2][l];
-        }
-      }
-    }
-    for (; x < tile.x1; ++x) {
-      float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
-      for (int k = 0; k < tile.count; ++k) {
-        double sx, sy;
-        maps[k].At(x, &sx, &sy);
-        AddSensor(cfa, tile.sensors[k], float(sx), float(sy), num, den);
-      }
-      finish(x, num, den);
+// The scalar kernel at output pixel x of a row (maps: the sensors' RowMaps for that row);
+// returns the pixel-channels no sensor measured.
+inline int ScalarPixel(const CfaLayout& cfa, const MergeTile& tile, const RowMap* maps, int x, float max_estimate,
+                       float* row) {
+  float num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
+  for (int k = 0; k < tile.count; ++k) {
+    double sx, sy;
+    maps[k].At(x, &sx, &sy);
+    AddSensor(cfa, tile.sensors[k], float(sx), float(sy), num, den);
+  }
+  int clipped = 0;
+  float* o = row + 3 * x;
+  for (int c = 0; c < 3; ++c) {
+    if (den[c] > 0) {
+      o[c] = num[c] / den[c];
+    } else {
+      o[c] = max_estimate;
+      ++clipped;
     }
   }
   return clipped;
+}
+
+std::int64_t ScalarTile(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
+  std::int64_t clipped = 0;
+  RowMap maps[kMaxSensors];
+  for (int y = tile.y0; y < tile.y1; ++y) {
+    for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
+    for (int x = tile.x0; x < tile.x1; ++x) clipped += ScalarPixel(cfa, tile, maps, x, max_estimate, out.Row(y));
+  }
+  return clipped;
+}
+
+// The vector kernel (merge_ml_lanes.inc) at three widths. GCC vectors wider than the target's
+// registers are split by the compiler, so each width's code is compiled for the instructions
+// that make it one register; the intrinsics are only the loads a generic vector cannot say.
+namespace sse2 {
+constexpr int kLanes = 4;
+typedef float F __attribute__((vector_size(4 * kLanes)));
+typedef int I __attribute__((vector_size(4 * kLanes)));
+inline F Load(const float* p) { return (F)_mm_loadu_ps(p); }
+inline F Gather(const float* base, I index) {
+  return F{base[index[0]], base[index[1]], base[index[2]], base[index[3]]};
+}
+inline bool AllTrue(I mask) { return _mm_movemask_ps((__m128)mask) == 0xf; }
+#include "capture/merge_ml_lanes.inc"
+}  // namespace sse2
+
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+namespace avx2 {
+constexpr int kLanes = 8;
+typedef float F __attribute__((vector_size(4 * kLanes)));
+typedef int I __attribute__((vector_size(4 * kLanes)));
+inline F Load(const float* p) { return (F)_mm256_loadu_ps(p); }
+inline F Gather(const float* base, I index) {  // the masked form: no "uninitialised" warning
+  return (F)_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, (__m256i)index, _mm256_castsi256_ps(_mm256_set1_epi32(-1)), 4);
+}
+inline bool AllTrue(I mask) { return _mm256_movemask_ps((__m256)mask) == 0xff; }
+#include "capture/merge_ml_lanes.inc"
+}  // namespace avx2
+#pragma GCC pop_options
+
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx512vl,avx512dq,avx512bw,avx2,fma")
+namespace avx512 {
+constexpr int kLanes = 16;
+typedef float F __attribute__((vector_size(4 * kLanes)));
+typedef int I __attribute__((vector_size(4 * kLanes)));
+inline F Load(const float* p) { return (F)_mm512_loadu_ps(p); }
+inline F Gather(const float* base, I index) {
+  return (F)_mm512_mask_i32gather_ps(_mm512_setzero_ps(), 0xffff, (__m512i)index, base, 4);
+}
+inline bool AllTrue(I mask) { return _mm512_cmplt_epi32_mask((__m512i)mask, _mm512_setzero_si512()) == 0xffff; }
+#include "capture/merge_ml_lanes.inc"
+}  // namespace avx512
+#pragma GCC pop_options
+
+}  // namespace
+
+std::vector<int> MlMergeLanes() {
+  std::vector<int> lanes = {1, 4};
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) lanes.push_back(8);
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq") &&
+      __builtin_cpu_supports("avx512bw")) {
+    lanes.push_back(16);
+  }
+  return lanes;
+}
+
+std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
+                         int lanes) {
+  switch (lanes) {
+    case 1: return ScalarTile(cfa, tile, max_estimate, out);
+    case 4: return sse2::TileKernel(cfa, tile, max_estimate, out);
+    case 8: return avx2::TileKernel(cfa, tile, max_estimate, out);
+    case 16: return avx512::TileKernel(cfa, tile, max_estimate, out);
+  }
+  Fail("merge: {} lanes is not one of 1, 4, 8, 16", lanes);
 }
 
 }  // namespace vbl::capture

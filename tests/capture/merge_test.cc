@@ -120,23 +120,69 @@ TEST_P(EveryMethod, SkippingSensorsChangesLittle) {
   }
 }
 
-// The ml merge's vector path (four pixels per step, consecutive sites) and its scalar path give
-// the same frame on a rig with shifts and rotations (the vector path's fallbacks included), to
-// float rounding: the vector path steps positions in float (~1e-5 px apart from the scalar's,
-// which an edge's slope turns into < 1e-4 of the value) and multiplies by reciprocals. A wrong
-// weight or tap is orders of magnitude more (a swapped pair: 3.6).
+// The ml merge's vector kernel at every width this CPU runs (4, 8, 16 pixels per step;
+// consecutive sites loaded, others gathered, border lanes scalar) and its scalar kernel give
+// the same frame on a rig with shifts and rotations, and with a keystone (positions per lane,
+// not stepped), to float rounding: the vector path steps positions in float (~1e-5 px apart
+// from the scalar's, which an edge's slope turns into < 1e-4 of the value) and the wider
+// widths fuse multiply-adds. A wrong weight or tap is orders of magnitude more (a swapped
+// pair: 3.6).
 TEST(HdrMerge, VectorAndScalarPathsAgree) {
   const ProbeCase& p = Probe();
-  const RigCalibration rig = TrueRig(p.fixture);
-  MergeSettings scalar;
-  scalar.vectorised = false;
-  const ImageF a = MergeHdr(rig, p.Pointers(), nullptr, MergeSettings{});
-  const ImageF b = MergeHdr(rig, p.Pointers(), nullptr, scalar);
-  double worst = 0;
-  for (std::size_t i = 0; i < a.pixels().size(); ++i) {
-    worst = std::max(worst, std::fabs(double(a.pixels()[i]) - b.pixels()[i]) / std::max(1.0, std::fabs(double(b.pixels()[i]))));
+  RigCalibration keystone = TrueRig(p.fixture);
+  keystone.sensors[1].homography_to_reference.m[2][0] = 2e-5;
+  keystone.sensors[2].homography_to_reference.m[2][1] = -3e-5;
+  for (const auto& [name, rig] : {std::pair{"similarity", TrueRig(p.fixture)}, std::pair{"keystone", keystone}}) {
+    MergeSettings scalar;
+    scalar.lanes = 1;
+    const ImageF b = MergeHdr(rig, p.Pointers(), nullptr, scalar);
+    ASSERT_GE(MlMergeLanes().size(), 2u);
+    for (int lanes : MlMergeLanes()) {
+      if (lanes == 1) continue;
+      MergeSettings vector;
+      vector.lanes = lanes;
+      const ImageF a = MergeHdr(rig, p.Pointers(), nullptr, vector);
+      double worst = 0;
+      for (std::size_t i = 0; i < a.pixels().size(); ++i) {
+        worst = std::max(worst, std::fabs(double(a.pixels()[i]) - b.pixels()[i]) /
+                                    std::max(1.0, std::fabs(double(b.pixels()[i]))));
+      }
+      EXPECT_LT(worst, 1e-3) << lanes << " lanes, " << name;
+    }
   }
-  EXPECT_LT(worst, 1e-3);
+}
+
+// A raw value's estimate, scalar and in the vector loop (both column parities), against the
+// noise model in double (capture/sample_model.h) for every value of a 12-bit sensor; values
+// from 6 sigma under saturation, past the ADC's range and the largest uint32 are clipped.
+TEST(HdrMerge, SampleModelFollowsTheNoiseModel) {
+  SensorCalibration s;
+  s.id = "sensor0";
+  s.gain_dn_per_e = 0.19, s.black_level_dn = 64, s.read_noise_e = 8, s.saturation_dn = 3900;
+  s.exposure_ratio = 1.0 / 64;
+  const SampleModel model(s, 12);
+  std::vector<std::uint32_t> raw;
+  for (std::uint32_t v = 0; v < 4096 + 8; ++v) raw.push_back(v);
+  raw.push_back(0xffffffffu), raw.push_back(1u << 31);
+  const int pairs = int(raw.size()) / 2;
+  std::vector<float> ev(pairs), es(pairs), ov(pairs), os(pairs);
+  model.ConvertPairs(raw.data(), pairs, ev.data(), es.data(), ov.data(), os.data());
+  const double clip = s.saturation_dn - 0.5 - 6 * s.read_noise_e * s.gain_dn_per_e;
+  EXPECT_EQ(model.clip_dn(), std::uint32_t(std::ceil(clip)));
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    const Sample a = model(raw[i]);
+    const float vv = (i & 1 ? ov : ev)[i / 2], vs = (i & 1 ? os : es)[i / 2];
+    EXPECT_EQ(a.value, vv) << raw[i];
+    EXPECT_EQ(a.variance, vs) << raw[i];
+    if (raw[i] >= model.clip_dn()) {
+      EXPECT_TRUE(a.clipped()) << raw[i];
+      continue;
+    }
+    const double e = (raw[i] - s.black_level_dn) / s.gain_dn_per_e, r = s.exposure_ratio;
+    const double var = std::max((std::max(e, 0.0) + 64.0) / (r * r), 1.0 / 12 / (0.19 * 0.19 * r * r));
+    EXPECT_NEAR(a.value, e / r, 1e-5 * std::max(1.0, std::fabs(e / r))) << raw[i];
+    EXPECT_NEAR(a.variance, var, 1e-5 * var) << raw[i];
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, EveryMethod,
@@ -268,7 +314,7 @@ TEST(HdrMerge, MismatchedSizesAreNamed) {
 }
 
 // Bad settings are named: an unknown method, a tile too small, a rig of too many sensors, a
-// frame too small for a CFA.
+// vector width this CPU cannot run, a frame too small for a CFA.
 TEST(HdrMerge, BadSettingsAreNamed) {
   EXPECT_NE(test::ErrorOf([] { ParseMergeMethod("lpa2"); }).find("merge method 'lpa2' is not one of ml, lpa0, lpa1"),
             std::string::npos);
@@ -281,6 +327,10 @@ TEST(HdrMerge, BadSettingsAreNamed) {
   RigCalibration many = rig;
   many.sensors.assign(17, s);
   EXPECT_NE(test::ErrorOf([&] { HdrMerger m(many); }).find("the rig has 17 sensors; the merge takes at most 16"),
+            std::string::npos);
+  MergeSettings lanes;
+  lanes.lanes = 5;
+  EXPECT_NE(test::ErrorOf([&] { HdrMerger m(rig, lanes); }).find("merge: 5 lanes is not one of this CPU's 1, 4"),
             std::string::npos);
   ImageU32 tiny(3, 3, 1, 100);
   EXPECT_NE(test::ErrorOf([&] { MergeHdr(rig, {&tiny}, nullptr); }).find("frames of 3x3 are below the 4x4"),
