@@ -123,11 +123,17 @@ void MergeTrackFile(const std::string& path, nlohmann::json track) {
         for (const auto& f : track["frames"]) fresh.insert(f["frame"].get<int>());
         // Frames tracked otherwise stay, but without their input hashes: never reused.
         const bool same_tracker = old.value("tracker", nlohmann::json()) == track["tracker"];
+        int malformed = 0;
         for (nlohmann::json f : old["frames"]) {
+          if (!f.is_object() || !f.contains("frame") || !f["frame"].is_number_integer()) {
+            ++malformed;  // a hand edit or another tool's: dropped, its frame tracked when next asked
+            continue;
+          }
           if (fresh.count(f["frame"].get<int>())) continue;
           if (!same_tracker) f.erase("input");
           track["frames"].push_back(f);
         }
+        if (malformed > 0) spdlog::warn("{}: {} malformed frame entries dropped", path, malformed);
         std::sort(track["frames"].begin(), track["frames"].end(),
                   [](const nlohmann::json& a, const nlohmann::json& b) { return a["frame"].get<int>() < b["frame"].get<int>(); });
       }
