@@ -9,8 +9,7 @@
 #include "capture/merge_kernels.h"
 #include "core/bayer.h"
 #include "core/error.h"
-
-#include <fmt/ranges.h>
+#include "core/simd.h"
 
 namespace vbl::capture {
 namespace {
@@ -95,11 +94,7 @@ HdrMerger::HdrMerger(const RigCalibration& rig, MergeSettings settings) : rig_(r
     Fail("merge: the rig has {} sensors; the merge takes at most {}", rig.sensors.size(), kMaxSensors);
   }
   if (settings.tile < 8) Fail("merge: tile {} px is below 8", settings.tile);
-  const std::vector<int> lanes = MlMergeLanes();
-  lanes_ = settings.lanes == 0 ? lanes.back() : settings.lanes;
-  if (std::find(lanes.begin(), lanes.end(), lanes_) == lanes.end()) {
-    Fail("merge: {} lanes is not one of this CPU's {}", settings.lanes, fmt::join(lanes, ", "));
-  }
+  lanes_ = PickVectorWidth(settings.lanes, "merge");
   CfaLayout::Parse(rig.cfa);
   for (const SensorCalibration& s : rig.sensors) {
     models_.emplace_back(s, rig.bits);

@@ -8,6 +8,7 @@
 
 #include "capture/merge_kernels.h"
 #include "core/error.h"
+#include "core/simd.h"
 
 namespace vbl::capture {
 namespace {
@@ -113,63 +114,37 @@ std::int64_t ScalarTile(const CfaLayout& cfa, const MergeTile& tile, float max_e
   return clipped;
 }
 
-// The vector kernel (merge_ml_lanes.inc) at three widths. GCC vectors wider than the target's
-// registers are split by the compiler, so each width's code is compiled for the instructions
-// that make it one register; the intrinsics are only the loads a generic vector cannot say.
+// The vector kernel (merge_ml_lanes.inc) at three widths (core/simd_lanes.inc).
 namespace sse2 {
-constexpr int kLanes = 4;
-typedef float F __attribute__((vector_size(4 * kLanes)));
-typedef int I __attribute__((vector_size(4 * kLanes)));
-inline F Load(const float* p) { return (F)_mm_loadu_ps(p); }
-inline F Gather(const float* base, I index) {
-  return F{base[index[0]], base[index[1]], base[index[2]], base[index[3]]};
-}
-inline bool AllTrue(I mask) { return _mm_movemask_ps((__m128)mask) == 0xf; }
+#define VBL_LANES 4
+#include "core/simd_lanes.inc"
 #include "capture/merge_ml_lanes.inc"
+#undef VBL_LANES
 }  // namespace sse2
 
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
 namespace avx2 {
-constexpr int kLanes = 8;
-typedef float F __attribute__((vector_size(4 * kLanes)));
-typedef int I __attribute__((vector_size(4 * kLanes)));
-inline F Load(const float* p) { return (F)_mm256_loadu_ps(p); }
-inline F Gather(const float* base, I index) {  // the masked form: no "uninitialised" warning
-  return (F)_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, (__m256i)index, _mm256_castsi256_ps(_mm256_set1_epi32(-1)), 4);
-}
-inline bool AllTrue(I mask) { return _mm256_movemask_ps((__m256)mask) == 0xff; }
+#define VBL_LANES 8
+#include "core/simd_lanes.inc"
 #include "capture/merge_ml_lanes.inc"
+#undef VBL_LANES
 }  // namespace avx2
 #pragma GCC pop_options
 
 #pragma GCC push_options
 #pragma GCC target("avx512f,avx512vl,avx512dq,avx512bw,avx2,fma")
 namespace avx512 {
-constexpr int kLanes = 16;
-typedef float F __attribute__((vector_size(4 * kLanes)));
-typedef int I __attribute__((vector_size(4 * kLanes)));
-inline F Load(const float* p) { return (F)_mm512_loadu_ps(p); }
-inline F Gather(const float* base, I index) {
-  return (F)_mm512_mask_i32gather_ps(_mm512_setzero_ps(), 0xffff, (__m512i)index, base, 4);
-}
-inline bool AllTrue(I mask) { return _mm512_cmplt_epi32_mask((__m512i)mask, _mm512_setzero_si512()) == 0xffff; }
+#define VBL_LANES 16
+#include "core/simd_lanes.inc"
 #include "capture/merge_ml_lanes.inc"
+#undef VBL_LANES
 }  // namespace avx512
 #pragma GCC pop_options
 
 }  // namespace
 
-std::vector<int> MlMergeLanes() {
-  std::vector<int> lanes = {1, 4};
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) lanes.push_back(8);
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq") &&
-      __builtin_cpu_supports("avx512bw")) {
-    lanes.push_back(16);
-  }
-  return lanes;
-}
+std::vector<int> MlMergeLanes() { return VectorWidths(); }
 
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
                          int lanes) {

@@ -1,13 +1,8 @@
 // The ml merge's vector kernel, written once for every vector width: capture/merge_ml.cc
-// includes it in one namespace per width, each under its own `#pragma GCC target`, so the
-// same source compiles to SSE2, AVX2 + FMA and AVX-512 code and the merge picks the widest the
-// CPU runs. The including namespace defines, before it:
-//   kLanes                 lanes per vector (4, 8, 16)
-//   F, I                   GCC vectors of kLanes floats and ints
-//   Load(const float* p)   kLanes consecutive floats from p
-//   Gather(const float* base, I index)  base[index[l]] in lane l
-//   AllTrue(I mask)        every lane of a comparison's result is true
-// and the enclosing anonymous namespace the scalar kernel (ScalarPixel).
+// includes it in one namespace per width after core/simd_lanes.inc (kLanes, F, I, Load,
+// Gather, AllTrue), each under its own `#pragma GCC target`, so the same source compiles to
+// SSE2, AVX2 + FMA and AVX-512 code and the merge picks the widest the CPU runs. The enclosing
+// anonymous namespace has the scalar kernel (ScalarPixel, AddSensor).
 //
 // kLanes output pixels of one column parity at once (x, x + 2, ...): their positions in a
 // sensor step by ~2 px, so each one's taps are usually the next sites of the same colour plane,
@@ -87,9 +82,8 @@ inline void GreenPlaneV(const HdrMerger::Sensor& s, F X, F Y, int parity, I iota
 }
 
 std::int64_t TileKernel(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out) {
-  I iota;
-  F step;  // lane l is output pixel x + 2 l
-  for (int l = 0; l < kLanes; ++l) iota[l] = l, step[l] = float(2 * l);
+  const I iota = Iota();
+  const F step = 2 * __builtin_convertvector(iota, F);  // lane l is output pixel x + 2 l
   std::int64_t clipped = 0;
   I measured_lanes = {};  // minus the measured pixel-channels of the vector groups
   std::int64_t group_channels = 0;
