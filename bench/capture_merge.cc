@@ -254,7 +254,8 @@ int main(int argc, char** argv) {
                 {"input", "8-bit, demosaiced, registered"}});
   }
 
-  // The recorder: these raw frames replayed (as fast as they read) into lossless EXR.
+  // The recorder: these raw frames replayed (as fast as they read) into lossless EXR, with the
+  // default PIZ and uncompressed (what a fast disk allows).
   {
     const int frames = 6;
     fs::remove_all(scratch);
@@ -266,18 +267,23 @@ int main(int argc, char** argv) {
       replay.sensors[std::size_t(k)].acquisition.source = fmt::format("replay:{}/raw/{}.####.exr", scratch, id);
     }
     SaveRigCalibration(scratch + "/rig.json", replay);
-    capture::RecordOptions ro;
-    ro.rig = scratch + "/rig.json";
-    ro.out = scratch + "/recorded";
-    ro.real_time = false;
-    ro.status_every_s = 1e9;
-    const auto t0 = std::chrono::steady_clock::now();
-    const capture::RecordResult rr = capture::RunRecord(ro);
-    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const double mb = double(rr.summary.written) * n * raws[0].width() * raws[0].height() * 2 / 1e6;
-    report.Add("vbl-record", false, params, sec,
-               {{"mb_per_s", mb / sec}, {"rig_raw_mb_per_s", rig_mb_s}, {"groups", rr.summary.written},
-                {"dropped", rr.dropped}, {"note", "replay from EXR, so reading is included"}});
+    for (const std::string compression : {"piz", "none"}) {
+      capture::RecordOptions ro;
+      ro.rig = scratch + "/rig.json";
+      ro.out = scratch + "/recorded-" + compression;
+      ro.real_time = false;
+      ro.status_every_s = 1e9;
+      ro.compression = compression;
+      const auto t0 = std::chrono::steady_clock::now();
+      const capture::RecordResult rr = capture::RunRecord(ro);
+      const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double mb = double(rr.summary.written) * n * raws[0].width() * raws[0].height() * 2 / 1e6;
+      nlohmann::json record_params = params;
+      record_params["compression"] = compression;
+      report.Add(compression == "piz" ? "vbl-record" : "vbl-record-" + compression, false, record_params, sec,
+                 {{"mb_per_s", mb / sec}, {"rig_raw_mb_per_s", rig_mb_s}, {"groups", rr.summary.written},
+                  {"dropped", rr.dropped}, {"note", "replay from PIZ EXR, so reading is included"}});
+    }
     fs::remove_all(scratch);
   }
   rusage usage{};

@@ -15,6 +15,7 @@
 #include "core/atomic_file.h"
 #include "core/calibration_files.h"
 #include "core/error.h"
+#include "core/exr_compression.h"
 #include "core/exr_write.h"
 
 namespace fs = std::filesystem;
@@ -72,6 +73,11 @@ struct SensorStats {
 
 RecordResult RunRecord(const RecordOptions& o) {
   if (o.out.empty()) Fail("--out is required (the folder for the raw frames)");
+  const Imf::Compression compression = ParseCompression(o.compression);
+  if (IsLossyCompression(compression)) {
+    Fail("record: --compression {} is lossy; raw frames are written losslessly (none, rle, zips, zip, piz, pxr24)",
+         o.compression);
+  }
   const RigCalibration rig = LoadRigCalibration(o.rig);
   const int n = int(rig.sensors.size());
   std::vector<std::unique_ptr<FrameSource>> sources;
@@ -138,7 +144,8 @@ RecordResult RunRecord(const RecordOptions& o) {
             m.extra["vbl:sensor"] = rig.sensors[std::size_t(k)].id;
             m.extra["vbl:colorspace"] = "camera-native";
             m.params = {{"frame_id", f.frame_id}, {"timestamp_ns", f.timestamp_ns}, {"source", sources[std::size_t(k)]->description()}};
-            WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m);
+            WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m,
+                         compression);
           }
           if (g.complete) ++written;
         } catch (const std::exception& e) {
@@ -278,6 +285,7 @@ RecordResult RunRecord(const RecordOptions& o) {
   WriteTextAtomically(fs::path(o.out) / "record.json",
                       nlohmann::json{{"schema", "vbl.record/1"},
                                      {"written", result.summary.written},
+                                     {"compression", CompressionName(compression)},
                                      {"incomplete", inc},
                                      {"dropped", result.dropped},
                                      {"lost", result.lost},

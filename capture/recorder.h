@@ -26,6 +26,7 @@ struct RecordOptions {
   int first_frame = 1;        // the first file's frame number
   int queue_groups = 32;      // the bounded queue, in groups
   int writers = 2;
+  std::string compression = "piz";  // lossless only (core/exr_compression.h): none is the fastest to write
   bool real_time = true;      // replay at the rig's fps (false: as fast as it reads)
   double tolerance_ms = 0;    // timestamps of one group at most this far apart (0: unchecked)
   double status_every_s = 2;

@@ -17,7 +17,8 @@ int main(int argc, char** argv) {
                   "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json (else truth/calib) -> hdr/",
                   "vbl-capture merge --shot out/demo/shot --method lpa1 --output 'hdr_lpa1/probe.####.exr'",
                   "vbl-capture record --rig rig.json --out raw --groups 300       # sources from the rig file",
-                  "vbl-capture record --rig replay_rig.json --out raw2 --full-speed"});
+                  "vbl-capture record --rig replay_rig.json --out raw2 --full-speed",
+                  "vbl-capture record --rig rig.json --out raw --compression none  # fast disk: least CPU a frame"});
   app.require_subcommand(1);
   auto* merge = app.add_subcommand("merge", "raw frames of every sensor -> HDR (hdr/probe.####.exr)");
   vbl::capture::MergeOptions o;
@@ -44,6 +45,10 @@ int main(int argc, char** argv) {
   record->add_option("--queue", r.queue_groups, "groups the write queue holds before frames are dropped")
       ->check(CLI::PositiveNumber)->capture_default_str();
   record->add_option("--writers", r.writers, "writer threads")->check(CLI::Range(1, 64))->capture_default_str();
+  record->add_option("--compression", r.compression,
+                     "raw frames' EXR compression, lossless: piz (smallest), none (fastest to write: for a fast disk), "
+                     "rle, zips, zip, pxr24")
+      ->capture_default_str();
   record->add_option("--tolerance-ms", r.tolerance_ms, "the most a group's timestamps may differ (0: unchecked)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   record->add_flag("--full-speed", full_speed, "replay sources as fast as they read (default: at the rig's fps)");

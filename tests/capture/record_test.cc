@@ -10,6 +10,7 @@
 #include "capture/frame_sync.h"
 #include "capture/recorder.h"
 #include "core/calibration_files.h"
+#include "core/config.h"
 #include "core/exr_read.h"
 #include "fixtures/fixture.h"
 #include "fixtures/fixture_params.h"
@@ -158,6 +159,24 @@ TEST(Record, ReplayWritesEveryGroupLosslessly) {
       EXPECT_EQ(a.uint_pixels.pixels(), b.uint_pixels.pixels()) << name;
     }
   EXPECT_TRUE(std::filesystem::exists(r.dir / "raw/record.json"));
+}
+
+// --compression: none writes uncompressed EXRs (the same pixels), and record.json says so; a
+// lossy codec is refused before anything is written.
+TEST(Record, CompressionIsLosslessAndRecorded) {
+  ReplayRig r;
+  RecordOptions o = r.Options();
+  o.compression = "none";
+  ASSERT_EQ(RunRecord(o).summary.written, 4);
+  const std::string name = "sensor1.0003.exr";
+  EXPECT_EQ(ReadExrInfo(r.dir / ("raw/" + name)).parts.at(0).compression, Imf::NO_COMPRESSION);
+  EXPECT_EQ(ReadExr(r.dir / ("raw/" + name)).uint_pixels.pixels(), ReadExr(r.dir / ("shot/raw/" + name)).uint_pixels.pixels());
+  EXPECT_EQ(ParseJsonFile(r.dir / "raw/record.json")["compression"], "none");
+  RecordOptions lossy = r.Options();
+  lossy.out = r.dir / "raw_lossy";
+  lossy.compression = "dwaa";
+  EXPECT_NE(test::ErrorOf([&] { RunRecord(lossy); }).find("--compression dwaa is lossy"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(lossy.out));
 }
 
 // More frames than the grouping window, read as fast as they go: the readers are paced to each
