@@ -292,8 +292,8 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
         for (int x = 0; x < tw && x < thumbs[k].width(); ++x)
           for (int c = 0; c < 3; ++c) grid(int(k % cols) * tw + x, int(k / cols) * th + y, c) = thumbs[k](x, y, c);
     WritePreview((dir / "contact_sheet.png").string(), grid.view(), AutoExposure(thumbs[0].view()));
-    sheet = fmt::format(R"(<h2>Contact sheet</h2><p>Every {} frame(s) of {} composites.</p><img src="report/contact_sheet.png">)",
-                        step == 1 ? std::string("") : fmt::format("{}th", step), comp_frames.size());
+    sheet = fmt::format(R"(<h2>Contact sheet</h2><p>{} of {} composites.</p><img src="report/contact_sheet.png">)",
+                        step == 1 ? std::string("Every frame") : fmt::format("One frame in {}", step), comp_frames.size());
   }
   // Benchmarks: the error-against-time plots and a line per row, where they were run.
   std::string bench;
