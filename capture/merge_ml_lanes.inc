@@ -1,6 +1,6 @@
 // The ml merge's vector kernel, written once for every vector width: capture/merge_ml.cc
 // includes it in one namespace per width after core/simd_lanes.inc (kLanes, F, I, Load,
-// Gather, AllTrue), each under its own `#pragma GCC target`, so the same source compiles to
+// Gather, AllTrue, InterleaveLow/High, StoreInterleaved3), each under its own `#pragma GCC target`, so the same source compiles to
 // SSE2, AVX2 + FMA and AVX-512 code and the merge picks the widest the CPU runs. The enclosing
 // anonymous namespace has the scalar kernel (ScalarPixel, AddSensor).
 //
@@ -93,6 +93,7 @@ std::int64_t TileKernel(const CfaLayout& cfa, const MergeTile& tile, float max_e
     for (int k = 0; k < tile.count; ++k) maps[k] = RowMap(tile.sensors[k].to_sensor, y);
     int x = tile.x0;
     for (; x + 2 * kLanes - 1 < tile.x1; x += 2 * kLanes) {
+      F value[2][3];  // [parity][channel]: pixel x + 2 l + parity in lane l
       for (int parity = 0; parity < 2; ++parity) {  // x, x + 2, ... then x + 1, x + 3, ...
         const int x0 = x + parity;
         F num[3] = {}, den[3] = {};
@@ -137,19 +138,23 @@ std::int64_t TileKernel(const CfaLayout& cfa, const MergeTile& tile, float max_e
             for (int c = 0; c < 3; ++c) num[c][l] += n[c], den[c][l] += d[c];
           }
         }
-        F value[3];
         for (int c = 0; c < 3; ++c) {
           const I measured = den[c] > 0;
           const F q = num[c] / den[c];
-          value[c] = (F)(((I)q & measured) | ((I)(F{} + max_estimate) & ~measured));
+          value[parity][c] = (F)(((I)q & measured) | ((I)(F{} + max_estimate) & ~measured));
           measured_lanes += measured;
         }
         group_channels += 3 * kLanes;
-        for (int l = 0; l < kLanes; ++l) {
-          float* o = row + 3 * (x0 + 2 * l);
-          o[0] = value[0][l], o[1] = value[1][l], o[2] = value[2][l];
-        }
       }
+      // The parities interleaved back into pixel order, then into RGB triples: shuffles and
+      // whole-vector stores instead of 6 kLanes lane extractions.
+      F low[3], high[3];
+      for (int c = 0; c < 3; ++c) {
+        low[c] = InterleaveLow(value[0][c], value[1][c]);
+        high[c] = InterleaveHigh(value[0][c], value[1][c]);
+      }
+      StoreInterleaved3(row + 3 * x, low[0], low[1], low[2]);
+      StoreInterleaved3(row + 3 * (x + kLanes), high[0], high[1], high[2]);
     }
     for (; x < tile.x1; ++x) clipped += ScalarPixel(cfa, tile, maps, x, max_estimate, row);
   }
