@@ -1,6 +1,8 @@
 // The maximum-likelihood merge's tile kernel: per output pixel and sensor, each colour plane
 // interpolated bilinearly over its own lattice at the pixel's position in that sensor, then
-// inverse-variance weighted across sensors (capture/hdr_merge.h).
+// inverse-variance weighted across sensors (capture/hdr_merge.h). The scalar kernel here is
+// the reference (and does a group's border lanes); the vector kernel (merge_ml_lanes.inc) is
+// compiled for three widths below and picked per CPU (core/simd.h).
 #include <immintrin.h>
 
 #include <cmath>
