@@ -102,9 +102,11 @@ inline Float4 Texel(const float* data, std::ptrdiff_t stride, float cx, float cy
 
 typedef int Int4 __attribute__((vector_size(16)));
 
-void ResampleSpanInside(const float* data, std::ptrdiff_t stride, float cx, float cy,
-                        const std::uint32_t* first, const RemapTap* taps, int x0, int x1,
-                        float scale, float* __restrict dst) {
+// Compiled for AVX2 + FMA and AVX-512 as well, chosen at load time (the same 4-wide code: the
+// VEX encoding and FMA, ~14% here; wider vectors did not pay, docs/findings.md).
+[[gnu::target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")]] void ResampleSpanInside(
+    const float* data, std::ptrdiff_t stride, float cx, float cy, const std::uint32_t* first, const RemapTap* taps,
+    int x0, int x1, float scale, float* __restrict dst) {
   int x = x0;
 #if defined(__SSE__)
   // Four texels are twelve floats, three aligned vectors: written with streaming stores, which
