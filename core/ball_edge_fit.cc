@@ -26,7 +26,7 @@ struct BoxTerms {
   double outside, inside, sqrt_depth, depth;
 };
 
-BoxTerms IntegrateBox(double e, double nx, double ny) {
+[[gnu::always_inline]] inline BoxTerms IntegrateBox(double e, double nx, double ny) {
   const double ax = 0.5 * std::fabs(nx), ay = 0.5 * std::fabs(ny);
   const double a = std::max(ax, ay), b = std::min(ax, ay);
   struct Piece {
@@ -91,6 +91,44 @@ DemosaicTaps LuminanceTaps(const std::string& cfa) {
   return taps;
 }
 
+// The geometry a residual evaluation is at, and how pixels are modelled.
+struct EdgeGeometry {
+  double cx, cy, r, rho;
+  bool curvature;
+  const DemosaicTaps* demosaic;  // null: box pixels
+};
+
+// Each pixel's row of the per-sector linear problem: the coefficients of the sector's outside
+// level o_j, its k_j (sqrt depth) and m_j (depth). Compiled for AVX2 + FMA and AVX-512 as well,
+// chosen at load time (double-precision scalar code: FMA and the VEX encoding).
+[[gnu::target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")]] void DesignRows(
+    const EdgeGeometry& g, const EdgePixel* pixels, std::size_t count, std::array<double, 3>* design) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const EdgePixel& p = pixels[i];
+    const double dx = p.x - g.cx, dy = p.y - g.cy;
+    const double d = std::max(1e-9, std::sqrt(dx * dx + dy * dy));  // (hypot's overflow care: not needed here)
+    if (g.demosaic == nullptr) {
+      const BoxTerms t = IntegrateBox(g.r - d, dx / d, dy / d);
+      design[i] = {t.outside + g.rho * t.inside, t.sqrt_depth, g.curvature ? t.depth : 0.0};
+      continue;
+    }
+    // The demosaic's taps: the mosaic's box samples in the 3 x 3 neighbourhood (the edge
+    // treated as straight across it, with the pixel's normal).
+    std::array<double, 3> row{0, 0, 0};
+    const auto& w = (*g.demosaic)[std::size_t(p.phase)];
+    for (int k = 0; k < 9; ++k) {
+      if (w[std::size_t(k)] == 0) continue;
+      const double tx = dx + (k % 3 - 1), ty = dy + (k / 3 - 1);
+      const double e = g.r - (tx * dx + ty * dy) / d;  // signed distance along the normal
+      const BoxTerms t = IntegrateBox(e, dx / d, dy / d);
+      row[0] += w[std::size_t(k)] * (t.outside + g.rho * t.inside);
+      row[1] += w[std::size_t(k)] * t.sqrt_depth;
+      row[2] += w[std::size_t(k)] * (g.curvature ? t.depth : 0.0);
+    }
+    design[i] = row;
+  }
+}
+
 class EdgeProblem {
  public:
   EdgeProblem(ImageView<const float> img, double cx, double cy, double r, const EdgeFitOptions& o) {
@@ -146,30 +184,8 @@ class EdgeProblem {
     const double cx = g(0), cy = g(1), r = g(2), rho = g(3);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels_.size(), 1024),
                       [&](const tbb::blocked_range<std::size_t>& range) {
-      for (std::size_t i = range.begin(); i < range.end(); ++i) {
-        const EdgePixel& p = pixels_[i];
-        const double dx = p.x - cx, dy = p.y - cy;
-        const double d = std::max(1e-9, std::hypot(dx, dy));
-        if (!demosaiced_) {
-          const BoxTerms t = IntegrateBox(r - d, dx / d, dy / d);
-          design_[i] = {t.outside + rho * t.inside, t.sqrt_depth, curvature_ ? t.depth : 0.0};
-          continue;
-        }
-        // The demosaic's taps: the mosaic's box samples in the 3 x 3 neighbourhood (the edge
-        // treated as straight across it, with the pixel's normal).
-        std::array<double, 3> row{0, 0, 0};
-        const auto& w = demosaic_[std::size_t(p.phase)];
-        for (int k = 0; k < 9; ++k) {
-          if (w[std::size_t(k)] == 0) continue;
-          const double tx = dx + (k % 3 - 1), ty = dy + (k / 3 - 1);
-          const double e = r - (tx * dx + ty * dy) / d;  // signed distance along the normal
-          const BoxTerms t = IntegrateBox(e, dx / d, dy / d);
-          row[0] += w[std::size_t(k)] * (t.outside + rho * t.inside);
-          row[1] += w[std::size_t(k)] * t.sqrt_depth;
-          row[2] += w[std::size_t(k)] * (curvature_ ? t.depth : 0.0);
-        }
-        design_[i] = row;  // the coefficients of o_j, k_j, m_j
-      }
+      const EdgeGeometry geometry{cx, cy, r, rho, curvature_, demosaiced_ ? &demosaic_ : nullptr};
+      DesignRows(geometry, pixels_.data() + range.begin(), range.size(), design_.data() + range.begin());
     });
     std::vector<Eigen::Matrix3d> ata(std::size_t(sectors_), Eigen::Matrix3d::Zero());
     std::vector<Eigen::Vector3d> atb(std::size_t(sectors_), Eigen::Vector3d::Zero());
