@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <set>
 
@@ -102,6 +103,12 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   const nlohmann::json tracker_key = TrackerKey(o.tracker, HashFile(o.probe_file));
   std::vector<TrackPoint> track;
   std::vector<std::string> frame_hashes;
+  // Frames decoded for tracking, kept for resampling (within probe_cache_mb).
+  struct DecodedProbe {
+    ImageF image;
+    SanitizeCounts sanitized;
+  };
+  std::map<std::size_t, DecodedProbe> decoded;
   for (const FrameSource& f : plan.frames) {
     TrackPoint t;
     t.frame = f.frame;
@@ -117,6 +124,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     MirrorBall guess = cal.ball;
     TrackerOptions tracker = o.tracker;
     int reused = 0;
+    std::size_t cached_bytes = 0;
     for (std::size_t i = 0; i < plan.frames.size(); ++i) {
       const auto it = cached.find(plan.frames[i].frame);
       BallFit fit;
@@ -124,10 +132,14 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
         fit = it->second.fit;
         ++reused;
       } else {
-        SanitizeCounts ignored;
-        const ImageF probe =
-            ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &ignored, &tracker.demosaiced_cfa);
+        SanitizeCounts counts;
+        ImageF probe = ReadProbe(plan.frames[i].path, cal, plan.frames[i].frame, &counts, &tracker.demosaiced_cfa);
         fit = FindBall(probe.view(), guess, tracker);
+        const std::size_t bytes = probe.pixels().size() * sizeof(float);
+        if (cached_bytes + bytes <= std::size_t(std::max(0, o.probe_cache_mb)) << 20) {
+          cached_bytes += bytes;
+          decoded.emplace(i, DecodedProbe{std::move(probe), counts});
+        }
       }
       if (!fit.found) {
         if (o.strict) {
@@ -186,7 +198,14 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
       progress.Advance();
       continue;
     }
-    const ImageF probe = ReadProbe(f.path, cal, f.frame, &summary.sanitized);
+    ImageF probe;
+    if (auto kept = decoded.find(i); kept != decoded.end()) {
+      probe = std::move(kept->second.image);
+      summary.sanitized += kept->second.sanitized;
+      decoded.erase(kept);
+    } else {
+      probe = ReadProbe(f.path, cal, f.frame, &summary.sanitized);
+    }
     ImageF env(width, height, 3);
     tables().Apply(probe.view(), track[i].cx, track[i].cy, env.view());
     if (o.blur_hidden) BlurHiddenRegion(env.view(), cal, o.hidden);

@@ -28,6 +28,9 @@ struct PreprocessOptions {
   TrackerOptions tracker;
   HiddenRegionOptions hidden;
   bool blur_hidden = true;
+  // Decoded probe frames kept from tracking for resampling, up to this many MiB (0: every frame
+  // is read twice): a 1024² float probe is 12 MiB, its second read ~40 ms.
+  int probe_cache_mb = 1024;
   FrameOptions frames;
   OutputOptions out;
 };

@@ -41,6 +41,10 @@ int main(int argc, char** argv) {
   app.add_option("--hidden-blend-deg", o.hidden.blend_deg, "width of the blur's fade (default: the cone's)");
   app.add_option("--camera-mask-deg", o.hidden.camera_mask_deg,
                  "also blur this cone around the camera's reflection (0 = off)")->capture_default_str();
+  app.add_option("--probe-cache-mb", o.probe_cache_mb,
+                 "keep up to this many MiB of decoded probe frames from tracking for resampling (0: read each twice)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   vbl::AddFrameOptions(app, o.frames);
   vbl::AddOutputOptions(app, o.out);
   return vbl::RunTool(app, common, argc, argv, [&] {

@@ -351,6 +351,26 @@ class PreprocessRun : public ::testing::Test {
   PreprocessOptions o_;
 };
 
+// Frames kept decoded from tracking (all, one of three, none) resample to the same maps as
+// frames read again.
+TEST_F(PreprocessRun, KeptProbeFramesGiveTheSameMaps) {
+  std::vector<std::vector<float>> maps[3];
+  const int budgets[3] = {0, 4, 1024};  // MiB: a 512² float probe is 3 MiB
+  for (int b = 0; b < 3; ++b) {
+    PreprocessOptions o = o_;
+    o.probe_cache_mb = budgets[b];
+    o.output = dir_ / ("env" + std::to_string(b) + "/env.####.exr");
+    EXPECT_EQ(RunPreprocess(o).written, 3);
+    for (int t = 1; t <= 3; ++t) {
+      maps[b].push_back(ReadExr(dir_ / ("env" + std::to_string(b) + "/env.000" + std::to_string(t) + ".exr")).pixels.pixels());
+    }
+  }
+  for (int t = 0; t < 3; ++t) {
+    EXPECT_EQ(maps[0][std::size_t(t)], maps[1][std::size_t(t)]) << "frame " << t + 1;
+    EXPECT_EQ(maps[0][std::size_t(t)], maps[2][std::size_t(t)]) << "frame " << t + 1;
+  }
+}
+
 TEST_F(PreprocessRun, StabilisedMapsMatchTheTruthAndReruunsSkip) {
   const RunSummary s = RunPreprocess(o_);
   EXPECT_EQ(s.written, 3);
