@@ -28,6 +28,7 @@
 #include "capture/merge_efficiency.h"
 #include "capture/recorder.h"
 #include "core/exr_write.h"
+#include "core/simd.h"
 #include "fixtures/fixture.h"
 #include "fixtures/random.h"
 
@@ -132,7 +133,10 @@ int main(int argc, char** argv) {
   app.add_option("--preset", preset, "fixture preset (tiny: a smoke test)")->capture_default_str();
   bool only_ml = false;
   int lanes = 0;
+  std::vector<int> lanes_allowed = VectorWidths();
+  lanes_allowed.push_back(0);
   app.add_option("--lanes", lanes, "the ML kernel's vector width: 0 the widest this CPU runs, 1 scalar, 4, 8, 16")
+      ->check(CLI::IsMember(lanes_allowed))
       ->capture_default_str();
   app.add_flag("--only-ml", only_ml, "time the ML merge alone (for profiling: no LPA, peers, recorder or flats)");
   CLI11_PARSE(app, argc, argv);
@@ -165,7 +169,7 @@ int main(int argc, char** argv) {
     capture::MergeSettings settings;
   };
   std::vector<Config> configs = {{"vbl-ml", {}}};
-  const std::vector<int> lanes_here = capture::MlMergeLanes();
+  const std::vector<int> lanes_here = VectorWidths();
   for (auto l = lanes_here.rbegin() + 1; l != lanes_here.rend() && *l > 1; ++l) {
     capture::MergeSettings narrow;
     narrow.lanes = *l;

@@ -43,14 +43,11 @@ struct MergeSettings {
   MergeMethod method = MergeMethod::kMl;
   int tile = 64;              // tile side, px
   bool skip_sensors = true;   // false: every sensor everywhere (for comparisons)
-  // ml's kernel: its vector width, 0 the widest this CPU runs (MlMergeLanes: 16 with AVX-512,
-  // 8 with AVX2 + FMA, 4 on any x86-64), 1 the scalar kernel alone; the same numbers to float
-  // rounding (for tests and comparisons).
+  // ml's kernel: its vector width, 0 the widest this CPU runs (core/simd.h VectorWidths: 16
+  // with AVX-512, 8 with AVX2 + FMA, 4 on any x86-64), 1 the scalar kernel alone; the same
+  // numbers to float rounding (for tests and comparisons).
   int lanes = 0;
 };
-
-// The vector widths of ml's kernel this CPU runs, 1 (scalar) and 4 first.
-std::vector<int> MlMergeLanes();
 
 struct MergeStats {
   std::int64_t clipped_everywhere = 0;  // pixel-channels no sensor measured

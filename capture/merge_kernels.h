@@ -88,7 +88,7 @@ struct MergeTile {
 };
 
 // Both write every pixel of the tile and return the pixel-channels no sensor measured (those
-// get `max_estimate`). `lanes`: ml's kernel, one of MlMergeLanes() (1 the scalar kernel).
+// get `max_estimate`). `lanes`: ml's kernel, one of VectorWidths() (core/simd.h; 1 the scalar kernel).
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
                          int lanes);
 std::int64_t MergeTileLpa(const CfaLayout& cfa, const MergeTile& tile, int order, float max_estimate,

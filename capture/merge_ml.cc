@@ -146,8 +146,6 @@ namespace avx512 {
 
 }  // namespace
 
-std::vector<int> MlMergeLanes() { return VectorWidths(); }
-
 std::int64_t MergeTileMl(const CfaLayout& cfa, const MergeTile& tile, float max_estimate, ImageView<float> out,
                          int lanes) {
   switch (lanes) {

@@ -1,6 +1,7 @@
 #include "capture/recorder.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include <atomic>
@@ -75,8 +76,8 @@ RecordResult RunRecord(const RecordOptions& o) {
   if (o.out.empty()) Fail("--out is required (the folder for the raw frames)");
   const Imf::Compression compression = ParseCompression(o.compression);
   if (IsLossyCompression(compression)) {
-    Fail("record: --compression {} is lossy; raw frames are written losslessly (none, rle, zips, zip, piz, pxr24)",
-         o.compression);
+    Fail("record: --compression {} is lossy; raw frames are written losslessly ({})", o.compression,
+         fmt::join(LosslessCompressionNames(), ", "));
   }
   const RigCalibration rig = LoadRigCalibration(o.rig);
   const int n = int(rig.sensors.size());

@@ -51,4 +51,12 @@ bool IsLossyCompression(Imf::Compression compression) {
          compression == Imf::DWAA_COMPRESSION || compression == Imf::DWAB_COMPRESSION;
 }
 
+std::vector<std::string> LosslessCompressionNames() {
+  std::vector<std::string> names;
+  for (const std::string& n : CompressionNames()) {
+    if (!IsLossyCompression(ParseCompression(n))) names.push_back(n);
+  }
+  return names;
+}
+
 }  // namespace vbl

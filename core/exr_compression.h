@@ -22,5 +22,7 @@ std::string CompressionName(Imf::Compression compression);
 std::vector<std::string> CompressionNames();
 // True where the compression loses information for HALF data (b44, b44a, dwaa, dwab).
 bool IsLossyCompression(Imf::Compression compression);
+// The names of the others (what raw sensor data may be written with).
+std::vector<std::string> LosslessCompressionNames();
 
 }  // namespace vbl

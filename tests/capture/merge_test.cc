@@ -6,6 +6,7 @@
 #include "capture/merge_efficiency.h"
 #include "capture/merge.h"
 #include "core/calibration_files.h"
+#include "core/simd.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "fixtures/fixture.h"
@@ -136,8 +137,8 @@ TEST(HdrMerge, VectorAndScalarPathsAgree) {
     MergeSettings scalar;
     scalar.lanes = 1;
     const ImageF b = MergeHdr(rig, p.Pointers(), nullptr, scalar);
-    ASSERT_GE(MlMergeLanes().size(), 2u);
-    for (int lanes : MlMergeLanes()) {
+    ASSERT_GE(VectorWidths().size(), 2u);
+    for (int lanes : VectorWidths()) {
       if (lanes == 1) continue;
       MergeSettings vector;
       vector.lanes = lanes;
