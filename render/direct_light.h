@@ -15,17 +15,64 @@
 #include "core/envmap.h"
 #include "render/bsdf.h"
 #include "render/envmap_sampling.h"
+#include "render/sample_points.h"
 
 namespace vbl::render {
 
 struct MisCounts {
   int bsdf = 15;  // N_rho (the paper's setting)
   int light = 15; // N_L
+  // Each technique's N points: a scrambled Sobol set (stratified, render/sample_points.h) or
+  // independent uniforms.
+  SamplePoints points = SamplePoints::kOwenSobol;
 };
 
 struct ShadingPoint {
   Vec3 position, normal, wo;
   Material material;
+};
+
+// The shadow rays of n directions from p: together where the visibility test can trace a batch
+// (`visible.Batch(p, dirs, n, out)`: Embree packets), else one at a time.
+template <class Visible>
+VBL_HD void VisibleBatch(Visible& visible, Vec3 p, const Vec3* dirs, int n, bool* out) {
+  if constexpr (requires { visible.Batch(p, dirs, n, out); }) {
+    visible.Batch(p, dirs, n, out);
+  } else {
+    for (int k = 0; k < n; ++k) out[k] = visible(p, dirs[k]);
+  }
+}
+
+// Shadow rays from one point, queued and traced kEnvBatch at a time (one packet): each carries
+// the value that is added to *sum when nothing blocks it, in the order they were queued.
+template <class Visible>
+class ShadowRayQueue {
+ public:
+  VBL_HD ShadowRayQueue(Visible& visible, Vec3 origin, Vec3* sum, int* traced)
+      : visible_(visible), origin_(origin), sum_(sum), traced_(traced) {}
+  VBL_HD ~ShadowRayQueue() { Flush(); }
+  VBL_HD void Add(Vec3 direction, Vec3 value) {
+    dirs_[n_] = direction;
+    values_[n_] = value;
+    if (++n_ == kEnvBatch) Flush();
+  }
+  VBL_HD void Flush() {
+    if (n_ == 0) return;
+    bool unblocked[kEnvBatch];
+    VisibleBatch(visible_, origin_, dirs_, n_, unblocked);
+    for (int k = 0; k < n_; ++k)
+      if (unblocked[k]) *sum_ = *sum_ + values_[k];
+    if (traced_) *traced_ += n_;
+    n_ = 0;
+  }
+
+ private:
+  Visible& visible_;
+  Vec3 origin_;
+  Vec3* sum_;
+  int* traced_;
+  Vec3 dirs_[kEnvBatch], values_[kEnvBatch];
+  int n_ = 0;
 };
 
 // The balance-heuristic weight of a sample drawn by one technique (counts n_a, n_b).
@@ -68,6 +115,8 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
   // record holds both the radiance and the density; light_pdf < 0: a BSDF sample, its map
   // density read from the record.
+  // The batch's samples with a contribution wait for their shadow rays, traced together.
+  ShadowRayQueue shadows(visible, sp.position, &sum.visible, shadow_rays);
   auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
@@ -81,34 +130,53 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     if (!(denom > 0)) return;
     const Vec3 value = radiance * f * (cos / denom);
     if (want_unoccluded) sum.unoccluded = sum.unoccluded + value;
-    if (shadow_rays) ++*shadow_rays;
-    if (visible(sp.position, wi)) sum.visible = sum.visible + value;
+    shadows.Add(wi, value);
   };
   // Samples in batches: directions and texels first (each record prefetched), then each one
   // evaluated with its shadow ray. A record is a cache miss (random texels of a map of
   // megabytes); one sample at a time, a shadow ray between each, the misses came one after
   // another, in a batch they overlap. The random numbers are drawn in the same order.
   constexpr int kBatch = kEnvBatch;
+  // Each technique's points: one scrambled Sobol set each (seeded here, so shading points,
+  // techniques and rounds stay independent), or independent uniforms.
+  const bool sobol = counts.points == SamplePoints::kOwenSobol;
+  const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
+  const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
+  Point2 points[kBatch];
+  auto fill = [&](const OwenSobol2D& set, int i0, int m) {
+    for (int k = 0; k < m; ++k) {
+      if (sobol) {
+        points[k] = set[std::uint32_t(i0 + k)];
+      } else {
+        points[k].u1 = rng();
+        points[k].u2 = rng();
+        points[k].bits1 = std::uint32_t(points[k].u1 * 16777216.0f) << 8;
+      }
+    }
+  };
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
   for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
     const int m = std::min(kBatch, counts.bsdf - i0);
+    fill(bsdf_set, i0, m);
     for (int k = 0; k < m; ++k) {
-      const float u1 = rng(), u2 = rng();
-      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
+      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, points[k].u1, points[k].u2);
       texels[k] = Dot(sp.normal, dirs[k]) > 0 ? EnvTexelIndex(dirs[k], w, map.height()) : 0;
       VBL_PREFETCH(&sampler.Texel(texels[k]));
     }
     for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
+    shadows.Flush();
   }
   EnvSample drawn[kBatch];
   for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
     const int m = std::min(kBatch, counts.light - i0);
-    sampler.DrawBatch(rng, m, drawn);
+    fill(light_set, i0, m);
+    sampler.DrawPoints(points, m, drawn, rng);
     for (int k = 0; k < m; ++k) {
       const EnvSample& e = drawn[k];
       contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
     }
+    shadows.Flush();
   }
   return sum;
 }
@@ -273,12 +341,12 @@ Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, EnvSa
   if (!(sum_w > 0) || counts.resampled < 1) return {};
   const double z = sum_w / c.count;
   Vec3 acc{};
-  c.Systematic(counts.resampled, rng(), [&](int, int j) {
-    if (!(c.target[j] > 0)) return;
-    if (shadow_rays) ++*shadow_rays;
-    if (!visible(sp.position, c.dir[j])) return;
-    acc = acc + c.value[j] / c.target[j];
-  });
+  {
+    ShadowRayQueue shadows(visible, sp.position, &acc, shadow_rays);
+    c.Systematic(counts.resampled, rng(), [&](int, int j) {
+      if (c.target[j] > 0) shadows.Add(c.dir[j], c.value[j] / c.target[j]);
+    });
+  }
   const float scale = (self_normalised ? 1.0f : float(z)) / float(counts.resampled);
   return acc * scale;
 }

@@ -22,6 +22,7 @@
 #include "core/envmap.h"
 #include "core/image.h"
 #include "core/math.h"
+#include "render/sample_points.h"
 
 namespace vbl::render {
 
@@ -144,11 +145,25 @@ class EnvCdfSampler {
   // light is spread) are in flight together instead of one chain after another.
   template <class Rng>
   void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
+    Point2 p[kEnvBatch];
+    for (int k = 0; k < n; ++k) {
+      p[k].u1 = rng();
+      p[k].u2 = rng();
+    }
+    DrawPoints(p, n, out);
+  }
+  // The same from given points (u1 picks the row, u2 the column, as in Sample): a stratified set
+  // stays stratified, row by row and within the texel. `rng` is not used (the alias table's is).
+  template <class Rng>
+  void DrawPoints(const Point2* points, int n, EnvSample* out, Rng&&) const {
+    DrawPoints(points, n, out);
+  }
+  void DrawPoints(const Point2* points, int n, EnvSample* out) const {
     float u1[kEnvBatch], u2[kEnvBatch];
     int at[kEnvBatch];
     for (int k = 0; k < n; ++k) {
-      u1[k] = rng();
-      u2[k] = rng();
+      u1[k] = points[k].u1;
+      u2[k] = points[k].u2;
     }
     LastAtMost(marginal_.data(), h_, u1, n, at);
     const float* rows[kEnvBatch];
@@ -289,6 +304,16 @@ class EnvAliasSampler {
   void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
     for (int k = 0; k < n; ++k) out[k] = Draw(rng);
   }
+  // From given points: the slot and coin from u1's 32 bits with rng's below them (a continuous
+  // uniform), the point inside the texel from u2 and rng. An alias slot is not where its texel
+  // is, so only the slot order is stratified (ALGORITHMS.md: alias tables lose stratification).
+  template <class Rng>
+  void DrawPoints(const Point2* points, int n, EnvSample* out, Rng&& rng) const {
+    for (int k = 0; k < n; ++k) {
+      const double u1 = (double(points[k].bits1) + double(rng())) * (1.0 / 4294967296.0);
+      out[k] = Sample(u1, points[k].u2, rng());
+    }
+  }
 
   // u1 picks a slot and its coin; u2, u3 place the point inside the texel. u1 needs the slot's
   // bits and the coin's: a float's 24 would leave a 2^21-texel map 3 bits of coin (every
@@ -358,6 +383,10 @@ class EnvSampling {
   template <class Rng>
   void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
     alias_ ? alias_->DrawBatch(rng, n, out) : cdf_->DrawBatch(rng, n, out);
+  }
+  template <class Rng>
+  void DrawPoints(const Point2* points, int n, EnvSample* out, Rng&& rng) const {
+    alias_ ? alias_->DrawPoints(points, n, out, rng) : cdf_->DrawPoints(points, n, out);
   }
   float Pdf(Vec3 d) const { return alias_ ? alias_->Pdf(d) : cdf_->Pdf(d); }
   float PdfAtTexel(std::size_t texel, Vec3 unit_d) const {

@@ -287,16 +287,18 @@ SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, 
     if (!smc_detail::Initialise(sp, map, q, s, p, rng)) return {};
   }
   Vec3 vis{}, unocc{};
-  for (int i = 0; i < p.particles; ++i) {
-    if (!(s.weight[i] > 0)) continue;
-    Vec3 v;
-    q.Evaluate(sp, map, s.dir[i], &v);
-    const float g = Luminance(v);
-    if (!(g > 0)) continue;
-    const Vec3 h = v * (s.weight[i] / g);
-    unocc = unocc + h;
-    if (shadow_rays) ++*shadow_rays;
-    if (visible(sp.position, s.dir[i])) vis = vis + h;
+  {
+    ShadowRayQueue shadows(visible, sp.position, &vis, shadow_rays);
+    for (int i = 0; i < p.particles; ++i) {
+      if (!(s.weight[i] > 0)) continue;
+      Vec3 v;
+      q.Evaluate(sp, map, s.dir[i], &v);
+      const float g = Luminance(v);
+      if (!(g > 0)) continue;
+      const Vec3 h = v * (s.weight[i] / g);
+      unocc = unocc + h;
+      shadows.Add(s.dir[i], h);
+    }
   }
   return {vis * *s.z, unocc * *s.z};
 }

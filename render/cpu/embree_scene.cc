@@ -99,4 +99,31 @@ bool EmbreeScene::Visible(Vec3 o, Vec3 d, float eps) const {
   return r.tfar >= 0;  // Embree sets tfar to -inf on a hit
 }
 
+void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, float eps) const {
+  if (n <= 0) return;
+  if (n == 1) {
+    visible[0] = Visible(o, d[0], eps);
+    return;
+  }
+  alignas(64) RTCRay16 r;
+  alignas(64) int valid[16];
+  for (int k = 0; k < 16; ++k) {
+    const bool on = k < n;
+    valid[k] = on ? -1 : 0;
+    const Vec3 dk = on ? d[k] : Vec3{0, 1, 0};
+    r.org_x[k] = o.x, r.org_y[k] = o.y, r.org_z[k] = o.z;
+    r.dir_x[k] = dk.x, r.dir_y[k] = dk.y, r.dir_z[k] = dk.z;
+    r.tnear[k] = eps;
+    r.tfar[k] = std::numeric_limits<float>::infinity();
+    r.time[k] = 0;
+    r.mask[k] = 0xFFFFFFFF;
+    r.id[k] = unsigned(k);
+    r.flags[k] = 0;
+  }
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  rtcOccluded16(valid, rtc_, &ctx, &r);
+  for (int k = 0; k < n; ++k) visible[k] = r.tfar[k] >= 0;  // tfar = -inf on a hit
+}
+
 }  // namespace vbl::render

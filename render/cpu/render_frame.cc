@@ -45,6 +45,13 @@ struct ShadedSample {
   bool covered = false, hit = false;
 };
 
+// The estimators' visibility test: one ray, or a batch from one point as an Embree packet.
+struct EmbreeShadowRays {
+  const EmbreeScene& rt;
+  bool operator()(Vec3 p, Vec3 d) const { return rt.Visible(p, d); }
+  void Batch(Vec3 p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
+};
+
 void AddStats(SmcStats& a, const SmcStats& b) {
   a.initialised += b.initialised;
   a.reinit_ratio += b.reinit_ratio;
@@ -96,12 +103,12 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   MisCounts mis = o.mis;
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
-  if (o.estimator == Estimator::kReference) mis = {o.reference_samples, o.reference_samples};
+  if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
   const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
 
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
   tbb::combinable<SmcStats> smc_stats;
-  const auto visible = [&](Vec3 p, Vec3 d) { return rt.Visible(p, d); };
+  const EmbreeShadowRays visible{rt};
   const ImageView<const float> map = env.map;
   const EnvSampling sampler = env.sampler;
 

@@ -12,7 +12,7 @@ int main(int argc, char** argv) {
                "vbl-render"};
   vbl::CommonOptions common;
   vbl::render::RenderSequenceOptions o;
-  std::string scene_file, shot, estimator = "mis", env_sampler = "cdf";
+  std::string scene_file, shot, estimator = "mis", env_sampler = "cdf", points = "owen-sobol";
   int spp = 4;
   vbl::SetupTool(app, common,
                  {"vbl-render --scene scene.json --env 'env/env.####.exr' --plate 'plate/plate.####.exr' --out render",
@@ -33,6 +33,9 @@ int main(int argc, char** argv) {
   app.add_option("--spp", spp, "camera samples per pixel (a square: 1, 4, 9, ...)")->capture_default_str();
   app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample")->capture_default_str();
   app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample")->capture_default_str();
+  app.add_option("--sample-points", points,
+                 "MIS's points per technique: owen-sobol (stratified, scrambled per shading point) or random")
+      ->check(CLI::IsMember({"owen-sobol", "random"}))->capture_default_str();
   app.add_option("--bis-m", o.render.bis.candidates, "BIS candidates M")
       ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
   app.add_option("--bis-n", o.render.bis.resampled, "BIS resampled N (shadow rays)")
@@ -71,6 +74,7 @@ int main(int argc, char** argv) {
   return vbl::RunTool(app, common, argc, argv, [&] {
     o.render.estimator = vbl::render::ParseEstimator(estimator);
     o.env_sampler = env_sampler == "alias" ? vbl::render::EnvSamplerKind::kAlias : vbl::render::EnvSamplerKind::kCdf;
+    o.render.mis.points = points == "random" ? vbl::render::SamplePoints::kIndependent : vbl::render::SamplePoints::kOwenSobol;
     o.render.bis.source = vbl::render::ParseCandidateSource(bis_source);
     o.render.smc.source = vbl::render::ParseCandidateSource(smc_source);
     if (o.render.target_error > 0 && o.render.estimator == vbl::render::Estimator::kSmc) {

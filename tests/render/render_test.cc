@@ -64,7 +64,10 @@ TEST(RenderFrame, ConstantMapLambertSphereIsFlat) {
 
 TEST(RenderFrame, CompositeIsThePlateWhereNothingIsRendered) {
   Scene scene = SphereScene(true);
-  scene.meshes[0] = MakeSphere({0, 1, 40}, 0.5f);  // behind the camera: no object, no shadow in view
+  // Behind the camera and below the ground: no object in view, and no ground point sees it (at
+  // 1 m above the ground it would shade the ground by ~1e-4 of the sky, which stratified samples
+  // find).
+  scene.meshes[0] = MakeSphere({0, -2, 40}, 0.5f);
   const EmbreeScene rt(scene);
   const ImageF env(64, 32, 3, 1.0f);
   const EnvCdfSampler sampler(env.view());

@@ -1,0 +1,98 @@
+// Stratified sample points for the estimators: the first two dimensions of the Sobol sequence
+// with Owen scrambling, seeded per shading point. Header-only (CPU and GPU).
+//
+// Why: N independent uniforms leave the number of samples that land on a small bright light (the
+// sun) binomial, and that count's spread is most of a sunlit pixel's variance. The first 2^m
+// Sobol points hold one point in every elementary interval of area 2^-m (every 2^a x 2^(m-a)
+// grid), so each 1D projection — the row CDF's u1, the column's u2 — is stratified into N equal
+// strata and the count of samples on the sun varies by at most one.
+// Why it stays unbiased: the nested ("Owen") scramble is a random permutation of each binary
+// digit that depends only on the digits above it, which keeps the strata (a point stays in its
+// elementary interval's image) and makes every single point uniform on [0, 1)^2. It is done by a
+// hash (Burley 2020, "Practical Hash-based Owen Scrambling", after Laine and Karras 2011) on the
+// bit-reversed value: bit k of x * c and x ^ (x * c) depends only on bits <= k, so after the
+// reversal each digit's permutation depends only on the more significant ones; and adding a
+// uniform 32-bit seed first makes each point exactly uniform on the 2^-32 grid. A fresh pair of
+// seeds per shading point (and per round) keeps points, pixels and rounds independent, so the
+// sample variance of rounds and of repeated estimates stays a valid error estimate.
+#pragma once
+
+#include <cstdint>
+
+#include "core/math.h"
+
+namespace vbl::render {
+
+VBL_HD inline std::uint32_t ReverseBits32(std::uint32_t x) {
+  x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+  x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+  x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
+  x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
+  return (x >> 16) | (x << 16);
+}
+
+// A bijection of 32-bit words in which bit k of the result depends only on bits 0..k of x (and
+// on the seed): each step is an addition or x ^ (x * even constant).
+VBL_HD inline std::uint32_t LaineKarrasPermutation(std::uint32_t x, std::uint32_t seed) {
+  x += seed;
+  x ^= x * 0x6c50b47cu;
+  x ^= x * 0xb82f1e52u;
+  x ^= x * 0xc7afe638u;
+  x ^= x * 0x8d22f6e6u;
+  return x;
+}
+
+// Owen's nested uniform scramble of a 32-bit fixed-point value in [0, 1).
+VBL_HD inline std::uint32_t NestedUniformScramble(std::uint32_t x, std::uint32_t seed) {
+  return ReverseBits32(LaineKarrasPermutation(ReverseBits32(x), seed));
+}
+
+// Sobol's dimension 0 (the van der Corput sequence) and 1 (primitive polynomial x + 1: the
+// direction numbers v_0 = 1/2, v_k = v_{k-1} xor v_{k-1} / 2), as 32-bit fixed point.
+VBL_HD inline std::uint32_t SobolDimension0(std::uint32_t i) { return ReverseBits32(i); }
+VBL_HD inline std::uint32_t SobolDimension1(std::uint32_t i) {
+  std::uint32_t x = 0, v = 0x80000000u;
+  for (; i != 0; i >>= 1, v ^= v >> 1)
+    if (i & 1u) x ^= v;
+  return x;
+}
+
+// A 32-bit fixed-point uniform as a float in [0, 1) on the same 2^-24 grid as Pcg32's.
+VBL_HD inline float FixedToUnit(std::uint32_t x) { return float(x >> 8) * (1.0f / 16777216.0f); }
+
+struct Point2 {
+  float u1, u2;
+  std::uint32_t bits1;  // u1 with all 32 bits (the alias table's slot and coin need more than 24)
+};
+
+// How the estimators place their samples.
+enum class SamplePoints { kOwenSobol, kIndependent };
+
+inline const char* SamplePointsName(SamplePoints p) { return p == SamplePoints::kOwenSobol ? "owen-sobol" : "random"; }
+
+class OwenSobol2D {
+ public:
+  VBL_HD OwenSobol2D(std::uint32_t seed1, std::uint32_t seed2) : seed1_(seed1), seed2_(seed2) {}
+  // Seeds from an estimator's random source (floats of 24 bits): two draws make each 32-bit seed
+  // uniform (the top 24 bits from one, xor-ed with the other's, whose low 8 bits fill the rest).
+  template <class Rng>
+  VBL_HD static OwenSobol2D FromRng(Rng& rng) {
+    const std::uint32_t a = Seed32(rng), b = Seed32(rng);
+    return OwenSobol2D(a, b);
+  }
+  VBL_HD Point2 operator[](std::uint32_t i) const {
+    const std::uint32_t x = NestedUniformScramble(SobolDimension0(i), seed1_);
+    const std::uint32_t y = NestedUniformScramble(SobolDimension1(i), seed2_);
+    return {FixedToUnit(x), FixedToUnit(y), x};
+  }
+
+ private:
+  template <class Rng>
+  VBL_HD static std::uint32_t Seed32(Rng& rng) {
+    const std::uint32_t hi = std::uint32_t(rng() * 16777216.0f), lo = std::uint32_t(rng() * 16777216.0f);
+    return (hi << 8) ^ lo;
+  }
+  std::uint32_t seed1_, seed2_;
+};
+
+}  // namespace vbl::render

@@ -1,0 +1,128 @@
+// The estimators' stratified points (render/sample_points.h): the net property that makes them
+// stratified, the uniformity of each point that keeps the estimators unbiased, and the variance
+// they remove where it matters (a sun).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "render/direct_light.h"
+#include "render/envmap_sampling.h"
+#include "render/random.h"
+#include "render/sample_points.h"
+#include "tests/render/oracle_util.h"
+
+namespace vbl::render {
+namespace {
+
+TEST(SamplePoints, SobolDimensionsAreTheKnownSequences) {
+  // In index (not Gray-code) order: dimension 0 the radical inverse, dimension 1 the xor of the
+  // direction numbers 1/2, 3/4, 5/8 (m = 1, 3, 5) selected by the index's bits.
+  const double d0[] = {0, 0.5, 0.25, 0.75, 0.125, 0.625, 0.375, 0.875};
+  const double d1[] = {0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875};
+  for (std::uint32_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(SobolDimension0(i) / 4294967296.0, d0[i]) << i;
+    EXPECT_EQ(SobolDimension1(i) / 4294967296.0, d1[i]) << i;
+  }
+  EXPECT_EQ(ReverseBits32(1u), 0x80000000u);
+  EXPECT_EQ(ReverseBits32(0x12345678u), 0x1E6A2C48u);
+}
+
+// The first 2^m points of every scrambled set hold exactly one point in each cell of every
+// 2^a x 2^(m-a) grid (a (0, m, 2)-net): the scramble keeps Sobol's strata. A scramble whose
+// digit permutation looked at lower digits, or unscrambled points shifted by a random offset
+// (Cranley-Patterson), fail this.
+TEST(SamplePoints, EveryScrambledSetIsANet) {
+  Pcg32 rng(3, 1);
+  auto u = [&] { return rng(); };
+  for (int set = 0; set < 50; ++set) {
+    const OwenSobol2D points = OwenSobol2D::FromRng(u);
+    for (int m = 0; m <= 8; ++m) {
+      const std::uint32_t n = 1u << m;
+      for (int a = 0; a <= m; ++a) {
+        std::vector<int> cells(n, 0);
+        for (std::uint32_t i = 0; i < n; ++i) {
+          const Point2 p = points[i];
+          const auto x = std::uint32_t(double(p.u1) * (1u << a)), y = std::uint32_t(double(p.u2) * (1u << (m - a)));
+          ++cells[(y << a) | x];
+        }
+        for (std::uint32_t c = 0; c < n; ++c) ASSERT_EQ(cells[c], 1) << "set " << set << " m " << m << " a " << a;
+      }
+    }
+  }
+}
+
+// Each point on its own is uniform over the seeds (what keeps every estimator unbiased): the
+// counts of 20000 sets' point i in an 8 x 8 grid, chi-squared below its 0.999 quantile (63 dof:
+// 103.4); and the two coordinates of a point, and two points of a set, are uncorrelated.
+TEST(SamplePoints, EachPointIsUniformOverSeeds) {
+  Pcg32 rng(5, 2);
+  auto u = [&] { return rng(); };
+  const int sets = 20000;
+  for (std::uint32_t i : {0u, 1u, 6u, 13u}) {
+    SCOPED_TRACE(i);
+    std::vector<int> cells(64, 0);
+    double s12 = 0, s1 = 0, s2 = 0, sij = 0, sj = 0;
+    for (int k = 0; k < sets; ++k) {
+      const OwenSobol2D points = OwenSobol2D::FromRng(u);
+      const Point2 p = points[i], q = points[i + 1];
+      ++cells[std::size_t(int(p.u2 * 8) * 8 + int(p.u1 * 8))];
+      s1 += p.u1;
+      s2 += p.u2;
+      s12 += (p.u1 - 0.5) * (p.u2 - 0.5);
+      sij += (p.u1 - 0.5) * (q.u1 - 0.5);
+      sj += q.u1;
+    }
+    double chi2 = 0;
+    const double e = sets / 64.0;
+    for (int c : cells) chi2 += (c - e) * (c - e) / e;
+    EXPECT_LT(chi2, 103.4);
+    // Means 1/2 and covariances 0, each with sigma sqrt(1/12 / n) and 1/12 / sqrt(n).
+    const double sd_mean = std::sqrt(1.0 / 12 / sets), sd_cov = (1.0 / 12) / std::sqrt(double(sets));
+    EXPECT_NEAR(s1 / sets, 0.5, 4 * sd_mean);
+    EXPECT_NEAR(s2 / sets, 0.5, 4 * sd_mean);
+    EXPECT_NEAR(sj / sets, 0.5, 4 * sd_mean);
+    EXPECT_NEAR(s12 / sets, 0.0, 4 * sd_cov);
+    // Two points of one set are negatively correlated in each coordinate (they avoid each
+    // other's strata); the bound only says they are not the same point moved together.
+    EXPECT_LT(sij / sets, 4 * sd_cov);
+  }
+}
+
+// Where stratification pays: a sun cap over a dim sky on a Lambert surface, MIS 8 + 8. With
+// independent points the number of map samples on the sun is binomial; stratified, it varies by
+// one at most. Both unbiased (4 sigma of the quadrature); with the CDFs the stratified variance
+// is at least 4x smaller (measured 0.16x; points that lost their strata give 1x). The alias
+// table keeps only the slot order's strata (a slot is not where its texel is: measured 0.86x),
+// so there only the mean is checked.
+TEST(SamplePoints, StratifiedMisIsUnbiasedWithLessVarianceUnderASun) {
+  const double delta = 2 * kPi / 180;
+  const Vec3 sun = Normalize(Vec3{0.5f, 0.8f, 0.2f});
+  const ImageF map = MapOf(512, 256, [&](Vec3 d) {
+    const float v = Dot(d, sun) >= std::cos(delta) ? 2000.0f : 0.3f + 0.5f * std::max(0.0f, d.y);
+    return Vec3{v, v, v};
+  });
+  ShadingPoint sp;
+  sp.normal = Normalize(Vec3{0.2f, 1, -0.1f});
+  sp.wo = sp.normal;
+  sp.material.kd = {0.8f, 0.8f, 0.8f};
+  const double ref = Quadrature(map, sp, 4);
+  for (EnvSamplerKind kind : kEnvSamplerKinds) {
+    SCOPED_TRACE(EnvSamplerName(kind));
+    const EnvTables tables = TablesOf(map, kind);
+    Stats s[2];
+    for (int p = 0; p < 2; ++p) {
+      MisCounts counts{8, 8};
+      counts.points = p == 0 ? SamplePoints::kOwenSobol : SamplePoints::kIndependent;
+      Uniform u(17 + p);
+      s[p] = Repeat(2000, [&](int) { return EstimateDirectMis(sp, map.view(), tables.sampling(), counts, kAlwaysVisible, u).y; });
+      EXPECT_NEAR(s[p].mean, ref, 4 * s[p].sd_mean + 1e-4 * ref) << SamplePointsName(counts.points);
+    }
+    const double ratio = std::pow(s[0].sd_mean / s[1].sd_mean, 2);
+    RecordProperty(std::string("variance_ratio_") + EnvSamplerName(kind), std::to_string(ratio));
+    if (kind == EnvSamplerKind::kCdf) EXPECT_LT(ratio, 0.25) << "variance ratio stratified / independent";
+  }
+}
+
+}  // namespace
+}  // namespace vbl::render
