@@ -85,7 +85,27 @@ ImageF LoadMap(const std::string& name, const std::string& data) {
 
 struct Error {
   double rmse = 0, relmse = 0;
+  double object_relmse = 0;  // the objects' layer alone where the reference covers the pixel (Cycles' measure)
 };
+
+// The relative squared error of one pixel's luminance a against the reference's r (the floor keeps
+// black pixels from dominating); Cycles' images are judged by the same.
+double RelSquaredError(double a, double r) { return (a - r) * (a - r) / (r * r + 1e-2); }
+
+// relMSE of the objects' layer over the pixels the reference's objects cover fully.
+double ObjectRelMse(const ImageF& object, const FrameLayers& ref) {
+  double rel = 0;
+  int n = 0;
+  for (int y = 0; y < ref.object.height(); ++y)
+    for (int x = 0; x < ref.object.width(); ++x) {
+      if (ref.object(x, y, 3) < 1) continue;
+      const float* r = ref.object.view().Pixel(x, y);
+      const float* q = object.view().Pixel(x, y);
+      rel += RelSquaredError(Luminance({q[0], q[1], q[2]}), Luminance({r[0], r[1], r[2]}));
+      ++n;
+    }
+  return rel / std::max(n, 1);
+}
 
 // Over the pixels that were shaded (object or ground): luminance of object + shadow layer.
 Error Compare(const FrameLayers& f, const FrameLayers& ref, const std::vector<std::uint8_t>& mask) {
@@ -102,10 +122,10 @@ Error Compare(const FrameLayers& f, const FrameLayers& ref, const std::vector<st
     };
     const double a = value(f), r = value(ref);
     sq += (a - r) * (a - r);
-    rel += (a - r) * (a - r) / (r * r + 1e-2);
+    rel += RelSquaredError(a, r);
     ++n;
   }
-  return {std::sqrt(sq / std::max(n, 1)), rel / std::max(n, 1)};
+  return {std::sqrt(sq / std::max(n, 1)), rel / std::max(n, 1), ObjectRelMse(f.object, ref)};
 }
 
 std::vector<std::uint8_t> HitMask(const Scene& scene, const EmbreeScene& rt) {
@@ -134,7 +154,13 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
   };
   for (int n : {4, 16, 64}) add(Estimator::kBsdf, fmt::format("N_rho={}", n), [&](RenderOptions& o) { o.mis = {n, 0}; });
   for (int n : {4, 16, 64}) add(Estimator::kEnv, fmt::format("N_L={}", n), [&](RenderOptions& o) { o.mis = {0, n}; });
-  for (int n : {1, 4, 15, 32}) add(Estimator::kMis, fmt::format("N_rho=N_L={}", n), [&](RenderOptions& o) { o.mis = {n, n}; });
+  for (int n : {1, 4, 8, 15, 32}) add(Estimator::kMis, fmt::format("N_rho=N_L={}", n), [&](RenderOptions& o) { o.mis = {n, n}; });
+  // The same with independent points instead of the stratified sets (what stratification buys).
+  for (int n : {4, 15, 32})
+    add(Estimator::kMis, fmt::format("N_rho=N_L={} random", n), [&](RenderOptions& o) {
+      o.mis = {n, n};
+      o.mis.points = SamplePoints::kIndependent;
+    });
   for (auto [m, n] : {std::pair{100, 4}, {400, 8}, {400, 20}})
     add(Estimator::kBis, fmt::format("M={} N={}", m, n), [&](RenderOptions& o) { o.bis = {m, n}; });
   for (auto [m, n] : {std::pair{32, 4}, {100, 8}, {400, 20}})
@@ -158,6 +184,15 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
     }
   }
   return b;
+}
+
+// The report's method of a budget: the estimator, "-mix" for mixture candidates, "-random" for
+// independent points.
+std::string MethodName(const Budget& b) {
+  std::string m = EstimatorName(b.estimator);
+  if (b.label.find("mix") != std::string::npos) m += "-mix";
+  if (b.label.find("random") != std::string::npos) m += "-random";
+  return m;
 }
 
 struct Measured {
@@ -246,6 +281,18 @@ std::pair<double, double> RawEmbreeMrays(const Scene& scene, const EmbreeScene& 
   return {total / single * 1e-6, total / packets * 1e-6};
 }
 
+// log-log interpolation of the time at which a series (time, error) reaches error e (nullopt
+// outside its range).
+std::optional<double> TimeAtError(const bench::Series& s, double e) {
+  for (std::size_t i = 1; i < s.x.size(); ++i) {
+    const double a = std::min(s.y[i - 1], s.y[i]), b = std::max(s.y[i - 1], s.y[i]);
+    if (e < a || e > b || !(a > 0) || !(s.x[i] > 0) || !(s.x[i - 1] > 0)) continue;
+    const double f = b > a ? (std::log(e) - std::log(s.y[i - 1])) / (std::log(s.y[i]) - std::log(s.y[i - 1])) : 0;
+    return std::exp(std::log(s.x[i - 1]) + f * (std::log(s.x[i]) - std::log(s.x[i - 1])));
+  }
+  return std::nullopt;
+}
+
 // log-log interpolation of a series' error at time t (nullopt outside its range).
 std::optional<double> ErrorAt(const bench::Series& s, double t) {
   for (std::size_t i = 1; i < s.x.size(); ++i) {
@@ -254,6 +301,17 @@ std::optional<double> ErrorAt(const bench::Series& s, double t) {
     const double f = b > a ? (std::log(t) - std::log(s.x[i - 1])) / (std::log(s.x[i]) - std::log(s.x[i - 1])) : 0;
     return std::exp(std::log(s.y[i - 1]) + f * (std::log(s.y[i]) - std::log(s.y[i - 1])));
   }
+  return std::nullopt;
+}
+
+// A series' error at time t for the equal-time table: interpolated where its budgets bracket t;
+// where even its fastest budget is slower, that budget's error if it takes at most 1.25 t (the
+// table's slack for estimators whose smallest budget is near t); else nullopt.
+std::optional<double> EqualTimeError(const bench::Series& s, double t) {
+  if (const auto e = ErrorAt(s, t)) return e;
+  if (s.x.empty()) return std::nullopt;
+  const std::size_t fastest = std::size_t(std::min_element(s.x.begin(), s.x.end()) - s.x.begin());
+  if (s.x[fastest] > t && s.x[fastest] <= 1.25 * t) return s.y[fastest];
   return std::nullopt;
 }
 
@@ -390,7 +448,7 @@ int main(int argc, char** argv) {
     report.Add("reference", false, p, ref.seconds,
                {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
                 {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s}});
-    std::map<std::string, bench::Series> series;
+    std::map<std::string, bench::Series> series, object_series;
     double mis_paper_s = 0;
     for (const Budget& b : Budgets(base)) {
       const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
@@ -401,25 +459,30 @@ int main(int argc, char** argv) {
       nlohmann::json bp = params;
       bp["budget"] = b.label;
       bp["env_sampler"] = EnvSamplerName(b.sampler);
-      report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, m.seconds,
-                 {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse}, {"mrays_per_s", mrays},
+      report.Add(MethodName(b), false, bp, m.seconds,
+                 {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
+                  {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
                   {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
                   {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}});
-      const bool mix = b.label.find("mix") != std::string::npos;
-      const std::string key =
-          std::string(EstimatorName(b.estimator)) + (mix ? "-mix" : "") + (alias_tables ? "-alias" : "");
+      const std::string key = MethodName(b) + (alias_tables ? "-alias" : "");
       bench::Series& s = series[key];
       s.name = key;
       s.x.push_back(m.seconds);
       s.y.push_back(e.relmse);
-      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && !alias_tables) mis_paper_s = m.seconds;
+      bench::Series& so = object_series[key];
+      so.name = key;
+      so.x.push_back(m.seconds);
+      so.y.push_back(e.object_relmse);
+      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && !alias_tables &&
+          b.options.mis.points == MisCounts{}.points)
+        mis_paper_s = m.seconds;
     }
     const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
     report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
     // Equal time: every estimator's error at the time MIS takes with the paper's 15 + 15.
     fmt::print("equal time ({:.3f} s, MIS 15+15) relMSE:", mis_paper_s);
     for (auto& [name, s] : series) {
-      const auto e = ErrorAt(s, mis_paper_s);
+      const auto e = EqualTimeError(s, mis_paper_s);
       fmt::print("  {} {}", name, e ? fmt::format("{:.3g}", *e) : std::string("-"));
     }
     fmt::print("\n");
@@ -478,16 +541,28 @@ int main(int argc, char** argv) {
               const float* q = img.view().Pixel(x, y);
               const double a = Luminance({q[0], q[1], q[2]}), b = Luminance({r[0], r[1], r[2]});
               sq += (a - b) * (a - b);
-              rel += (a - b) * (a - b) / (b * b + 1e-2);
+              rel += RelSquaredError(a, b);
               ++n;
             }
           const double sampling = seconds[s] - seconds[spp.front()] * (s == spp.front() ? 0 : 1);
           nlohmann::json cp = params;
           cp["budget"] = fmt::format("{} spp", s);
-          report.Add("cycles", true, cp, seconds[s],
-                     {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling},
-                      {"rmse", std::sqrt(sq / std::max(n, 1))}, {"relmse", rel / std::max(n, 1)},
-                      {"sky_orientation_rel_err", sky_rel}, {"object_pixels", n}});
+          // vbl's MIS at the same error on the same pixels (the sphere's), interpolated between
+          // its budgets: the equal-error speed-up.
+          const double cycles_rel = rel / std::max(n, 1);
+          const std::optional<double> vbl_s = TimeAtError(object_series["mis"], cycles_rel);
+          nlohmann::json metrics = {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling},
+                                    {"rmse", std::sqrt(sq / std::max(n, 1))}, {"relmse", cycles_rel},
+                                    {"sky_orientation_rel_err", sky_rel}, {"object_pixels", n}};
+          if (vbl_s) {
+            metrics["vbl_mis_seconds_at_equal_error"] = *vbl_s;
+            metrics["speedup_equal_error"] = seconds[s] / *vbl_s;
+            metrics["speedup_equal_error_sampling"] = sampling / *vbl_s;
+            fmt::print("cycles {} spp: relMSE {:.3g} in {:.2f} s ({:.2f} s sampling); vbl MIS at that error {:.3f} s: "
+                       "{:.1f}x ({:.1f}x sampling only)\n",
+                       s, cycles_rel, seconds[s], sampling, *vbl_s, seconds[s] / *vbl_s, sampling / *vbl_s);
+          }
+          report.Add("cycles", true, cp, seconds[s], metrics);
           cs.x.push_back(seconds[s]);
           cs.y.push_back(rel / std::max(n, 1));
         }
@@ -551,7 +626,7 @@ int main(int argc, char** argv) {
       nlohmann::json bp = params;
       bp["budget"] = b.label;
       bp["env_sampler"] = EnvSamplerName(b.sampler);
-      report.Add(std::string(EstimatorName(b.estimator)) + (b.label.find("mix") != std::string::npos ? "-mix" : ""), false, bp, seconds,
+      report.Add(MethodName(b), false, bp, seconds,
                  {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
                   {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
                   {"table_build_ms", b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms},
