@@ -155,7 +155,8 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
   for (int n : {4, 16, 64}) add(Estimator::kBsdf, fmt::format("N_rho={}", n), [&](RenderOptions& o) { o.mis = {n, 0}; });
   for (int n : {4, 16, 64}) add(Estimator::kEnv, fmt::format("N_L={}", n), [&](RenderOptions& o) { o.mis = {0, n}; });
   for (int n : {1, 4, 8, 15, 32}) add(Estimator::kMis, fmt::format("N_rho=N_L={}", n), [&](RenderOptions& o) { o.mis = {n, n}; });
-  // The same with independent points instead of the stratified sets (what stratification buys).
+  // The same with independent points instead of the stratified sets (what stratification buys;
+  // and for BIS's mixture candidates below).
   for (int n : {4, 15, 32})
     add(Estimator::kMis, fmt::format("N_rho=N_L={} random", n), [&](RenderOptions& o) {
       o.mis = {n, n};
@@ -163,9 +164,13 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
     });
   for (auto [m, n] : {std::pair{100, 4}, {400, 8}, {400, 20}})
     add(Estimator::kBis, fmt::format("M={} N={}", m, n), [&](RenderOptions& o) { o.bis = {m, n}; });
-  for (auto [m, n] : {std::pair{32, 4}, {100, 8}, {400, 20}})
+  for (auto [m, n] : {std::pair{16, 4}, {32, 4}, {100, 8}, {400, 20}})
     add(Estimator::kBis, fmt::format("M={} N={} mix", m, n),
         [&](RenderOptions& o) { o.bis = {m, n, CandidateSource::kMix}; });
+  for (auto [m, n] : {std::pair{32, 4}, {100, 8}})
+    add(Estimator::kBis, fmt::format("M={} N={} mix random", m, n), [&](RenderOptions& o) {
+      o.bis = {m, n, CandidateSource::kMix, SamplePoints::kIndependent};
+    });
   for (int n : {4, 8, 16})
     add(Estimator::kSmc, fmt::format("N={} K=3", n), [&](RenderOptions& o) { o.smc.particles = n; });
   for (int n : {4, 8, 16})

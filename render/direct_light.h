@@ -144,15 +144,7 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   Point2 points[kBatch];
   auto fill = [&](const OwenSobol2D& set, int i0, int m) {
-    for (int k = 0; k < m; ++k) {
-      if (sobol) {
-        points[k] = set[std::uint32_t(i0 + k)];
-      } else {
-        points[k].u1 = rng();
-        points[k].u2 = rng();
-        points[k].bits1 = std::uint32_t(points[k].u1 * 16777216.0f) << 8;
-      }
-    }
+    for (int k = 0; k < m; ++k) points[k] = sobol ? set[std::uint32_t(i0 + k)] : IndependentPoint(rng);
   };
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
@@ -210,6 +202,7 @@ struct BisCounts {
   int candidates = 400;  // M (the paper's setting)
   int resampled = 20;    // N
   CandidateSource source = CandidateSource::kBsdf;
+  SamplePoints points = SamplePoints::kOwenSobol;  // the candidates' (DrawCandidates)
 };
 
 // Where candidates come from: their draws, and their density and value (Evaluate); without map
@@ -217,6 +210,7 @@ struct BisCounts {
 struct Proposal {
   CandidateSource source = CandidateSource::kBsdf;
   EnvSampling env;
+  SamplePoints points = SamplePoints::kOwenSobol;  // how DrawCandidates places a set (Sample: one draw)
 
   CandidateSource effective() const { return env ? source : CandidateSource::kBsdf; }
   template <class Rng>
@@ -298,22 +292,64 @@ struct CandidateSet {
 };
 
 // M candidates from the proposal with their RIS weights.
+// Stratified (proposal.points): each technique's candidates are one scrambled Sobol set, and the
+// mixture's first half comes from the BSDF, the second from the map (an odd M's last one from
+// either, by a coin). A candidate's density is then q_rho or q_L, not the mixture q, but the
+// weights g / q keep their sum's expectation M * integral(g) (Veach's multi-sample balance
+// heuristic), which is all RIS and its Z need to stay unbiased. Independent: each candidate a
+// fresh draw of q.
 template <class Rng>
 void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Proposal& proposal, int m, Rng&& rng,
                     CandidateSet* c) {
   c->count = std::clamp(m, 1, kMaxCandidates);
   c->cdf[0] = 0;
+  const CandidateSource source = proposal.effective();
+  const bool sobol = proposal.points == SamplePoints::kOwenSobol;
+  const int half = source == CandidateSource::kMix ? c->count / 2 : 0;
+  const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
+  const OwenSobol2D env_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   // In batches: directions and texels first, each texel prefetched, then evaluated (as in MIS,
-  // so that the texels' cache misses overlap).
-  constexpr int kBatch = 16;
+  // so that the texels' cache misses overlap); a batch's map draws go to the tables together.
+  constexpr int kBatch = kEnvBatch;
   std::size_t texels[kBatch];
+  Point2 env_points[kBatch];
+  int env_slots[kBatch];
+  EnvSample drawn[kBatch];
   for (int j0 = 0; j0 < c->count; j0 += kBatch) {
     const int n = std::min(kBatch, c->count - j0);
+    int n_env = 0;
     for (int k = 0; k < n; ++k) {
-      const Vec3 d = proposal.Sample(sp, rng);
-      c->dir[j0 + k] = d;
+      const int j = j0 + k;
+      if (!sobol) {
+        c->dir[j] = proposal.Sample(sp, rng);
+        continue;
+      }
+      bool from_env = source == CandidateSource::kEnv;
+      Point2 u;
+      if (source == CandidateSource::kMix && j >= 2 * half) {  // an odd M's last candidate
+        from_env = rng() < 0.5f;
+        u = IndependentPoint(rng);
+      } else if (source == CandidateSource::kMix) {
+        from_env = j >= half;
+        u = from_env ? env_set[std::uint32_t(j - half)] : bsdf_set[std::uint32_t(j)];
+      } else {
+        u = (from_env ? env_set : bsdf_set)[std::uint32_t(j)];
+      }
+      if (from_env) {
+        env_points[n_env] = u;
+        env_slots[n_env++] = k;
+      } else {
+        c->dir[j] = SampleBsdf(sp.material, sp.normal, sp.wo, u.u1, u.u2);
+      }
+    }
+    if (n_env > 0) {
+      proposal.env.DrawPoints(env_points, n_env, drawn, rng);
+      for (int i = 0; i < n_env; ++i) c->dir[j0 + env_slots[i]] = drawn[i].direction;
+    }
+    for (int k = 0; k < n; ++k) {
+      const Vec3 d = c->dir[j0 + k];
       // Below the horizon a BSDF candidate's value is 0 and its density needs no texel.
-      const bool read = proposal.effective() != CandidateSource::kBsdf || Dot(sp.normal, d) > 0;
+      const bool read = source != CandidateSource::kBsdf || Dot(sp.normal, d) > 0;
       texels[k] = read ? EnvTexelIndex(d, map.width(), map.height()) : 0;
       if (read) VBL_PREFETCH(proposal.TexelAddress(map, texels[k]));
     }
@@ -336,7 +372,7 @@ Vec3 EstimateDirectBis(const ShadingPoint& sp, ImageView<const float> map, EnvSa
                        const BisCounts& counts, Visible&& visible, Rng&& rng, bool self_normalised = false,
                        int* shadow_rays = nullptr) {
   CandidateSet c;
-  DrawCandidates(sp, map, Proposal{counts.source, env}, counts.candidates, rng, &c);
+  DrawCandidates(sp, map, Proposal{counts.source, env, counts.points}, counts.candidates, rng, &c);
   const double sum_w = c.weight_sum();
   if (!(sum_w > 0) || counts.resampled < 1) return {};
   const double z = sum_w / c.count;

@@ -47,6 +47,7 @@ struct SmcParams {
   float reinit_ratio = 4.0f;         // reinitialise when Z_t / Z_{t-1} leaves [1/r, r]; 0: never
   int init_candidates = 400;         // M of the BIS draw that (re)initialises
   CandidateSource source = CandidateSource::kBsdf;  // of the BIS draw and the independent moves
+  SamplePoints points = SamplePoints::kOwenSobol;   // the BIS draw's candidates
   float new_light_fraction = 1e-3f;  // reinitialise all when more of a frame's light than this
                                      // falls where the previous frame was black; 1: never
 };
@@ -276,7 +277,7 @@ template <class Visible, class Rng>
 SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
                             SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
                             SmcStats* stats = nullptr, int* shadow_rays = nullptr, EnvSampling env = {}) {
-  const Proposal q{p.source, env};
+  const Proposal q{p.source, env, p.points};
   bool fresh = reinit || !*s.valid || prev.empty();
   if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats)) {
     fresh = true;

@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
   app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample")->capture_default_str();
   app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample")->capture_default_str();
   app.add_option("--sample-points", points,
-                 "MIS's points per technique: owen-sobol (stratified, scrambled per shading point) or random")
+                 "how MIS, BIS and SMC's BIS draw place each technique's samples: owen-sobol (stratified, scrambled per shading point) or random")
       ->check(CLI::IsMember({"owen-sobol", "random"}))->capture_default_str();
   app.add_option("--bis-m", o.render.bis.candidates, "BIS candidates M")
       ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
@@ -74,7 +74,8 @@ int main(int argc, char** argv) {
   return vbl::RunTool(app, common, argc, argv, [&] {
     o.render.estimator = vbl::render::ParseEstimator(estimator);
     o.env_sampler = env_sampler == "alias" ? vbl::render::EnvSamplerKind::kAlias : vbl::render::EnvSamplerKind::kCdf;
-    o.render.mis.points = points == "random" ? vbl::render::SamplePoints::kIndependent : vbl::render::SamplePoints::kOwenSobol;
+    const auto sample_points = points == "random" ? vbl::render::SamplePoints::kIndependent : vbl::render::SamplePoints::kOwenSobol;
+    o.render.mis.points = o.render.bis.points = o.render.smc.points = sample_points;
     o.render.bis.source = vbl::render::ParseCandidateSource(bis_source);
     o.render.smc.source = vbl::render::ParseCandidateSource(smc_source);
     if (o.render.target_error > 0 && o.render.estimator == vbl::render::Estimator::kSmc) {

@@ -109,7 +109,8 @@ TEST(Ggx, SampledDensityIntegratesToOneAndMatchesQuadrature) {
 
 // ---- Candidate sources ----
 
-// RIS stays unbiased for every candidate source (q > 0 wherever the target is), at any M.
+// RIS stays unbiased for every candidate source (q > 0 wherever the target is), at any M, with
+// independent and with stratified candidates (M = 7: the mixture's odd last candidate).
 TEST(Bis, UnbiasedForEveryCandidateSource) {
   const ImageF map = SunSky(128, 64, Normalize(Vec3{0.5f, 0.6f, 0.2f}), 300, 1, 0.05f);
   const EnvCdfSampler sampler(map.view());
@@ -117,13 +118,16 @@ TEST(Bis, UnbiasedForEveryCandidateSource) {
     const ShadingPoint sp = Point(kind);
     const double ref = Quadrature(map, sp, 4);
     for (CandidateSource src : {CandidateSource::kBsdf, CandidateSource::kEnv, CandidateSource::kMix}) {
-      for (int m : {1, 8}) {
-        SCOPED_TRACE(::testing::Message() << int(kind) << " " << CandidateSourceName(src) << " M=" << m);
-        Uniform u(40 + m);
-        const Stats s = Repeat(2000, [&](int) {
-          return EstimateDirectBis(sp, map.view(), &sampler, {m, 4, src}, kAlwaysVisible, u).y;
-        });
-        EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+      for (SamplePoints points : {SamplePoints::kOwenSobol, SamplePoints::kIndependent}) {
+        for (int m : {1, 7, 8}) {
+          SCOPED_TRACE(::testing::Message() << int(kind) << " " << CandidateSourceName(src) << " M=" << m << " "
+                                            << SamplePointsName(points));
+          Uniform u(40 + m);
+          const Stats s = Repeat(2000, [&](int) {
+            return EstimateDirectBis(sp, map.view(), &sampler, {m, 4, src, points}, kAlwaysVisible, u).y;
+          });
+          EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+        }
       }
     }
   }
