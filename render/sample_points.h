@@ -47,15 +47,19 @@ VBL_HD inline std::uint32_t NestedUniformScramble(std::uint32_t x, std::uint32_t
   return ReverseBits32(LaineKarrasPermutation(ReverseBits32(x), seed));
 }
 
-// Sobol's dimension 0 (the van der Corput sequence) and 1 (primitive polynomial x + 1: the
-// direction numbers v_0 = 1/2, v_k = v_{k-1} xor v_{k-1} / 2), as 32-bit fixed point.
-VBL_HD inline std::uint32_t SobolDimension0(std::uint32_t i) { return ReverseBits32(i); }
-VBL_HD inline std::uint32_t SobolDimension1(std::uint32_t i) {
-  std::uint32_t x = 0, v = 0x80000000u;
-  for (; i != 0; i >>= 1, v ^= v >> 1)
-    if (i & 1u) x ^= v;
+// Sobol's dimensions 0 (the van der Corput sequence) and 1 (primitive polynomial x + 1: the
+// direction numbers v_0 = 1/2, v_k = v_{k-1} xor v_{k-1} / 2) with their digits reversed (bit k
+// holds the coordinate's digit k + 1): the form the scramble works on, so a point costs two bit
+// reversals, not four. Dimension 0 reversed is the index itself. Branch-free: the index's bits
+// select direction numbers by masks (a branch per bit mispredicted about half the time).
+VBL_HD inline std::uint32_t SobolDimension1Reversed(std::uint32_t i) {
+  std::uint32_t x = 0, r = 1u;
+  for (; i != 0; i >>= 1, r ^= r << 1) x ^= r & (0u - (i & 1u));
   return x;
 }
+// The same as 32-bit fixed point.
+VBL_HD inline std::uint32_t SobolDimension0(std::uint32_t i) { return ReverseBits32(i); }
+VBL_HD inline std::uint32_t SobolDimension1(std::uint32_t i) { return ReverseBits32(SobolDimension1Reversed(i)); }
 
 // A 32-bit fixed-point uniform as a float in [0, 1) on the same 2^-24 grid as Pcg32's.
 VBL_HD inline float FixedToUnit(std::uint32_t x) { return float(x >> 8) * (1.0f / 16777216.0f); }
@@ -90,9 +94,10 @@ class OwenSobol2D {
     const std::uint32_t a = Seed32(rng), b = Seed32(rng);
     return OwenSobol2D(a, b);
   }
+  // NestedUniformScramble(SobolDimension<d>(i), seed), the reversal before the hash folded away.
   VBL_HD Point2 operator[](std::uint32_t i) const {
-    const std::uint32_t x = NestedUniformScramble(SobolDimension0(i), seed1_);
-    const std::uint32_t y = NestedUniformScramble(SobolDimension1(i), seed2_);
+    const std::uint32_t x = ReverseBits32(LaineKarrasPermutation(i, seed1_));
+    const std::uint32_t y = ReverseBits32(LaineKarrasPermutation(SobolDimension1Reversed(i), seed2_));
     return {FixedToUnit(x), FixedToUnit(y), x};
   }
 

@@ -26,6 +26,12 @@ TEST(SamplePoints, SobolDimensionsAreTheKnownSequences) {
   }
   EXPECT_EQ(ReverseBits32(1u), 0x80000000u);
   EXPECT_EQ(ReverseBits32(0x12345678u), 0x1E6A2C48u);
+  // A set's points are the nested scramble of these (the folded reversal changes nothing).
+  const OwenSobol2D set(0x9e3779b9u, 0x7f4a7c15u);
+  for (std::uint32_t i = 0; i < 1000; ++i) {
+    ASSERT_EQ(set[i].bits1, NestedUniformScramble(SobolDimension0(i), 0x9e3779b9u)) << i;
+    ASSERT_EQ(set[i].u2, FixedToUnit(NestedUniformScramble(SobolDimension1(i), 0x7f4a7c15u))) << i;
+  }
 }
 
 // The first 2^m points of every scrambled set hold exactly one point in each cell of every
@@ -89,6 +95,28 @@ TEST(SamplePoints, EachPointIsUniformOverSeeds) {
   }
 }
 
+// A 2° sun cap of 2000 over a dim sky, and a Lambert point that sees both.
+struct SunCap {
+  ImageF map;
+  ShadingPoint sp;
+  double ref;  // the quadrature of the integral
+};
+
+SunCap MakeSunCap() {
+  const double delta = 2 * kPi / 180;
+  const Vec3 sun = Normalize(Vec3{0.5f, 0.8f, 0.2f});
+  SunCap c;
+  c.map = MapOf(512, 256, [&](Vec3 d) {
+    const float v = Dot(d, sun) >= std::cos(delta) ? 2000.0f : 0.3f + 0.5f * std::max(0.0f, d.y);
+    return Vec3{v, v, v};
+  });
+  c.sp.normal = Normalize(Vec3{0.2f, 1, -0.1f});
+  c.sp.wo = c.sp.normal;
+  c.sp.material.kd = {0.8f, 0.8f, 0.8f};
+  c.ref = Quadrature(c.map, c.sp, 4);
+  return c;
+}
+
 // Where stratification pays: a sun cap over a dim sky on a Lambert surface, MIS 8 + 8. With
 // independent points the number of map samples on the sun is binomial; stratified, it varies by
 // one at most. Both unbiased (4 sigma of the quadrature); with the CDFs the stratified variance
@@ -96,17 +124,10 @@ TEST(SamplePoints, EachPointIsUniformOverSeeds) {
 // table keeps only the slot order's strata (a slot is not where its texel is: measured 0.86x),
 // so there only the mean is checked.
 TEST(SamplePoints, StratifiedMisIsUnbiasedWithLessVarianceUnderASun) {
-  const double delta = 2 * kPi / 180;
-  const Vec3 sun = Normalize(Vec3{0.5f, 0.8f, 0.2f});
-  const ImageF map = MapOf(512, 256, [&](Vec3 d) {
-    const float v = Dot(d, sun) >= std::cos(delta) ? 2000.0f : 0.3f + 0.5f * std::max(0.0f, d.y);
-    return Vec3{v, v, v};
-  });
-  ShadingPoint sp;
-  sp.normal = Normalize(Vec3{0.2f, 1, -0.1f});
-  sp.wo = sp.normal;
-  sp.material.kd = {0.8f, 0.8f, 0.8f};
-  const double ref = Quadrature(map, sp, 4);
+  const SunCap cap = MakeSunCap();
+  const ImageF& map = cap.map;
+  const ShadingPoint& sp = cap.sp;
+  const double ref = cap.ref;
   for (EnvSamplerKind kind : kEnvSamplerKinds) {
     SCOPED_TRACE(EnvSamplerName(kind));
     const EnvTables tables = TablesOf(map, kind);
@@ -131,17 +152,10 @@ TEST(SamplePoints, StratifiedMisIsUnbiasedWithLessVarianceUnderASun) {
 // which sets Z, varies by at most one; independent draws leave even the split between the two
 // techniques binomial). Measured 0.07x; asserted < 0.25x.
 TEST(SamplePoints, StratifiedBisCandidatesAreUnbiasedWithLessVariance) {
-  const double delta = 2 * kPi / 180;
-  const Vec3 sun = Normalize(Vec3{0.5f, 0.8f, 0.2f});
-  const ImageF map = MapOf(512, 256, [&](Vec3 d) {
-    const float v = Dot(d, sun) >= std::cos(delta) ? 2000.0f : 0.3f + 0.5f * std::max(0.0f, d.y);
-    return Vec3{v, v, v};
-  });
-  ShadingPoint sp;
-  sp.normal = Normalize(Vec3{0.2f, 1, -0.1f});
-  sp.wo = sp.normal;
-  sp.material.kd = {0.8f, 0.8f, 0.8f};
-  const double ref = Quadrature(map, sp, 4);
+  const SunCap cap = MakeSunCap();
+  const ImageF& map = cap.map;
+  const ShadingPoint& sp = cap.sp;
+  const double ref = cap.ref;
   const EnvTables tables = TablesOf(map, EnvSamplerKind::kCdf);
   Stats s[2];
   for (int p = 0; p < 2; ++p) {
