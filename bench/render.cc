@@ -200,6 +200,11 @@ std::string MethodName(const Budget& b) {
   return m;
 }
 
+// A budget's curve in the plots and the equal-time table: its method, and -alias for alias tables.
+std::string SeriesName(const Budget& b) {
+  return MethodName(b) + (b.sampler == EnvSamplerKind::kAlias ? "-alias" : "");
+}
+
 struct Measured {
   double seconds = 0;
   FrameLayers layers;
@@ -318,6 +323,23 @@ std::optional<double> EqualTimeError(const bench::Series& s, double t) {
   const std::size_t fastest = std::size_t(std::min_element(s.x.begin(), s.x.end()) - s.x.begin());
   if (s.x[fastest] > t && s.x[fastest] <= 1.25 * t) return s.y[fastest];
   return std::nullopt;
+}
+
+// The paper's equal-time comparison: every estimator's error at the time MIS takes with its
+// 15 + 15.
+void PrintEqualTime(const std::map<std::string, bench::Series>& series, double mis_paper_s) {
+  fmt::print("equal time ({:.3f} s, MIS 15+15) relMSE:", mis_paper_s);
+  for (const auto& [name, s] : series) {
+    const auto e = EqualTimeError(s, mis_paper_s);
+    fmt::print("  {} {}", name, e ? fmt::format("{:.3g}", *e) : std::string("-"));
+  }
+  fmt::print("\n");
+}
+
+// True for the budget whose time the equal-time comparison is taken at.
+bool IsPaperMis(const Budget& b) {
+  return b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && b.sampler == EnvSamplerKind::kCdf &&
+         b.options.mis.points == MisCounts{}.points;
 }
 
 // ---- Cycles (Blender) on the sphere scene ----
@@ -469,7 +491,7 @@ int main(int argc, char** argv) {
                   {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
                   {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
                   {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}});
-      const std::string key = MethodName(b) + (alias_tables ? "-alias" : "");
+      const std::string key = SeriesName(b);
       bench::Series& s = series[key];
       s.name = key;
       s.x.push_back(m.seconds);
@@ -478,19 +500,11 @@ int main(int argc, char** argv) {
       so.name = key;
       so.x.push_back(m.seconds);
       so.y.push_back(e.object_relmse);
-      if (b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && !alias_tables &&
-          b.options.mis.points == MisCounts{}.points)
-        mis_paper_s = m.seconds;
+      if (IsPaperMis(b)) mis_paper_s = m.seconds;
     }
     const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
     report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
-    // Equal time: every estimator's error at the time MIS takes with the paper's 15 + 15.
-    fmt::print("equal time ({:.3f} s, MIS 15+15) relMSE:", mis_paper_s);
-    for (auto& [name, s] : series) {
-      const auto e = EqualTimeError(s, mis_paper_s);
-      fmt::print("  {} {}", name, e ? fmt::format("{:.3g}", *e) : std::string("-"));
-    }
-    fmt::print("\n");
+    PrintEqualTime(series, mis_paper_s);
     std::vector<bench::Series> plot;
     for (auto& [name, s] : series) plot.push_back(s);
     bench::WriteLogLogPlot(fmt::format("out/bench/render-{}.png", tag), tag + ": relMSE against time per frame",
@@ -613,6 +627,8 @@ int main(int argc, char** argv) {
     const FrameLayers ref = RenderFrame(scene, rt, EnvFrame{frames.back().view(), &samplers.back(), {}}, {}, ref_o, 0);
     const nlohmann::json params = {{"scene", "sphere"}, {"material", "lambert"}, {"map", "fixture-moving-lights"},
                                    {"resolution", fmt::format("{}x{}", w, h)}, {"frames", seq_frames}};
+    std::map<std::string, bench::Series> series;
+    double mis_paper_s = 0;
     for (const Budget& b : Budgets(base)) {
       if (b.estimator != Estimator::kMis && b.estimator != Estimator::kBis && b.estimator != Estimator::kSmc) continue;
       SmcField smc;
@@ -636,7 +652,14 @@ int main(int argc, char** argv) {
                   {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
                   {"table_build_ms", b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms},
                   {"smc_initialised_last_frame", last.smc.initialised}});
+      const std::string key = SeriesName(b);
+      series[key].name = key;
+      series[key].x.push_back(seconds);
+      series[key].y.push_back(e.relmse);
+      if (IsPaperMis(b)) mis_paper_s = seconds;
     }
+    fmt::print("=== sphere-lambert-moving-lights-{}x{} (last frame)\n", w, h);
+    PrintEqualTime(series, mis_paper_s);
   }
   report.Finish();
   return 0;
