@@ -291,28 +291,21 @@ std::pair<double, double> RawEmbreeMrays(const Scene& scene, const EmbreeScene& 
   return {total / single * 1e-6, total / packets * 1e-6};
 }
 
-// log-log interpolation of the time at which a series (time, error) reaches error e (nullopt
-// outside its range).
-std::optional<double> TimeAtError(const bench::Series& s, double e) {
-  for (std::size_t i = 1; i < s.x.size(); ++i) {
-    const double a = std::min(s.y[i - 1], s.y[i]), b = std::max(s.y[i - 1], s.y[i]);
-    if (e < a || e > b || !(a > 0) || !(s.x[i] > 0) || !(s.x[i - 1] > 0)) continue;
-    const double f = b > a ? (std::log(e) - std::log(s.y[i - 1])) / (std::log(s.y[i]) - std::log(s.y[i - 1])) : 0;
-    return std::exp(std::log(s.x[i - 1]) + f * (std::log(s.x[i]) - std::log(s.x[i - 1])));
+// log-log interpolation of `to` where `from` takes the value v, between the first pair of
+// neighbouring points that brackets v (nullopt outside their range or where a value is not > 0).
+std::optional<double> LogLogAt(const std::vector<double>& from, const std::vector<double>& to, double v) {
+  for (std::size_t i = 1; i < from.size() && i < to.size(); ++i) {
+    const double a = std::min(from[i - 1], from[i]), b = std::max(from[i - 1], from[i]);
+    if (v < a || v > b || !(a > 0) || !(to[i - 1] > 0) || !(to[i] > 0)) continue;
+    const double f = b > a ? (std::log(v) - std::log(from[i - 1])) / (std::log(from[i]) - std::log(from[i - 1])) : 0;
+    return std::exp(std::log(to[i - 1]) + f * (std::log(to[i]) - std::log(to[i - 1])));
   }
   return std::nullopt;
 }
 
-// log-log interpolation of a series' error at time t (nullopt outside its range).
-std::optional<double> ErrorAt(const bench::Series& s, double t) {
-  for (std::size_t i = 1; i < s.x.size(); ++i) {
-    const double a = std::min(s.x[i - 1], s.x[i]), b = std::max(s.x[i - 1], s.x[i]);
-    if (t < a || t > b || !(s.y[i] > 0) || !(s.y[i - 1] > 0)) continue;
-    const double f = b > a ? (std::log(t) - std::log(s.x[i - 1])) / (std::log(s.x[i]) - std::log(s.x[i - 1])) : 0;
-    return std::exp(std::log(s.y[i - 1]) + f * (std::log(s.y[i]) - std::log(s.y[i - 1])));
-  }
-  return std::nullopt;
-}
+// The time at which a series (time, error) reaches error e; its error at time t.
+std::optional<double> TimeAtError(const bench::Series& s, double e) { return LogLogAt(s.y, s.x, e); }
+std::optional<double> ErrorAt(const bench::Series& s, double t) { return LogLogAt(s.x, s.y, t); }
 
 // A series' error at time t for the equal-time table: interpolated where its budgets bracket t;
 // where even its fastest budget is slower, that budget's error if it takes at most 1.25 t (the

@@ -142,17 +142,19 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
-  Point2 points[kBatch];
-  auto fill = [&](const OwenSobol2D& set, int i0, int m) {
-    for (int k = 0; k < m; ++k) points[k] = sobol ? set[std::uint32_t(i0 + k)] : IndependentPoint(rng);
-  };
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
   for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
     const int m = std::min(kBatch, counts.bsdf - i0);
-    fill(bsdf_set, i0, m);
     for (int k = 0; k < m; ++k) {
-      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, points[k].u1, points[k].u2);
+      float u1, u2;
+      if (sobol) {
+        const Point2 u = bsdf_set[std::uint32_t(i0 + k)];
+        u1 = u.u1, u2 = u.u2;
+      } else {
+        u1 = rng(), u2 = rng();
+      }
+      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
       texels[k] = Dot(sp.normal, dirs[k]) > 0 ? EnvTexelIndex(dirs[k], w, map.height()) : 0;
       VBL_PREFETCH(&sampler.Texel(texels[k]));
     }
@@ -160,10 +162,15 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     shadows.Flush();
   }
   EnvSample drawn[kBatch];
+  Point2 points[kBatch];
   for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
     const int m = std::min(kBatch, counts.light - i0);
-    fill(light_set, i0, m);
-    sampler.DrawPoints(points, m, drawn, rng);
+    if (sobol) {
+      for (int k = 0; k < m; ++k) points[k] = light_set[std::uint32_t(i0 + k)];
+      sampler.DrawPoints(points, m, drawn, rng);
+    } else {
+      sampler.DrawBatch(rng, m, drawn);  // the tables' own draws (the alias table's 48-bit slot and coin)
+    }
     for (int k = 0; k < m; ++k) {
       const EnvSample& e = drawn[k];
       contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
@@ -320,21 +327,14 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
     int n_env = 0;
     for (int k = 0; k < n; ++k) {
       const int j = j0 + k;
-      if (!sobol) {
+      // Independent, and an odd M's last mixture candidate: one draw of q.
+      if (!sobol || (source == CandidateSource::kMix && j >= 2 * half)) {
         c->dir[j] = proposal.Sample(sp, rng);
         continue;
       }
-      bool from_env = source == CandidateSource::kEnv;
-      Point2 u;
-      if (source == CandidateSource::kMix && j >= 2 * half) {  // an odd M's last candidate
-        from_env = rng() < 0.5f;
-        u = IndependentPoint(rng);
-      } else if (source == CandidateSource::kMix) {
-        from_env = j >= half;
-        u = from_env ? env_set[std::uint32_t(j - half)] : bsdf_set[std::uint32_t(j)];
-      } else {
-        u = (from_env ? env_set : bsdf_set)[std::uint32_t(j)];
-      }
+      const bool from_env = source == CandidateSource::kEnv || (source == CandidateSource::kMix && j >= half);
+      const int index = source == CandidateSource::kMix && from_env ? j - half : j;
+      const Point2 u = (from_env ? env_set : bsdf_set)[std::uint32_t(index)];
       if (from_env) {
         env_points[n_env] = u;
         env_slots[n_env++] = k;

@@ -79,8 +79,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   const nlohmann::json params = {
       {"estimator", EstimatorName(r.estimator)},
       {"env_sampler", EnvSamplerName(o.env_sampler)},
-      {"mis", {r.mis.bsdf, r.mis.light}},
-      {"sample_points", SamplePointsName(r.mis.points)},
+      {"mis", {r.mis.bsdf, r.mis.light, SamplePointsName(r.mis.points)}},
       {"bis", {r.bis.candidates, r.bis.resampled, CandidateSourceName(r.bis.source), SamplePointsName(r.bis.points)}},
       {"smc", {{"particles", r.smc.particles}, {"intermediate", r.smc.intermediate},
                {"ess_fraction", r.smc.ess_fraction}, {"nu", r.smc.local_probability},

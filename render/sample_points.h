@@ -69,16 +69,6 @@ struct Point2 {
   std::uint32_t bits1;  // u1 with all 32 bits (the alias table's slot and coin need more than 24)
 };
 
-// An independent point (the stratified sets' stand-in): two draws of 24 bits.
-template <class Rng>
-VBL_HD Point2 IndependentPoint(Rng& rng) {
-  Point2 p;
-  p.u1 = rng();
-  p.u2 = rng();
-  p.bits1 = std::uint32_t(p.u1 * 16777216.0f) << 8;
-  return p;
-}
-
 // How the estimators place their samples.
 enum class SamplePoints { kOwenSobol, kIndependent };
 

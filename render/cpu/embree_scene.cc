@@ -1,5 +1,6 @@
 #include "render/cpu/embree_scene.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <limits>
@@ -101,6 +102,10 @@ bool EmbreeScene::Visible(Vec3 o, Vec3 d, float eps) const {
 
 void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, float eps) const {
   if (n <= 0) return;
+  if (n > 16) {  // one packet at a time
+    for (int k0 = 0; k0 < n; k0 += 16) VisibleBatch(o, d + k0, std::min(16, n - k0), visible + k0, eps);
+    return;
+  }
   if (n == 1) {
     visible[0] = Visible(o, d[0], eps);
     return;

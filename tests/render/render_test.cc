@@ -6,7 +6,9 @@
 #include "core/calibration_files.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
+#include "render/cpu/embree_scene.h"
 #include "render/cpu/render_frame.h"
+#include "render/random.h"
 #include "render/render_sequence.h"
 #include "render/scene.h"
 #include "tests/test_util.h"
@@ -102,6 +104,35 @@ TEST(RenderFrame, TheSphereCastsAShadowOnTheGround) {
   EXPECT_LT(near / n_near, -0.01);
   EXPECT_GT(far / std::max(n_far, 1), near / n_near);
   for (float v : f.shadow.pixels()) ASSERT_LE(v, 1e-6f) << "a shadow only removes light";
+}
+
+// The estimators' packets of shadow rays answer exactly what single rays answer, for every
+// batch size (a partial packet, a full one, more than one packet), from points on the ground
+// around the sphere, where some directions are blocked and some are not.
+TEST(EmbreeScene, PacketShadowRaysAgreeWithSingleRays) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  Pcg32 rng(11, 3);
+  int blocked = 0, open = 0;
+  for (int n : {1, 5, 16, 40}) {
+    for (int point = 0; point < 200; ++point) {
+      const Vec3 o{4 * rng() - 2, 0, -6 + 4 * rng()};
+      std::vector<Vec3> dirs(static_cast<std::size_t>(n));
+      for (Vec3& d : dirs) {
+        const float z = rng(), phi = 2 * float(kPi) * rng(), r = std::sqrt(std::max(0.0f, 1 - z * z));
+        d = {r * std::cos(phi), z, r * std::sin(phi)};
+      }
+      std::vector<char> batch(static_cast<std::size_t>(n));
+      rt.VisibleBatch(o, dirs.data(), n, reinterpret_cast<bool*>(batch.data()));
+      for (int k = 0; k < n; ++k) {
+        const bool single = rt.Visible(o, dirs[std::size_t(k)]);
+        ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " point " << point << " ray " << k;
+        (single ? open : blocked) += 1;
+      }
+    }
+  }
+  EXPECT_GT(blocked, 100);
+  EXPECT_GT(open, 100);
 }
 
 TEST(RenderFrame, SameSeedSameImage) {
