@@ -144,7 +144,10 @@ struct Budget {
   EnvSamplerKind sampler = EnvSamplerKind::kCdf;
 };
 
-std::vector<Budget> Budgets(const RenderOptions& base) {
+std::string MethodName(const Budget& b);
+
+// Every budget of the comparison; with `methods` non-empty only those whose method is named.
+std::vector<Budget> Budgets(const RenderOptions& base, const std::vector<std::string>& methods = {}) {
   std::vector<Budget> b;
   auto add = [&](Estimator e, const std::string& label, auto&& set) {
     RenderOptions o = base;
@@ -188,6 +191,8 @@ std::vector<Budget> Budgets(const RenderOptions& base) {
       b.push_back(a);
     }
   }
+  if (!methods.empty())
+    std::erase_if(b, [&](const Budget& x) { return std::find(methods.begin(), methods.end(), MethodName(x)) == methods.end(); });
   return b;
 }
 
@@ -411,6 +416,11 @@ int main(int argc, char** argv) {
   app.add_flag("--full", full, "also the bunny with Blinn-Phong, the soft map on the bunny, and 1280x720");
   app.add_flag("--quick", quick, "160x90, one scene (a smoke test)");
   app.add_flag("--no-cycles", no_cycles, "skip Blender Cycles even where installed");
+  std::string only;
+  std::vector<std::string> methods;
+  app.add_option("--only", only, "only the configurations whose name contains this (e.g. sphere-lambert-sun-640x360)");
+  app.add_option("--methods", methods, "only these methods' budgets (e.g. mis mis-random bis-mix); the reference always runs")
+      ->delimiter(',');
   CLI11_PARSE(app, argc, argv);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   if (!data.empty() && !fs::exists(data + "/envmaps/pedestrian_overpass_1k.hdr")) {
@@ -446,6 +456,7 @@ int main(int argc, char** argv) {
 
   for (const Config& c : configs) {
     const std::string tag = fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h);
+    if (tag.find(only) == std::string::npos) continue;
     fmt::print("=== {}\n", tag);
     if (!maps.count(c.map)) maps[c.map] = LoadMap(c.map, data);
     const ImageF& map = maps[c.map];
@@ -470,7 +481,7 @@ int main(int argc, char** argv) {
                 {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s}});
     std::map<std::string, bench::Series> series, object_series;
     double mis_paper_s = 0;
-    for (const Budget& b : Budgets(base)) {
+    for (const Budget& b : Budgets(base, methods)) {
       const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
       const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), b.options,
                              repeats, smc_frames);
@@ -586,7 +597,7 @@ int main(int argc, char** argv) {
 
   // The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its
   // particles through light changes — errors on the last frame against its reference.
-  {
+  if (fmt::format("sphere-lambert-moving-lights-{}x{}", w, h).find(only) != std::string::npos) {
     nlohmann::json j = fixtures::PresetJson("demo");
     j["env"]["width"] = quick ? 256 : 1024;
     j["env"]["height"] = quick ? 128 : 512;
@@ -622,7 +633,7 @@ int main(int argc, char** argv) {
                                    {"resolution", fmt::format("{}x{}", w, h)}, {"frames", seq_frames}};
     std::map<std::string, bench::Series> series;
     double mis_paper_s = 0;
-    for (const Budget& b : Budgets(base)) {
+    for (const Budget& b : Budgets(base, methods)) {
       if (b.estimator != Estimator::kMis && b.estimator != Estimator::kBis && b.estimator != Estimator::kSmc) continue;
       SmcField smc;
       FrameLayers last;

@@ -159,7 +159,6 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
       VBL_PREFETCH(&sampler.Texel(texels[k]));
     }
     for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
-    shadows.Flush();
   }
   EnvSample drawn[kBatch];
   Point2 points[kBatch];
@@ -175,8 +174,10 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
       const EnvSample& e = drawn[k];
       contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
     }
-    shadows.Flush();
   }
+  // The queue fills its packets across both techniques (15 + 15 samples: two packets, not
+  // four part-empty ones) and traces what is left here.
+  shadows.Flush();
   return sum;
 }
 

@@ -1,8 +1,9 @@
 // Importance sampling of a lat-long environment map (ALGORITHMS.md §2), two ways:
-//  - EnvCdfSampler: tabulated marginal (rows) and conditional (columns) CDFs, inverted by binary
-//    search, then a uniform point inside the texel — the paper's method; keeps stratification.
+//  - EnvCdfSampler: tabulated marginal (rows) and conditional (columns) CDFs, inverted exactly as
+//    a binary search would (render/cdf_search.h: an index line, then halving inside a block),
+//    then a uniform point inside the texel — the paper's method; keeps stratification.
 //  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample, one 16-byte
-//    slot read where the CDFs take ~20 dependent reads down two binary searches; but a peaked
+//    slot read where the CDFs take a few dependent reads down two searches; but a peaked
 //    map's CDF walks stay in the few cache lines of its bright rows while alias slots are
 //    uniform over all texels: measured within +-20% of each other (docs/findings.md).
 // Both draw texel (x, y) with probability w_xy / sum w, w = luminance x sin(theta) (the texel's
@@ -22,6 +23,7 @@
 #include "core/envmap.h"
 #include "core/image.h"
 #include "core/math.h"
+#include "render/cdf_search.h"
 #include "render/sample_points.h"
 
 namespace vbl::render {
@@ -78,7 +80,7 @@ inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
 }
 
 // The most draws one DrawBatch call makes.
-inline constexpr int kEnvBatch = 16;
+inline constexpr int kEnvBatch = kCdfBatch;
 
 class EnvCdfSampler {
  public:
@@ -90,8 +92,8 @@ class EnvCdfSampler {
     h_ = map.height();
     EnvTexelWeights(map, &weights_);
     const std::vector<double>& weights = weights_;
-    conditional_.resize(std::size_t(w_ + 1) * h_);
-    marginal_.assign(std::size_t(h_) + 1, 0.0f);
+    conditional_.Resize(w_, h_);
+    marginal_.Resize(h_, 1);
     texels_.resize(std::size_t(w_) * h_);
     std::vector<double> row_sum(std::size_t(h_), 0.0);
     double total = 0;
@@ -103,7 +105,7 @@ class EnvCdfSampler {
     }
     uniform_ = !(total > 0);
     for (int y = 0; y < h_; ++y) {
-      float* cdf = &conditional_[std::size_t(y) * (w_ + 1)];
+      float* cdf = conditional_.Entries(y);
       cdf[0] = 0.0f;
       double acc = 0;
       const double rs = row_sum[std::size_t(y)];
@@ -113,12 +115,14 @@ class EnvCdfSampler {
       }
       cdf[w_] = 1.0f;
     }
+    float* marginal = marginal_.Entries(0);
+    marginal[0] = 0.0f;
     double acc = 0;
     for (int y = 0; y < h_; ++y) {
       // Uniform fallback: rows in proportion to their solid angle.
       const double p = uniform_ ? LatLongTexelSolidAngle(y, w_, h_) * w_ / (4 * kPi) : row_sum[std::size_t(y)] / total;
       acc += p;
-      marginal_[std::size_t(y) + 1] = float(acc);
+      marginal[y + 1] = float(acc);
       for (int x = 0; x < w_; ++x) {
         const double px = uniform_ || row_sum[std::size_t(y)] <= 0
                               ? 1.0 / w_
@@ -126,7 +130,9 @@ class EnvCdfSampler {
         texels_[std::size_t(y) * w_ + x] = EnvTexelOf(map, x, y, p * px);
       }
     }
-    marginal_[std::size_t(h_)] = 1.0f;
+    marginal[h_] = 1.0f;
+    conditional_.Index();
+    marginal_.Index();
   }
 
   int width() const { return w_; }
@@ -140,9 +146,9 @@ class EnvCdfSampler {
     return Sample(u1, u2);
   }
 
-  // n <= kEnvBatch draws at once, the same as n Draw calls: the binary searches run in
-  // lockstep, one level of all n at a time, so their loads (each a cache miss on a map whose
-  // light is spread) are in flight together instead of one chain after another.
+  // n <= kEnvBatch draws at once, the same as n Draw calls: the searches run in lockstep, one
+  // level of all n at a time, so their loads (each a cache miss on a map whose light is spread)
+  // are in flight together instead of one chain after another.
   template <class Rng>
   void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
     Point2 p[kEnvBatch];
@@ -159,38 +165,36 @@ class EnvCdfSampler {
     DrawPoints(points, n, out);
   }
   void DrawPoints(const Point2* points, int n, EnvSample* out) const {
-    float u1[kEnvBatch], u2[kEnvBatch];
-    int at[kEnvBatch];
+    float u1[kEnvBatch], u2[kEnvBatch], r1[kEnvBatch], r2[kEnvBatch];
+    int rows[kEnvBatch], columns[kEnvBatch];
+    const int marginal[kEnvBatch] = {};
     for (int k = 0; k < n; ++k) {
       u1[k] = points[k].u1;
       u2[k] = points[k].u2;
     }
-    LastAtMost(marginal_.data(), h_, u1, n, at);
-    const float* rows[kEnvBatch];
-    float r1[kEnvBatch];
+    marginal_.Find(marginal, u1, n, rows, r1);
+    conditional_.Find(rows, u2, n, columns, r2);
+    // Each draw's texel record (its density; the caller reads its radiance next) is a cache miss
+    // on a map whose light is spread: all n are requested before any is read, so the misses
+    // overlap instead of each waiting behind the previous draw's direction (it was a third of
+    // this function's time).
+    std::size_t texel[kEnvBatch];
     for (int k = 0; k < n; ++k) {
-      out[k].y = Step(marginal_.data(), h_, u1[k], at[k], &r1[k]);
-      rows[k] = &conditional_[std::size_t(out[k].y) * (w_ + 1)];
+      out[k].x = columns[k];
+      out[k].y = rows[k];
+      texel[k] = std::size_t(rows[k]) * w_ + columns[k];
+      VBL_PREFETCH(&texels_[texel[k]]);
     }
-    LastAtMost(rows, w_, u2, n, at);
-    for (int k = 0; k < n; ++k) {
-      float r2 = 0;
-      EnvSample& s = out[k];
-      s.x = Step(rows[k], w_, u2[k], at[k], &r2);
-      s.direction = LatLongToDirection((s.x + r2) / w_, (s.y + r1[k]) / h_);
-      s.pdf = EnvDirectionPdf(texels_[std::size_t(s.y) * w_ + s.x].probability, w_, h_, s.direction);
-    }
+    for (int k = 0; k < n; ++k) out[k].direction = LatLongToDirection((out[k].x + r2[k]) / w_, (out[k].y + r1[k]) / h_);
+    for (int k = 0; k < n; ++k)
+      out[k].pdf = EnvDirectionPdf(texels_[texel[k]].probability, w_, h_, out[k].direction);
   }
 
   // u1 picks the row, u2 the column; u1 and u2 are then reused for the point inside the texel.
   EnvSample Sample(float u1, float u2) const {
+    const Point2 p{u1, u2, 0};
     EnvSample s;
-    float r1 = 0, r2 = 0;
-    s.y = Invert(marginal_.data(), h_, u1, &r1);
-    s.x = Invert(&conditional_[std::size_t(s.y) * (w_ + 1)], w_, u2, &r2);
-    const float u = (s.x + r2) / w_, v = (s.y + r1) / h_;
-    s.direction = LatLongToDirection(u, v);
-    s.pdf = EnvDirectionPdf(texels_[std::size_t(s.y) * w_ + s.x].probability, w_, h_, s.direction);
+    DrawPoints(&p, 1, &s);
     return s;
   }
 
@@ -206,38 +210,10 @@ class EnvCdfSampler {
   const EnvTexel& Texel(std::size_t texel) const { return texels_[texel]; }
 
  private:
-  // The step of `cdf` (n + 1 entries, cdf[0] = 0, cdf[n] = 1) holding u, and u's position inside
-  // it; a zero-width step (never drawn by a u inside it) is guarded.
-  static int Invert(const float* cdf, int n, float u, float* remainder) {
-    const float* it = std::upper_bound(cdf, cdf + n + 1, u);
-    return Step(cdf, n, u, int(it - cdf) - 1, remainder);
-  }
-  // The step i (clamped to the n steps) and u's position inside it.
-  static int Step(const float* cdf, int n, float u, int i, float* remainder) {
-    i = std::clamp(i, 0, n - 1);
-    const float width = cdf[i + 1] - cdf[i];
-    *remainder = width > 0 ? std::clamp((u - cdf[i]) / width, 0.0f, 0.99999994f) : 0.5f;
-    return i;
-  }
-  // For each k, the last index of cdf (n + 1 entries, cdf[0] = 0 <= u) whose entry is <= u[k]
-  // (upper_bound - 1), by branch-free halving of all k together.
-  static void LastAtMost(const float* const* cdf, int n, const float* u, int count, int* at) {
-    for (int k = 0; k < count; ++k) at[k] = 0;
-    for (int len = n + 1; len > 1;) {
-      const int half = len / 2;
-      for (int k = 0; k < count; ++k) at[k] = cdf[k][at[k] + half] <= u[k] ? at[k] + half : at[k];
-      len -= half;
-    }
-  }
-  static void LastAtMost(const float* cdf, int n, const float* u, int count, int* at) {
-    const float* same[kEnvBatch];
-    for (int k = 0; k < count; ++k) same[k] = cdf;
-    LastAtMost(same, n, u, count, at);
-  }
-
   int w_ = 0, h_ = 0;
   bool uniform_ = true;
-  std::vector<float> conditional_, marginal_;
+  CdfTable conditional_;  // a row's columns, one CDF per row
+  CdfTable marginal_;     // the rows
   std::vector<EnvTexel> texels_;
   std::vector<double> weights_;  // scratch of Build, kept for the next frame
 };

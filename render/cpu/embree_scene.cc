@@ -106,8 +106,12 @@ void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, floa
     for (int k0 = 0; k0 < n; k0 += 16) VisibleBatch(o, d + k0, std::min(16, n - k0), visible + k0, eps);
     return;
   }
-  if (n == 1) {
-    visible[0] = Visible(o, d[0], eps);
+  // A packet costs about what 16 single rays from the same point cost, however few of its lanes
+  // are valid (bench_render, 640x360 sphere, 2 threads: 16 valid 14.9 Mrays/s against 14.5 for
+  // single rays, 12 valid 12.2, 8 valid 11.2, 4 valid 6.5, 2 valid 3.6): only a full one is
+  // traced as a packet.
+  if (n < 16) {
+    for (int k = 0; k < n; ++k) visible[k] = Visible(o, d[k], eps);
     return;
   }
   alignas(64) RTCRay16 r;
