@@ -7,8 +7,8 @@
 // the ends of its 16 blocks (b = ceil(n / 16) steps) in one aligned line, the ends of each
 // block's 16 sub-blocks (ceil(b / 16) steps) in another; a draw counts the ends at or below u in
 // the first (16 compares, no dependent loads), then in its block's line, then the few entries
-// of its sub-block — three dependent lines whatever n up to 4096 (for n = 1024: 64-step blocks,
-// 4-step sub-blocks). The result is exactly the binary search's (the last entry <= u), so a
+// of its sub-block — three dependent lines for n up to 4096 (for n = 1024: 64-step blocks,
+// 4-step sub-blocks; past 4096 the sub-block spans more than a line, still exact). The result is exactly the binary search's (the last entry <= u), so a
 // stratified set of u stays stratified.
 // Header-only, no exceptions or allocation in the search, so a CUDA build can share it.
 #pragma once
@@ -49,7 +49,7 @@ class CdfTable {
   void Index() {
     for (int i = 0; i < count_; ++i) {
       float* e = Entries(i);
-      std::fill(e + n_ + 1, e + kEnds * (lines_per_cdf_), 1.0f);
+      std::fill(e + n_ + 1, e + kEnds * lines_per_cdf_, 1.0f);
       for (int j = 0; j < kEnds; ++j) {
         blocks_[std::size_t(i)].at[j] = e[(j + 1) * block_];
         Line& sub = subs_[std::size_t(i) * kEnds + std::size_t(j)];
@@ -67,21 +67,23 @@ class CdfTable {
     for (int k = 0; k < m; ++k) VBL_PREFETCH(&blocks_[std::size_t(which[k])]);
     // The block: entries [B, B + block) with e[B] <= u < e[B + block].
     for (int k = 0; k < m; ++k) {
-      const int c = Count(blocks_[std::size_t(which[k])].at, kEnds, u[k]);
+      const int c = CountEnds(blocks_[std::size_t(which[k])], u[k]);
       at[k] = c * block_;
       sub[k] = &subs_[std::size_t(which[k]) * kEnds + std::size_t(c)];
       VBL_PREFETCH(sub[k]);
     }
     // The sub-block inside it: [S, S + sub) with e[S] <= u (its end is at or past u's step).
     for (int k = 0; k < m; ++k) {
-      at[k] += Count(sub[k]->at, kEnds, u[k]) * sub_;
+      at[k] += CountEnds(*sub[k], u[k]) * sub_;
       VBL_PREFETCH(Entries(which[k]) + at[k]);
     }
     // The step inside the sub-block: its entries after the first that are <= u. Entries past the
     // block's end are >= it, so > u, and the padding keeps the read inside the CDF's lines.
     for (int k = 0; k < m; ++k) {
       const float* e = Entries(which[k]);
-      const int i = std::min(at[k] + Count(e + at[k] + 1, sub_ - 1, u[k]), n_ - 1);
+      int c = 0;  // not clamped like an index line's count: a sub-block has more than 16 steps past n = 4096
+      for (int j = 1; j < sub_; ++j) c += e[at[k] + j] <= u[k];
+      const int i = std::min(at[k] + c, n_ - 1);
       const float width = e[i + 1] - e[i];
       remainder[k] = width > 0 ? std::clamp((u[k] - e[i]) / width, 0.0f, 0.99999994f) : 0.5f;
       step[k] = i;
@@ -93,11 +95,11 @@ class CdfTable {
   struct alignas(64) Line {
     float at[kEnds];
   };
-  // How many of the n sorted values are <= u (at most 15 of a line: 16 only for a u >= 1,
-  // outside the contract, and clamped so that the next read stays inside the CDF).
-  static int Count(const float* v, int n, float u) {
+  // How many of an index line's ends are <= u: at most 15 (16 only for a u >= 1, outside the
+  // contract, and clamped so that the next read stays inside the CDF).
+  static int CountEnds(const Line& line, float u) {
     int c = 0;
-    for (int j = 0; j < n; ++j) c += v[j] <= u;
+    for (int j = 0; j < kEnds; ++j) c += line.at[j] <= u;
     return std::min(c, kEnds - 1);
   }
   int n_ = 1, count_ = 0, block_ = 1, sub_ = 1, lines_per_cdf_ = 1;

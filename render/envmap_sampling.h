@@ -1,6 +1,6 @@
 // Importance sampling of a lat-long environment map (ALGORITHMS.md §2), two ways:
 //  - EnvCdfSampler: tabulated marginal (rows) and conditional (columns) CDFs, inverted exactly as
-//    a binary search would (render/cdf_search.h: an index line, then halving inside a block),
+//    a binary search would (render/cdf_search.h: two index lines, then a sub-block's entries),
 //    then a uniform point inside the texel — the paper's method; keeps stratification.
 //  - EnvAliasSampler: a Walker/Vose alias table over all texels — O(1) per sample, one 16-byte
 //    slot read where the CDFs take a few dependent reads down two searches; but a peaked

@@ -43,7 +43,7 @@ CdfTable RandomTable(int n, int count, std::mt19937& rng) {
 TEST(CdfTable, FindsWhatABinarySearchFinds) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u01(0.0f, 1.0f);
-  for (int n : {1, 2, 15, 16, 17, 100, 512, 1000, 1024, 2048}) {
+  for (int n : {1, 2, 15, 16, 17, 100, 512, 1000, 1024, 2048, 4096, 4097, 8192}) {
     const int count = 7;
     const CdfTable t = RandomTable(n, count, rng);
     for (int trial = 0; trial < 2000; ++trial) {
