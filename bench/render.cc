@@ -8,6 +8,7 @@
 // time plots out/bench/render-<config>.png (the paper's Fig. 3 comparison).
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
@@ -428,7 +429,10 @@ int main(int argc, char** argv) {
     data.clear();
   }
   fs::create_directories(scratch);
-  bench::Report report("render");
+  // A part of the comparison goes to its own files, so that it never replaces a whole run's.
+  const bool partial = !only.empty() || !methods.empty();
+  const std::string out_name = partial ? "render-partial" : "render";
+  bench::Report report(out_name);
 
   struct Config {
     std::string scene, material, map;
@@ -453,6 +457,23 @@ int main(int argc, char** argv) {
   std::map<std::string, ImageF> maps;
   RenderOptions base;
   base.seed = 3;
+  const std::string sequence_tag = fmt::format("sphere-lambert-moving-lights-{}x{}", w, h);
+  {
+    std::vector<std::string> known, tags{sequence_tag};
+    for (const Budget& b : Budgets(base))
+      if (std::find(known.begin(), known.end(), MethodName(b)) == known.end()) known.push_back(MethodName(b));
+    for (const std::string& m : methods)
+      if (std::find(known.begin(), known.end(), m) == known.end()) {
+        fmt::print(stderr, "bench_render: --methods: unknown method '{}' (known: {})\n", m, fmt::join(known, ", "));
+        return 2;
+      }
+    for (const Config& c : configs) tags.push_back(fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h));
+    if (std::none_of(tags.begin(), tags.end(), [&](const std::string& t) { return t.find(only) != std::string::npos; })) {
+      fmt::print(stderr, "bench_render: --only '{}' names none of this run's configurations ({})\n", only,
+                 fmt::join(tags, ", "));
+      return 2;
+    }
+  }
 
   for (const Config& c : configs) {
     const std::string tag = fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h);
@@ -511,7 +532,7 @@ int main(int argc, char** argv) {
     PrintEqualTime(series, mis_paper_s);
     std::vector<bench::Series> plot;
     for (auto& [name, s] : series) plot.push_back(s);
-    bench::WriteLogLogPlot(fmt::format("out/bench/render-{}.png", tag), tag + ": relMSE against time per frame",
+    bench::WriteLogLogPlot(fmt::format("out/bench/{}-{}.png", out_name, tag), tag + ": relMSE against time per frame",
                            "seconds per frame", "relMSE", plot);
 
     // Cycles on the Lambert sphere under the sun map, at equal time.
@@ -597,7 +618,7 @@ int main(int argc, char** argv) {
 
   // The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its
   // particles through light changes — errors on the last frame against its reference.
-  if (fmt::format("sphere-lambert-moving-lights-{}x{}", w, h).find(only) != std::string::npos) {
+  if (sequence_tag.find(only) != std::string::npos) {
     nlohmann::json j = fixtures::PresetJson("demo");
     j["env"]["width"] = quick ? 256 : 1024;
     j["env"]["height"] = quick ? 128 : 512;

@@ -27,8 +27,9 @@ class EmbreeScene {
   Hit Intersect(Vec3 origin, Vec3 direction) const;
   // True when nothing blocks the ray (origin offset along it by `epsilon`).
   bool Visible(Vec3 origin, Vec3 direction, float epsilon = 1e-4f) const;
-  // The same for n directions from one origin, traced as Embree 16-ray packets (rays from one
-  // point share the top of the BVH: raw Embree traced them 15-40% faster than one at a time).
+  // The same for n directions from one origin: each full 16 as an Embree packet (rays from one
+  // point share the top of the BVH: raw Embree traced them 15-40% faster than one at a time),
+  // the rest one at a time (a part-filled packet costs about a full one).
   void VisibleBatch(Vec3 origin, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }
