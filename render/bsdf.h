@@ -18,6 +18,7 @@
 #include <cmath>
 
 #include "core/math.h"
+#include "render/batch_math.h"
 
 namespace vbl::render {
 
@@ -157,6 +158,32 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
     }
   }
   return n;
+}
+
+// SampleBsdf of `count` <= kBatchMathMax points (u1[i], u2[i]), the same directions: where the
+// lobe is a cosine power around one axis (Lambert and the Phong forms) the azimuths' sines and
+// cosines are taken four at a time (render/batch_math.h) and the axis' frame once; GGX one by one.
+inline void SampleBsdfBatch(const Material& m, Vec3 n, Vec3 wo, const float* u1, const float* u2, int count, Vec3* out) {
+  if (m.kind == MaterialKind::kGgx) {
+    for (int i = 0; i < count; ++i) out[i] = SampleBsdf(m, n, wo, u1[i], u2[i]);
+    return;
+  }
+  float phi[kBatchMathMax], s[kBatchMathMax], c[kBatchMathMax];
+  for (int i = 0; i < count; ++i) phi[i] = 2.0f * kPiF * u2[i];
+  SinCosBatch(phi, count, s, c);
+  const Frame f(m.kind == MaterialKind::kModifiedPhong ? Reflect(wo, n) : n);
+  for (int i = 0; i < count; ++i) {
+    float sin_t, cos_t;  // of the angle to the axis
+    if (m.kind == MaterialKind::kLambert) {
+      sin_t = std::sqrt(u1[i]);
+      cos_t = std::sqrt(std::fmax(0.0f, 1.0f - u1[i]));
+    } else {
+      cos_t = std::pow(u1[i], 1.0f / (m.exponent + 1.0f));
+      sin_t = std::sqrt(std::fmax(0.0f, 1.0f - cos_t * cos_t));
+    }
+    const Vec3 d = f.ToWorld({sin_t * c[i], sin_t * s[i], cos_t});
+    out[i] = m.kind == MaterialKind::kBlinnPhong ? Reflect(wo, d) : d;
+  }
 }
 
 // The angular width of the lobe (radians, about): the scale of SMC's local moves.

@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstring>
 #include <vector>
 
 #include "core/math.h"
@@ -98,8 +99,20 @@ class CdfTable {
   // How many of an index line's ends are <= u: at most 15 (16 only for a u >= 1, outside the
   // contract, and clamped so that the next read stays inside the CDF).
   static int CountEnds(const Line& line, float u) {
+#if defined(__GNUC__) && !defined(__CUDACC__)
+    // Four 4-wide compares (each true lane is -1) summed, then across the lanes: 11 instructions
+    // where the scalar loop was 32 in one serial chain of carries (3 of every 4 draws' lines).
+    typedef float Float4 __attribute__((vector_size(16)));
+    typedef int Int4 __attribute__((vector_size(16)));
+    Float4 v[4];
+    std::memcpy(v, line.at, sizeof v);
+    const Float4 uu = {u, u, u, u};
+    const Int4 sum = (v[0] <= uu) + (v[1] <= uu) + (v[2] <= uu) + (v[3] <= uu);
+    const int c = -(sum[0] + sum[1] + sum[2] + sum[3]);
+#else
     int c = 0;
     for (int j = 0; j < kEnds; ++j) c += line.at[j] <= u;
+#endif
     return std::min(c, kEnds - 1);
   }
   int n_ = 1, count_ = 0, block_ = 1, sub_ = 1, lines_per_cdf_ = 1;

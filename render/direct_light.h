@@ -146,16 +146,20 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   std::size_t texels[kBatch];
   for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
     const int m = std::min(kBatch, counts.bsdf - i0);
+    float u1[kBatch], u2[kBatch];
     for (int k = 0; k < m; ++k) {
-      float u1, u2;
       if (sobol) {
         const Point2 u = bsdf_set[std::uint32_t(i0 + k)];
-        u1 = u.u1, u2 = u.u2;
+        u1[k] = u.u1, u2[k] = u.u2;
       } else {
-        u1 = rng(), u2 = rng();
+        u1[k] = rng(), u2[k] = rng();
       }
-      dirs[k] = SampleBsdf(sp.material, sp.normal, sp.wo, u1, u2);
-      texels[k] = Dot(sp.normal, dirs[k]) > 0 ? EnvTexelIndex(dirs[k], w, map.height()) : 0;
+    }
+    // Directions and their texels a batch at a time (their trigonometry four lanes at a time).
+    SampleBsdfBatch(sp.material, sp.normal, sp.wo, u1, u2, m, dirs);
+    EnvTexelIndices(dirs, m, w, map.height(), texels);
+    for (int k = 0; k < m; ++k) {
+      if (!(Dot(sp.normal, dirs[k]) > 0)) texels[k] = 0;  // below the horizon: contributes 0
       VBL_PREFETCH(&sampler.Texel(texels[k]));
     }
     for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
@@ -321,11 +325,13 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
   constexpr int kBatch = kEnvBatch;
   std::size_t texels[kBatch];
   Point2 env_points[kBatch];
-  int env_slots[kBatch];
+  int env_slots[kBatch], bsdf_slots[kBatch];
+  float bsdf_u1[kBatch], bsdf_u2[kBatch];
+  Vec3 bsdf_dirs[kBatch];
   EnvSample drawn[kBatch];
   for (int j0 = 0; j0 < c->count; j0 += kBatch) {
     const int n = std::min(kBatch, c->count - j0);
-    int n_env = 0;
+    int n_env = 0, n_bsdf = 0;
     for (int k = 0; k < n; ++k) {
       const int j = j0 + k;
       // Independent, and an odd M's last mixture candidate: one draw of q.
@@ -340,18 +346,24 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
         env_points[n_env] = u;
         env_slots[n_env++] = k;
       } else {
-        c->dir[j] = SampleBsdf(sp.material, sp.normal, sp.wo, u.u1, u.u2);
+        bsdf_u1[n_bsdf] = u.u1;
+        bsdf_u2[n_bsdf] = u.u2;
+        bsdf_slots[n_bsdf++] = k;
       }
+    }
+    if (n_bsdf > 0) {
+      SampleBsdfBatch(sp.material, sp.normal, sp.wo, bsdf_u1, bsdf_u2, n_bsdf, bsdf_dirs);
+      for (int i = 0; i < n_bsdf; ++i) c->dir[j0 + bsdf_slots[i]] = bsdf_dirs[i];
     }
     if (n_env > 0) {
       proposal.env.DrawPoints(env_points, n_env, drawn, rng);
       for (int i = 0; i < n_env; ++i) c->dir[j0 + env_slots[i]] = drawn[i].direction;
     }
+    EnvTexelIndices(c->dir + j0, n, map.width(), map.height(), texels);  // four at a time
     for (int k = 0; k < n; ++k) {
-      const Vec3 d = c->dir[j0 + k];
       // Below the horizon a BSDF candidate's value is 0 and its density needs no texel.
-      const bool read = source != CandidateSource::kBsdf || Dot(sp.normal, d) > 0;
-      texels[k] = read ? EnvTexelIndex(d, map.width(), map.height()) : 0;
+      const bool read = source != CandidateSource::kBsdf || Dot(sp.normal, c->dir[j0 + k]) > 0;
+      if (!read) texels[k] = 0;
       if (read) VBL_PREFETCH(proposal.TexelAddress(map, texels[k]));
     }
     for (int k = 0; k < n; ++k) {

@@ -23,6 +23,7 @@
 #include "core/envmap.h"
 #include "core/image.h"
 #include "core/math.h"
+#include "render/batch_math.h"
 #include "render/cdf_search.h"
 #include "render/sample_points.h"
 
@@ -79,8 +80,35 @@ inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
   return std::size_t(y) * std::size_t(w) + std::size_t(x);
 }
 
+// EnvTexelIndex(d[i], w, h) for i < n <= kBatchMathMax, the angles four at a time
+// (render/batch_math.h). d need not be unit; a zero d gets the texel of (0.5, 0.5), as
+// DirectionToLatLong gives it.
+inline void EnvTexelIndices(const Vec3* d, int n, int w, int h, std::size_t* out) {
+  float dx[kBatchMathMax], dz[kBatchMathMax], cos_theta[kBatchMathMax];
+  float phi[kBatchMathMax], theta[kBatchMathMax];
+  bool zero[kBatchMathMax];
+  for (int i = 0; i < n; ++i) {
+    const float len = Length(d[i]);
+    zero[i] = !(len > 0.0f);
+    dx[i] = d[i].x;
+    dz[i] = d[i].z;
+    cos_theta[i] = zero[i] ? 0.0f : Clamp(d[i].y / len, -1.0f, 1.0f);
+  }
+  Atan2Batch(dx, dz, n, phi);
+  AcosBatch(cos_theta, n, theta);
+  for (int i = 0; i < n; ++i) {
+    float u = 0.5f * (1.0f - phi[i] / kPiF), v = Clamp(theta[i] / kPiF, 0.0f, 1.0f);
+    if (u >= 1.0f) u -= 1.0f;
+    if (u < 0.0f) u += 1.0f;
+    if (zero[i]) u = v = 0.5f;
+    const int x = std::min(int(u * w), w - 1), y = std::min(int(v * h), h - 1);
+    out[i] = std::size_t(y) * std::size_t(w) + std::size_t(x);
+  }
+}
+
 // The most draws one DrawBatch call makes.
 inline constexpr int kEnvBatch = kCdfBatch;
+static_assert(kEnvBatch <= kBatchMathMax, "a batch of draws is converted in one batch_math call");
 
 class EnvCdfSampler {
  public:
@@ -185,7 +213,14 @@ class EnvCdfSampler {
       texel[k] = std::size_t(rows[k]) * w_ + columns[k];
       VBL_PREFETCH(&texels_[texel[k]]);
     }
-    for (int k = 0; k < n; ++k) out[k].direction = LatLongToDirection((out[k].x + r2[k]) / w_, (out[k].y + r1[k]) / h_);
+    float u[kEnvBatch], v[kEnvBatch];
+    Vec3 dirs[kEnvBatch];
+    for (int k = 0; k < n; ++k) {
+      u[k] = (out[k].x + r2[k]) / w_;
+      v[k] = (out[k].y + r1[k]) / h_;
+    }
+    LatLongToDirections(u, v, n, dirs);  // four at a time
+    for (int k = 0; k < n; ++k) out[k].direction = dirs[k];
     for (int k = 0; k < n; ++k)
       out[k].pdf = EnvDirectionPdf(texels_[texel[k]].probability, w_, h_, out[k].direction);
   }

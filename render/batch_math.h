@@ -1,0 +1,195 @@
+// Sine, cosine, arc tangent and arc cosine of a batch of floats, four at a time, and the
+// lat-long -> direction conversion built on them (the other way, a direction's texel, is
+// EnvTexelIndices in render/envmap_sampling.h).
+//
+// Why: the estimators draw their samples in batches of up to 16 (render/cdf_search.h), and each
+// sample needs a direction from a texel position (two sincos) or a texel from a direction (acos
+// and atan2). One libm call per value was ~20% of a MIS frame (perf, vbl-render 640x360 on
+// Zen 2); four lanes at a time with the range reductions and minimax polynomials of Cephes'
+// single-precision sinf, atanf and asinf (Moshier, public domain) cost a fraction of that. A
+// scalar, inline version of such polynomials was measured slower than libm (docs/findings.md):
+// the gain is the four lanes, not the polynomials.
+//
+// Accuracy (tests/render/batch_math_test.cc, against double-precision libm): sin and cos within
+// 3e-7 absolute on [-4 pi, 4 pi] (the estimators' angles are in [-pi, 2 pi]), atan2 and acos
+// within 4e-7 absolute. A direction's texel then differs from EnvTexelIndex's only within ~1e-5
+// of a texel's edge, and only by one texel (tested).
+//
+// GCC vector extensions (SSE2 on every x86-64, NEON elsewhere); other compilers (nvcc) get the
+// scalar loop, so this header stays shareable.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstring>
+
+#include "core/envmap.h"
+#include "core/math.h"
+
+#if defined(__SSE__) && !defined(__CUDACC__)
+#include <xmmintrin.h>
+#endif
+
+namespace vbl::render {
+
+#if defined(__GNUC__) && !defined(__CUDACC__)
+#define VBL_BATCH_VECTORS 1
+namespace lanes {
+
+typedef float F4 __attribute__((vector_size(16)));
+typedef int I4 __attribute__((vector_size(16)));
+
+inline F4 Splat(float v) { return F4{v, v, v, v}; }
+inline F4 Select(I4 mask, F4 a, F4 b) {  // mask lanes are 0 or -1
+  return reinterpret_cast<F4>((reinterpret_cast<I4>(a) & mask) | (reinterpret_cast<I4>(b) & ~mask));
+}
+inline F4 Abs(F4 v) { return reinterpret_cast<F4>(reinterpret_cast<I4>(v) & 0x7fffffff); }
+inline F4 FlipSign(F4 v, I4 mask) { return reinterpret_cast<F4>(reinterpret_cast<I4>(v) ^ (mask & int(0x80000000u))); }
+inline F4 Sqrt(F4 v) {
+#if defined(__SSE__)
+  return F4(_mm_sqrt_ps(__m128(v)));
+#else
+  return F4{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+#endif
+}
+
+// sin and cos of x (|x| up to ~8192: the reduction's y * DP1 stays exact).
+inline void SinCos(F4 x, F4* s, F4* c) {
+  const F4 ax = Abs(x);
+  // The octant: j even, ax = j pi/4 + z with |z| <= pi/4 (pi/4 in three parts, Cody-Waite).
+  I4 j = __builtin_convertvector(ax * Splat(1.27323954473516f), I4);
+  j = (j + 1) & ~1;
+  const F4 y = __builtin_convertvector(j, F4);
+  const F4 z = ((ax - y * Splat(0.78515625f)) - y * Splat(2.4187564849853515625e-4f)) - y * Splat(3.77489497744594108e-8f);
+  const F4 zz = z * z;
+  const F4 ps = z + z * zz * (Splat(-1.6666654611e-1f) + zz * (Splat(8.3321608736e-3f) + zz * Splat(-1.9515295891e-4f)));
+  const F4 pc = Splat(1.0f) - Splat(0.5f) * zz +
+                zz * zz * (Splat(4.166664568298827e-2f) + zz * (Splat(-1.388731625493765e-3f) + zz * Splat(2.443315711809948e-5f)));
+  // Quadrant q = j / 2: sin(q pi/2 + z) is sin z, cos z, -sin z, -cos z; cos is cos z, -sin z,
+  // -cos z, sin z.
+  const I4 swap = (j & 2) != 0;
+  const I4 sin_negative = ((j & 4) != 0) ^ (reinterpret_cast<I4>(x) < 0);  // x's sign bit: sin(-0) = -0
+  const I4 cos_negative = ((j + 2) & 4) != 0;
+  *s = FlipSign(Select(swap, pc, ps), sin_negative);
+  *c = FlipSign(Select(swap, ps, pc), cos_negative);
+}
+
+// atan2(y, x), with atan2(+-0, +-0) = 0 (DirectionToLatLong's convention for the poles).
+inline F4 Atan2(F4 y, F4 x) {
+  const F4 ax = Abs(x), ay = Abs(y);
+  const I4 swap = ay > ax;  // atan(a) = pi/2 - atan(1/a): the ratio stays in [0, 1]
+  const F4 num = Select(swap, ax, ay), den = Select(swap, ay, ax);
+  const F4 t = Select(den > Splat(0.0f), num / den, Splat(0.0f));
+  // Past tan(pi/8): atan(t) = pi/4 + atan((t - 1) / (t + 1)), the polynomial's range.
+  const I4 big = t > Splat(0.414213562373095f);
+  const F4 tt = Select(big, (t - Splat(1.0f)) / (t + Splat(1.0f)), t);
+  const F4 z = tt * tt;
+  const F4 p = (((Splat(8.05374449538e-2f) * z - Splat(1.38776856032e-1f)) * z + Splat(1.99777106478e-1f)) * z -
+                Splat(3.33329491539e-1f)) * z * tt + tt + Select(big, Splat(0.785398163397448f), Splat(0.0f));
+  F4 r = Select(swap, Splat(1.57079632679490f) - p, p);
+  r = Select(x < Splat(0.0f), Splat(3.14159265358979f) - r, r);
+  return FlipSign(r, reinterpret_cast<I4>(y) < 0);  // y's sign bit: atan2(-0, -1) = -pi, as libm's
+}
+
+// acos(x) for x in [-1, 1].
+inline F4 Acos(F4 x) {
+  const F4 ax = Abs(x);
+  // asin(s) by one polynomial for s <= 1/2; past it acos(a) = 2 asin(sqrt((1 - a) / 2)).
+  const I4 big = ax > Splat(0.5f);
+  const F4 z = Select(big, Splat(0.5f) * (Splat(1.0f) - ax), ax * ax);
+  const F4 s = Select(big, Sqrt(z), ax);
+  const F4 p = ((((Splat(4.2163199048e-2f) * z + Splat(2.4181311049e-2f)) * z + Splat(4.5470025998e-2f)) * z +
+                 Splat(7.4953002686e-2f)) * z + Splat(1.6666752422e-1f)) * z * s + s;
+  const F4 r = Select(big, p + p, Splat(1.57079632679490f) - p);
+  return Select(x < Splat(0.0f), Splat(3.14159265358979f) - r, r);
+}
+
+inline F4 Load(const float* p) {
+  F4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void Store(float* p, F4 v) { std::memcpy(p, &v, sizeof v); }
+
+}  // namespace lanes
+#endif
+
+// f(lanes...) over n values, four at a time; the last, partial group through zero-padded copies,
+// so nothing past n is read or written.
+template <int kIn, int kOut, class F>
+inline void ForEachFour(const float* const (&in)[kIn], float* const (&out)[kOut], int n, F&& f) {
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const float* a[kIn];
+    float* b[kOut];
+    for (int k = 0; k < kIn; ++k) a[k] = in[k] + i;
+    for (int k = 0; k < kOut; ++k) b[k] = out[k] + i;
+    f(a, b);
+  }
+  if (i == n) return;
+  float ta[kIn][4] = {}, tb[kOut][4] = {};
+  const float* a[kIn];
+  float* b[kOut];
+  for (int k = 0; k < kIn; ++k) {
+    std::copy(in[k] + i, in[k] + n, ta[k]);
+    a[k] = ta[k];
+  }
+  for (int k = 0; k < kOut; ++k) b[k] = tb[k];
+  f(a, b);
+  for (int k = 0; k < kOut; ++k) std::copy(tb[k], tb[k] + (n - i), out[k] + i);
+}
+
+// s[i] = sin(x[i]), c[i] = cos(x[i]) for i < n.
+inline void SinCosBatch(const float* x, int n, float* s, float* c) {
+#if defined(VBL_BATCH_VECTORS)
+  ForEachFour<1, 2>({x}, {s, c}, n, [](const float* const* a, float* const* b) {
+    lanes::F4 vs, vc;
+    lanes::SinCos(lanes::Load(a[0]), &vs, &vc);
+    lanes::Store(b[0], vs);
+    lanes::Store(b[1], vc);
+  });
+#else
+  for (int i = 0; i < n; ++i) s[i] = std::sin(x[i]), c[i] = std::cos(x[i]);
+#endif
+}
+
+// out[i] = atan2(y[i], x[i]) (0 where both are 0).
+inline void Atan2Batch(const float* y, const float* x, int n, float* out) {
+#if defined(VBL_BATCH_VECTORS)
+  ForEachFour<2, 1>({y, x}, {out}, n, [](const float* const* a, float* const* b) {
+    lanes::Store(b[0], lanes::Atan2(lanes::Load(a[0]), lanes::Load(a[1])));
+  });
+#else
+  for (int i = 0; i < n; ++i) out[i] = (x[i] == 0.0f && y[i] == 0.0f) ? 0.0f : std::atan2(y[i], x[i]);
+#endif
+}
+
+// out[i] = acos(x[i]), x in [-1, 1].
+inline void AcosBatch(const float* x, int n, float* out) {
+#if defined(VBL_BATCH_VECTORS)
+  ForEachFour<1, 1>({x}, {out}, n, [](const float* const* a, float* const* b) {
+    lanes::Store(b[0], lanes::Acos(lanes::Load(a[0])));
+  });
+#else
+  for (int i = 0; i < n; ++i) out[i] = std::acos(x[i]);
+#endif
+}
+
+// The most values one of the conversions below takes.
+inline constexpr int kBatchMathMax = 16;
+
+// LatLongToDirection(u[i], v[i]) for i < n <= kBatchMathMax.
+inline void LatLongToDirections(const float* u, const float* v, int n, Vec3* out) {
+  float phi[kBatchMathMax], theta[kBatchMathMax];
+  float sp[kBatchMathMax], cp[kBatchMathMax], st[kBatchMathMax], ct[kBatchMathMax];
+  for (int i = 0; i < n; ++i) {
+    phi[i] = kPiF * (1.0f - 2.0f * u[i]);
+    theta[i] = kPiF * v[i];
+  }
+  SinCosBatch(phi, n, sp, cp);
+  SinCosBatch(theta, n, st, ct);
+  for (int i = 0; i < n; ++i) out[i] = {sp[i] * st[i], ct[i], cp[i] * st[i]};
+}
+
+}  // namespace vbl::render
