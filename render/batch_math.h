@@ -80,10 +80,11 @@ inline F4 Atan2(F4 y, F4 x) {
   const F4 ax = Abs(x), ay = Abs(y);
   const I4 swap = ay > ax;  // atan(a) = pi/2 - atan(1/a): the ratio stays in [0, 1]
   const F4 num = Select(swap, ax, ay), den = Select(swap, ay, ax);
-  const F4 t = Select(den > Splat(0.0f), num / den, Splat(0.0f));
-  // Past tan(pi/8): atan(t) = pi/4 + atan((t - 1) / (t + 1)), the polynomial's range.
-  const I4 big = t > Splat(0.414213562373095f);
-  const F4 tt = Select(big, (t - Splat(1.0f)) / (t + Splat(1.0f)), t);
+  // Past tan(pi/8): atan(t) = pi/4 + atan((t - 1) / (t + 1)), the polynomial's range; with
+  // t = num / den that is (num - den) / (num + den), so one division either way.
+  const I4 big = num > Splat(0.414213562373095f) * den;
+  const F4 top = Select(big, num - den, num), bottom = Select(big, num + den, den);
+  const F4 tt = Select(bottom > Splat(0.0f), top / bottom, Splat(0.0f));
   const F4 z = tt * tt;
   const F4 p = (((Splat(8.05374449538e-2f) * z - Splat(1.38776856032e-1f)) * z + Splat(1.99777106478e-1f)) * z -
                 Splat(3.33329491539e-1f)) * z * tt + tt + Select(big, Splat(0.785398163397448f), Splat(0.0f));
@@ -179,17 +180,23 @@ inline void AcosBatch(const float* x, int n, float* out) {
 // The most values one of the conversions below takes.
 inline constexpr int kBatchMathMax = 16;
 
-// LatLongToDirection(u[i], v[i]) for i < n <= kBatchMathMax.
+// LatLongToDirection(u[i], v[i]) for i < n <= kBatchMathMax, four at a time.
 inline void LatLongToDirections(const float* u, const float* v, int n, Vec3* out) {
-  float phi[kBatchMathMax], theta[kBatchMathMax];
-  float sp[kBatchMathMax], cp[kBatchMathMax], st[kBatchMathMax], ct[kBatchMathMax];
-  for (int i = 0; i < n; ++i) {
-    phi[i] = kPiF * (1.0f - 2.0f * u[i]);
-    theta[i] = kPiF * v[i];
+#if defined(VBL_BATCH_VECTORS)
+  using namespace lanes;
+  float pu[kBatchMathMax] = {}, pv[kBatchMathMax] = {};
+  std::copy(u, u + n, pu);
+  std::copy(v, v + n, pv);
+  for (int i = 0; i < n; i += 4) {
+    F4 sp, cp, st, ct;
+    SinCos(Splat(kPiF) * (Splat(1.0f) - Splat(2.0f) * Load(pu + i)), &sp, &cp);
+    SinCos(Splat(kPiF) * Load(pv + i), &st, &ct);
+    const F4 x = sp * st, z = cp * st;
+    for (int k = 0; k < 4 && i + k < n; ++k) out[i + k] = {x[k], ct[k], z[k]};
   }
-  SinCosBatch(phi, n, sp, cp);
-  SinCosBatch(theta, n, st, ct);
-  for (int i = 0; i < n; ++i) out[i] = {sp[i] * st[i], ct[i], cp[i] * st[i]};
+#else
+  for (int i = 0; i < n; ++i) out[i] = LatLongToDirection(u[i], v[i]);
+#endif
 }
 
 }  // namespace vbl::render

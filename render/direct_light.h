@@ -10,6 +10,7 @@
 #pragma once
 
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #include "core/envmap.h"
@@ -135,17 +136,26 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   // Samples in batches: directions and texels first (each record prefetched), then each one
   // evaluated with its shadow ray. A record is a cache miss (random texels of a map of
   // megabytes); one sample at a time, a shadow ray between each, the misses came one after
-  // another, in a batch they overlap. The random numbers are drawn in the same order.
+  // another, in a batch they overlap. Each round prepares a batch of both techniques before
+  // evaluating either: the map draws' CDF searches (their own misses) run while the BSDF
+  // samples' records are on their way.
   constexpr int kBatch = kEnvBatch;
   // Each technique's points: one scrambled Sobol set each (seeded here, so shading points,
   // techniques and rounds stay independent), or independent uniforms.
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
+  // The rounds interleave only where no random stream depends on the order: the stratified
+  // points of the CDF tables (the alias table's draws, and independent points, take uniforms
+  // from rng as they go).
+  bool cdf_tables = std::is_same_v<std::decay_t<Sampler>, EnvCdfSampler>;
+  if constexpr (requires { sampler.kind(); }) cdf_tables = sampler.kind() == EnvSamplerKind::kCdf;
+  const bool interleave = sobol && cdf_tables;
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
-  for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
-    const int m = std::min(kBatch, counts.bsdf - i0);
+  EnvSample drawn[kBatch];
+  Point2 points[kBatch];
+  auto prepare_bsdf = [&](int i0, int m) {
     float u1[kBatch], u2[kBatch];
     for (int k = 0; k < m; ++k) {
       if (sobol) {
@@ -162,21 +172,42 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
       if (!(Dot(sp.normal, dirs[k]) > 0)) texels[k] = 0;  // below the horizon: contributes 0
       VBL_PREFETCH(&sampler.Texel(texels[k]));
     }
-    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
-  }
-  EnvSample drawn[kBatch];
-  Point2 points[kBatch];
-  for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
-    const int m = std::min(kBatch, counts.light - i0);
+  };
+  auto draw_light = [&](int i0, int m) {
     if (sobol) {
       for (int k = 0; k < m; ++k) points[k] = light_set[std::uint32_t(i0 + k)];
       sampler.DrawPoints(points, m, drawn, rng);
     } else {
       sampler.DrawBatch(rng, m, drawn);  // the tables' own draws (the alias table's 48-bit slot and coin)
     }
+  };
+  auto evaluate_bsdf = [&](int m) {
+    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
+  };
+  auto evaluate_light = [&](int m) {
     for (int k = 0; k < m; ++k) {
       const EnvSample& e = drawn[k];
       contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
+    }
+  };
+  if (interleave) {
+    for (int i0 = 0; i0 < std::max(counts.bsdf, counts.light); i0 += kBatch) {
+      const int mb = std::clamp(counts.bsdf - i0, 0, kBatch), ml = std::clamp(counts.light - i0, 0, kBatch);
+      prepare_bsdf(i0, mb);
+      draw_light(i0, ml);
+      evaluate_bsdf(mb);
+      evaluate_light(ml);
+    }
+  } else {
+    for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
+      const int m = std::min(kBatch, counts.bsdf - i0);
+      prepare_bsdf(i0, m);
+      evaluate_bsdf(m);
+    }
+    for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
+      const int m = std::min(kBatch, counts.light - i0);
+      draw_light(i0, m);
+      evaluate_light(m);
     }
   }
   // The queue fills its packets across both techniques (15 + 15 samples: two packets, not

@@ -80,30 +80,39 @@ inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
   return std::size_t(y) * std::size_t(w) + std::size_t(x);
 }
 
-// EnvTexelIndex(d[i], w, h) for i < n <= kBatchMathMax, the angles four at a time
-// (render/batch_math.h). d need not be unit; a zero d gets the texel of (0.5, 0.5), as
-// DirectionToLatLong gives it.
+// EnvTexelIndex(d[i], w, h) for i < n <= kBatchMathMax, four at a time (render/batch_math.h;
+// the same arithmetic, the angles by its polynomials). d need not be unit; a zero d gets the
+// texel of (0.5, 0.5), as DirectionToLatLong gives it.
 inline void EnvTexelIndices(const Vec3* d, int n, int w, int h, std::size_t* out) {
-  float dx[kBatchMathMax], dz[kBatchMathMax], cos_theta[kBatchMathMax];
-  float phi[kBatchMathMax], theta[kBatchMathMax];
-  bool zero[kBatchMathMax];
-  for (int i = 0; i < n; ++i) {
-    const float len = Length(d[i]);
-    zero[i] = !(len > 0.0f);
-    dx[i] = d[i].x;
-    dz[i] = d[i].z;
-    cos_theta[i] = zero[i] ? 0.0f : Clamp(d[i].y / len, -1.0f, 1.0f);
+#if defined(VBL_BATCH_VECTORS)
+  if (double(w) * h < 2147483648.0) {  // indices in 32-bit lanes
+    using namespace lanes;
+    float x[kBatchMathMax] = {}, y[kBatchMathMax] = {}, z[kBatchMathMax] = {};
+    for (int i = 0; i < n; ++i) x[i] = d[i].x, y[i] = d[i].y, z[i] = d[i].z;
+    const F4 inv_pi = Splat(float(1 / kPi)), one = Splat(1.0f), half = Splat(0.5f), zero = Splat(0.0f);
+    const I4 last_x = I4{} + (w - 1), last_y = I4{} + (h - 1);
+    for (int i = 0; i < n; i += 4) {
+      const F4 vx = Load(x + i), vy = Load(y + i), vz = Load(z + i);
+      const F4 len = Sqrt(vx * vx + vy * vy + vz * vz);
+      const I4 degenerate = ~(len > zero);
+      F4 c = Select(degenerate, zero, vy / len);
+      c = Select(c < -one, -one, Select(c > one, one, c));
+      F4 u = half * (one - Atan2(vx, vz) * inv_pi), v = Acos(c) * inv_pi;
+      u = Select(u >= one, u - one, u);
+      u = Select(u < zero, u + one, u);
+      v = Select(v < zero, zero, Select(v > one, one, v));
+      u = Select(degenerate, half, u);
+      v = Select(degenerate, half, v);
+      I4 tx = __builtin_convertvector(u * Splat(float(w)), I4), ty = __builtin_convertvector(v * Splat(float(h)), I4);
+      tx = tx > last_x ? last_x : tx;
+      ty = ty > last_y ? last_y : ty;
+      const I4 t = ty * w + tx;
+      for (int k = 0; k < 4 && i + k < n; ++k) out[i + k] = std::size_t(std::uint32_t(t[k]));
+    }
+    return;
   }
-  Atan2Batch(dx, dz, n, phi);
-  AcosBatch(cos_theta, n, theta);
-  for (int i = 0; i < n; ++i) {
-    float u = 0.5f * (1.0f - phi[i] / kPiF), v = Clamp(theta[i] / kPiF, 0.0f, 1.0f);
-    if (u >= 1.0f) u -= 1.0f;
-    if (u < 0.0f) u += 1.0f;
-    if (zero[i]) u = v = 0.5f;
-    const int x = std::min(int(u * w), w - 1), y = std::min(int(v * h), h - 1);
-    out[i] = std::size_t(y) * std::size_t(w) + std::size_t(x);
-  }
+#endif
+  for (int i = 0; i < n; ++i) out[i] = EnvTexelIndex(d[i], w, h);
 }
 
 // The most draws one DrawBatch call makes.
