@@ -116,81 +116,73 @@ inline void Store(float* p, F4 v) { std::memcpy(p, &v, sizeof v); }
 }  // namespace lanes
 #endif
 
-// f(lanes...) over n values, four at a time; the last, partial group through zero-padded copies,
-// so nothing past n is read or written.
-template <int kIn, int kOut, class F>
-inline void ForEachFour(const float* const (&in)[kIn], float* const (&out)[kOut], int n, F&& f) {
-  int i = 0;
-  for (; i + 4 <= n; i += 4) {
-    const float* a[kIn];
-    float* b[kOut];
-    for (int k = 0; k < kIn; ++k) a[k] = in[k] + i;
-    for (int k = 0; k < kOut; ++k) b[k] = out[k] + i;
-    f(a, b);
-  }
-  if (i == n) return;
-  float ta[kIn][4] = {}, tb[kOut][4] = {};
-  const float* a[kIn];
-  float* b[kOut];
-  for (int k = 0; k < kIn; ++k) {
-    std::copy(in[k] + i, in[k] + n, ta[k]);
-    a[k] = ta[k];
-  }
-  for (int k = 0; k < kOut; ++k) b[k] = tb[k];
-  f(a, b);
-  for (int k = 0; k < kOut; ++k) std::copy(tb[k], tb[k] + (n - i), out[k] + i);
-}
+// The most values one call below takes (a batch of draws, render/cdf_search.h's kCdfBatch).
+inline constexpr int kBatchMathMax = 16;
 
-// s[i] = sin(x[i]), c[i] = cos(x[i]) for i < n.
+#if defined(VBL_BATCH_VECTORS)
+namespace lanes {
+// x[0 .. n) copied into a zero-padded batch, so that every group of four is whole.
+struct Padded {
+  float at[kBatchMathMax] = {};
+  Padded(const float* x, int n) { std::copy(x, x + n, at); }
+};
+// The first n of a padded batch's results.
+inline void StoreFirst(float* out, F4 v, int i, int n) {
+  for (int k = 0; k < 4 && i + k < n; ++k) out[i + k] = v[k];
+}
+}  // namespace lanes
+#endif
+
+// s[i] = sin(x[i]), c[i] = cos(x[i]) for i < n <= kBatchMathMax.
 inline void SinCosBatch(const float* x, int n, float* s, float* c) {
 #if defined(VBL_BATCH_VECTORS)
-  ForEachFour<1, 2>({x}, {s, c}, n, [](const float* const* a, float* const* b) {
+  const lanes::Padded in(x, n);
+  for (int i = 0; i < n; i += 4) {
     lanes::F4 vs, vc;
-    lanes::SinCos(lanes::Load(a[0]), &vs, &vc);
-    lanes::Store(b[0], vs);
-    lanes::Store(b[1], vc);
-  });
+    lanes::SinCos(lanes::Load(in.at + i), &vs, &vc);
+    lanes::StoreFirst(s, vs, i, n);
+    lanes::StoreFirst(c, vc, i, n);
+  }
 #else
   for (int i = 0; i < n; ++i) s[i] = std::sin(x[i]), c[i] = std::cos(x[i]);
 #endif
 }
 
-// out[i] = atan2(y[i], x[i]) (0 where both are 0).
+// out[i] = atan2(y[i], x[i]) (0 where both are 0) for i < n <= kBatchMathMax.
 inline void Atan2Batch(const float* y, const float* x, int n, float* out) {
 #if defined(VBL_BATCH_VECTORS)
-  ForEachFour<2, 1>({y, x}, {out}, n, [](const float* const* a, float* const* b) {
-    lanes::Store(b[0], lanes::Atan2(lanes::Load(a[0]), lanes::Load(a[1])));
-  });
+  const lanes::Padded py(y, n), px(x, n);
+  for (int i = 0; i < n; i += 4) {
+    const lanes::F4 r = lanes::Atan2(lanes::Load(py.at + i), lanes::Load(px.at + i));
+    lanes::StoreFirst(out, r, i, n);
+  }
 #else
   for (int i = 0; i < n; ++i) out[i] = (x[i] == 0.0f && y[i] == 0.0f) ? 0.0f : std::atan2(y[i], x[i]);
 #endif
 }
 
-// out[i] = acos(x[i]), x in [-1, 1].
+// out[i] = acos(x[i]), x in [-1, 1], for i < n <= kBatchMathMax.
 inline void AcosBatch(const float* x, int n, float* out) {
 #if defined(VBL_BATCH_VECTORS)
-  ForEachFour<1, 1>({x}, {out}, n, [](const float* const* a, float* const* b) {
-    lanes::Store(b[0], lanes::Acos(lanes::Load(a[0])));
-  });
+  const lanes::Padded in(x, n);
+  for (int i = 0; i < n; i += 4) {
+    const lanes::F4 r = lanes::Acos(lanes::Load(in.at + i));
+    lanes::StoreFirst(out, r, i, n);
+  }
 #else
   for (int i = 0; i < n; ++i) out[i] = std::acos(x[i]);
 #endif
 }
 
-// The most values one of the conversions below takes.
-inline constexpr int kBatchMathMax = 16;
-
 // LatLongToDirection(u[i], v[i]) for i < n <= kBatchMathMax, four at a time.
 inline void LatLongToDirections(const float* u, const float* v, int n, Vec3* out) {
 #if defined(VBL_BATCH_VECTORS)
   using namespace lanes;
-  float pu[kBatchMathMax] = {}, pv[kBatchMathMax] = {};
-  std::copy(u, u + n, pu);
-  std::copy(v, v + n, pv);
+  const Padded pu(u, n), pv(v, n);
   for (int i = 0; i < n; i += 4) {
     F4 sp, cp, st, ct;
-    SinCos(Splat(kPiF) * (Splat(1.0f) - Splat(2.0f) * Load(pu + i)), &sp, &cp);
-    SinCos(Splat(kPiF) * Load(pv + i), &st, &ct);
+    SinCos(Splat(kPiF) * (Splat(1.0f) - Splat(2.0f) * Load(pu.at + i)), &sp, &cp);
+    SinCos(Splat(kPiF) * Load(pv.at + i), &st, &ct);
     const F4 x = sp * st, z = cp * st;
     for (int k = 0; k < 4 && i + k < n; ++k) out[i + k] = {x[k], ct[k], z[k]};
   }

@@ -10,7 +10,6 @@
 #pragma once
 
 #include <algorithm>
-#include <type_traits>
 #include <vector>
 
 #include "core/envmap.h"
@@ -145,18 +144,16 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
-  // The rounds interleave only where no random stream depends on the order: the stratified
-  // points of the CDF tables (the alias table's draws, and independent points, take uniforms
-  // from rng as they go).
-  bool cdf_tables = std::is_same_v<std::decay_t<Sampler>, EnvCdfSampler>;
-  if constexpr (requires { sampler.kind(); }) cdf_tables = sampler.kind() == EnvSamplerKind::kCdf;
-  const bool interleave = sobol && cdf_tables;
+  // The rounds interleave only where that leaves rng's stream as it was: with stratified points
+  // the BSDF batches take nothing from rng (only the alias table's draws do, in the same order
+  // either way); independent BSDF points take theirs first, as before.
+  const bool interleave = sobol;
   Vec3 dirs[kBatch];
   std::size_t texels[kBatch];
   EnvSample drawn[kBatch];
   Point2 points[kBatch];
   auto prepare_bsdf = [&](int i0, int m) {
-    float u1[kBatch], u2[kBatch];
+    float u1[kBatch] = {}, u2[kBatch] = {};  // zeroed: GCC cannot see that m >= 1 and warns
     for (int k = 0; k < m; ++k) {
       if (sobol) {
         const Point2 u = bsdf_set[std::uint32_t(i0 + k)];

@@ -202,7 +202,8 @@ class EnvCdfSampler {
     DrawPoints(points, n, out);
   }
   void DrawPoints(const Point2* points, int n, EnvSample* out) const {
-    float u1[kEnvBatch], u2[kEnvBatch], r1[kEnvBatch], r2[kEnvBatch];
+    // Zeroed: GCC cannot see that n >= 1, and warned of reads of u1 and u2.
+    float u1[kEnvBatch] = {}, u2[kEnvBatch] = {}, r1[kEnvBatch], r2[kEnvBatch];
     int rows[kEnvBatch], columns[kEnvBatch];
     const int marginal[kEnvBatch] = {};
     for (int k = 0; k < n; ++k) {
@@ -222,7 +223,7 @@ class EnvCdfSampler {
       texel[k] = std::size_t(rows[k]) * w_ + columns[k];
       VBL_PREFETCH(&texels_[texel[k]]);
     }
-    float u[kEnvBatch], v[kEnvBatch];
+    float u[kEnvBatch] = {}, v[kEnvBatch] = {};  // zeroed, as u1 and u2 above
     Vec3 dirs[kEnvBatch];
     for (int k = 0; k < n; ++k) {
       u[k] = (out[k].x + r2[k]) / w_;

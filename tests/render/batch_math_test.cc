@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "render/batch_math.h"
+#include "render/bsdf.h"
 #include "render/envmap_sampling.h"
 
 namespace vbl::render {
@@ -108,6 +109,34 @@ TEST(BatchMath, TexelsAndDirectionsMatchTheScalarConversions) {
   }
   EXPECT_LE(differ, total / 10000) << differ << " of " << total;
   EXPECT_LT(worst_dir, 1e-6);
+}
+
+// The batched BSDF sampling gives SampleBsdf's directions for every material (the cosine-power
+// lobes through the batched sin/cos, GGX one by one), for normals and views all around.
+TEST(BatchMath, SampleBsdfBatchMatchesSampleBsdf) {
+  std::mt19937 rng(5);
+  std::normal_distribution<float> g;
+  std::uniform_real_distribution<float> u01(0, 1);
+  for (MaterialKind kind : {MaterialKind::kLambert, MaterialKind::kModifiedPhong, MaterialKind::kBlinnPhong,
+                            MaterialKind::kGgx}) {
+    Material m;
+    m.kind = kind;
+    m.exponent = 50;
+    m.roughness = 0.2f;
+    double worst = 0;
+    for (int round = 0; round < 2000; ++round) {
+      const Vec3 n = Normalize(Vec3{g(rng), g(rng), g(rng)});
+      Vec3 wo = Normalize(Vec3{g(rng), g(rng), g(rng)});
+      if (Dot(wo, n) < 0) wo = -wo;
+      const int count = 1 + round % kBatchMathMax;
+      float u1[kBatchMathMax], u2[kBatchMathMax];
+      for (int i = 0; i < count; ++i) u1[i] = u01(rng), u2[i] = u01(rng);
+      Vec3 got[kBatchMathMax];
+      SampleBsdfBatch(m, n, wo, u1, u2, count, got);
+      for (int i = 0; i < count; ++i) worst = std::max(worst, double(Length(got[i] - SampleBsdf(m, n, wo, u1[i], u2[i]))));
+    }
+    EXPECT_LT(worst, 2e-6) << "material " << int(kind);
+  }
 }
 
 }  // namespace
