@@ -353,6 +353,7 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
   constexpr int kBatch = kEnvBatch;
   std::size_t texels[kBatch];
   Point2 env_points[kBatch];
+  constexpr std::size_t kNoTexel = ~std::size_t(0);
   int env_slots[kBatch], bsdf_slots[kBatch];
   float bsdf_u1[kBatch], bsdf_u2[kBatch];
   Vec3 bsdf_dirs[kBatch];
@@ -379,16 +380,27 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
         bsdf_slots[n_bsdf++] = k;
       }
     }
+    // Each candidate's texel: a map draw's is the drawn one, the BSDF's are looked up four at a
+    // time, a single draw of q (independent points) on its own.
+    for (int k = 0; k < n; ++k) texels[k] = kNoTexel;
     if (n_bsdf > 0) {
+      std::size_t found[kBatch];
       SampleBsdfBatch(sp.material, sp.normal, sp.wo, bsdf_u1, bsdf_u2, n_bsdf, bsdf_dirs);
-      for (int i = 0; i < n_bsdf; ++i) c->dir[j0 + bsdf_slots[i]] = bsdf_dirs[i];
+      EnvTexelIndices(bsdf_dirs, n_bsdf, map.width(), map.height(), found);
+      for (int i = 0; i < n_bsdf; ++i) {
+        c->dir[j0 + bsdf_slots[i]] = bsdf_dirs[i];
+        texels[bsdf_slots[i]] = found[i];
+      }
     }
     if (n_env > 0) {
       proposal.env.DrawPoints(env_points, n_env, drawn, rng);
-      for (int i = 0; i < n_env; ++i) c->dir[j0 + env_slots[i]] = drawn[i].direction;
+      for (int i = 0; i < n_env; ++i) {
+        c->dir[j0 + env_slots[i]] = drawn[i].direction;
+        texels[env_slots[i]] = std::size_t(drawn[i].y) * std::size_t(map.width()) + std::size_t(drawn[i].x);
+      }
     }
-    EnvTexelIndices(c->dir + j0, n, map.width(), map.height(), texels);  // four at a time
     for (int k = 0; k < n; ++k) {
+      if (texels[k] == kNoTexel) texels[k] = EnvTexelIndex(c->dir[j0 + k], map.width(), map.height());
       // Below the horizon a BSDF candidate's value is 0 and its density needs no texel.
       const bool read = source != CandidateSource::kBsdf || Dot(sp.normal, c->dir[j0 + k]) > 0;
       if (!read) texels[k] = 0;
