@@ -2,7 +2,7 @@
 # Run them with bench/run [NAME...].
 vbl_add_library(vbl_bench_common SOURCES common/bench_report.cc common/plot.cc DEPS vbl_core opencv_core opencv_imgproc opencv_imgcodecs)
 
-vbl_add_tool(bench_exr_io SOURCES exr_io.cc DEPS vbl_bench_common vbl_core)
+vbl_add_tool(bench_exr_io SOURCES exr_io.cc DEPS vbl_bench_common vbl_core OpenImageIO::OpenImageIO)  # the peer it is timed against
 vbl_add_tool(bench_preprocess SOURCES preprocess.cc
   DEPS vbl_bench_common vbl_preprocess vbl_fixtures opencv_core opencv_imgproc)
 vbl_add_tool(bench_calibrate SOURCES calibrate.cc DEPS vbl_bench_common vbl_calibrate vbl_fixtures)

@@ -6,8 +6,17 @@ vbl_add_library(vbl_core
     exr_read.cc exr_write.cc image_io.cc info.cc log.cc progress.cc sanitize.cc sequence.cc
     demo_report.cc shot_run.cc simd.cc tool_paths.cc up_to_date.cc
   DEPS
-    OpenEXR::OpenEXR Imath::Imath OpenImageIO::OpenImageIO TBB::tbb nlohmann_json::nlohmann_json
-    fmt::fmt spdlog::spdlog CLI11::CLI11 PkgConfig::XXHASH Eigen3::Eigen)
+    OpenEXR::OpenEXR Imath::Imath TBB::tbb nlohmann_json::nlohmann_json
+    fmt::fmt spdlog::spdlog CLI11::CLI11 PkgConfig::XXHASH Eigen3::Eigen ${CMAKE_DL_LIBS})
 target_include_directories(vbl_core PUBLIC ${CMAKE_BINARY_DIR}/generated)
+
+# OpenImageIO in a module of its own, opened by core/image_io.cc on first use (core/oiio_module.h:
+# linked into every executable it cost ~0.4 s a start). Built with core so that every program
+# that can open it finds it in build/lib.
+add_library(vbl_oiio MODULE oiio_module.cc)
+target_include_directories(vbl_oiio PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(vbl_oiio PRIVATE OpenImageIO::OpenImageIO)
+set_target_properties(vbl_oiio PROPERTIES PREFIX "lib" OUTPUT_NAME vbl_oiio)
+add_dependencies(vbl_core vbl_oiio)
 
 vbl_add_tool(vbl SOURCES tools/vbl_main.cc DEPS vbl_core)

@@ -18,10 +18,10 @@ constexpr const char* kTmpTag = ".vbl-tmp-";
 
 fs::path TemporaryPathFor(const fs::path& target) {
   // Keep the extension last so that libraries that pick a format by extension still work.
-  const std::string name = target.filename().string();
-  return target.parent_path() /
-         ("." + target.stem().string() + kTmpTag + std::to_string(getpid()) +
-          target.extension().string());
+  // (appended, not "." + ...: GCC 12 warns falsely of overlapping copies there, bug 105329)
+  std::string tmp = ".";
+  tmp.append(target.stem().string()).append(kTmpTag).append(std::to_string(getpid())).append(target.extension().string());
+  return target.parent_path() / tmp;
 }
 
 void WriteAtomically(const fs::path& target,

@@ -43,7 +43,7 @@ std::vector<std::string> DefaultChannelNames(int channels) {
     case 4: return {"R", "G", "B", "A"};
     default: {
       std::vector<std::string> names;
-      for (int c = 0; c < channels; ++c) names.push_back("C" + std::to_string(c));
+      for (int c = 0; c < channels; ++c) names.push_back(std::string("C").append(std::to_string(c)));
       return names;
     }
   }

@@ -1,17 +1,71 @@
 #include "core/image_io.h"
 
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/oiio_module.h"
 #include "core/sanitize.h"
+#include "core/tool_paths.h"
 
 namespace vbl {
+namespace {
+
+// libvbl_oiio.so, opened the first time an image other than EXR is read or a preview written
+// (core/oiio_module.h): $VBL_OIIO_MODULE, else lib/ beside the executables' bin/ (the build
+// tree's layout), else the executables' own folder.
+struct OiioModule {
+  OiioReadFn read = nullptr;
+  OiioWrite8Fn write8 = nullptr;
+  std::string error;  // why it could not be opened (read and write8 are then null)
+};
+
+OiioModule OpenOiioModule() {
+  std::vector<std::filesystem::path> candidates;
+  if (const char* env = std::getenv("VBL_OIIO_MODULE"); env && *env) {
+    candidates.push_back(env);
+  } else {
+    const std::filesystem::path bin = ToolFolder();
+    candidates = {bin.parent_path() / "lib" / kOiioModuleFile, bin / kOiioModuleFile};
+  }
+  OiioModule m;
+  for (const auto& path : candidates) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) {
+      m.error += (m.error.empty() ? "" : ", ") + path.string() + " not found";
+      continue;
+    }
+    void* handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (!handle) {
+      m.error += (m.error.empty() ? "" : ", ") + std::string(dlerror());
+      continue;
+    }
+    m.read = reinterpret_cast<OiioReadFn>(dlsym(handle, "vbl_oiio_read"));
+    m.write8 = reinterpret_cast<OiioWrite8Fn>(dlsym(handle, "vbl_oiio_write8"));
+    if (m.read && m.write8) return m;  // kept open for the process's life
+    m.error += (m.error.empty() ? "" : ", ") + path.string() + " lacks vbl_oiio_read/vbl_oiio_write8";
+    m.read = nullptr;
+    m.write8 = nullptr;
+  }
+  return m;
+}
+
+const OiioModule& Oiio(const std::string& for_path) {
+  static const OiioModule module = OpenOiioModule();  // thread-safe, once
+  if (!module.read) {
+    Fail("{}: images other than EXR go through OpenImageIO, whose module could not be opened: {}",
+         for_path, module.error);
+  }
+  return module;
+}
+
+}  // namespace
 
 bool IsExrPath(const std::string& path) {
   // The magic number decides when the file exists (damaged files often have no extension).
@@ -45,24 +99,14 @@ LoadedImage LoadImage(const std::string& path) {
     return out;
   }
   if (!std::filesystem::is_regular_file(path)) Fail("{}: no such file", path);
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) Fail("{}: cannot open: {}", path, OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 ||
-      std::int64_t(spec.width) * spec.height * spec.nchannels > kMaxImageSamples) {
-    Fail("{}: unsupported image size {} x {} x {}", path, spec.width, spec.height,
-         spec.nchannels);
-  }
-  out.format = in->format_name();
-  for (int c = 0; c < spec.nchannels; ++c) out.channels.push_back(spec.channel_name(c));
-  out.pixels = ImageF(spec.width, spec.height, spec.nchannels);
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, out.pixels.data())) {
-    Fail("{}: cannot read pixels: {}", path, in->geterror());
-  }
-  in->close();
+  OiioImage image;
+  std::string error;
+  if (!Oiio(path).read(path.c_str(), kMaxImageSamples, &image, &error)) Fail("{}: {}", path, error);
+  out.format = std::move(image.format);
+  out.channels = std::move(image.channels);
+  out.pixels = std::move(image.pixels);
   // 8/16-bit display formats are sRGB-encoded; stages work in linear light.
-  if (spec.format.basetype == OIIO::TypeDesc::UINT8 ||
-      spec.format.basetype == OIIO::TypeDesc::UINT16) {
+  if (image.display_encoded) {
     for (float& v : out.pixels.pixels()) {
       v = v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
     }
@@ -94,14 +138,10 @@ void WritePreview(const std::string& path, ImageView<const float> image, float e
       }
     }
   }
+  const OiioModule& oiio = Oiio(path);
   WriteAtomically(path, [&](const std::string& tmp) {
-    auto out = OIIO::ImageOutput::create(path);
-    if (!out) Fail("{}: no writer for this format: {}", path, OIIO::geterror());
-    OIIO::ImageSpec spec(w, h, out_c, OIIO::TypeDesc::UINT8);
-    if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) ||
-        !out->close()) {
-      Fail("{}: cannot write: {}", path, out->geterror());
-    }
+    std::string error;
+    if (!oiio.write8(path.c_str(), tmp.c_str(), w, h, out_c, bytes.data(), &error)) Fail("{}: {}", path, error);
   });
 }
 

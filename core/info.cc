@@ -120,7 +120,8 @@ std::string FrameLine(const std::string& path) {
   std::string types;
   for (const auto& c : p.channels) {
     if (types.find(PixelTypeName(c.type)) == std::string::npos) {
-      types += (types.empty() ? "" : "/") + std::string(PixelTypeName(c.type));
+      if (!types.empty()) types += '/';
+      types += PixelTypeName(c.type);
     }
   }
   return fmt::format("{} x {} {} {} {}", p.width(), p.height(), fmt::join(ch, ""), types,

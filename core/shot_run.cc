@@ -31,6 +31,15 @@ const std::vector<std::string>& ShotStepNames() {
 
 namespace {
 
+// A step with its name, executable and log line; the rest is filled in by its planner.
+ShotStep NewStep(std::string name, std::string stage, std::string what) {
+  ShotStep s;
+  s.name = std::move(name);
+  s.stage = std::move(stage);
+  s.what = std::move(what);
+  return s;
+}
+
 std::vector<std::string> ExtraArgs(ConfigNode& n) {
   return n.Optional<std::vector<std::string>>("args", {});
 }
@@ -141,7 +150,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
              do_ren = Section(r, "render", &ren);
 
   if (do_cal) {
-    ShotStep s{"calibrate", "calibrate", "calibrate sensors, registration and the ball", {}, {}, {}, {}};
+    ShotStep s = NewStep("calibrate", "calibrate", "calibrate sensors, registration and the ball");
     s.args = {"all", "--shot", F, "--yaw-deg", fmt::format("{}", cal->Number("yaw_deg", 0, -360, 360)),
               "--pitch-deg", fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))};
     for (const auto& a : ExtraArgs(*cal)) s.args.push_back(a);
@@ -160,7 +169,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       // The raw frames played back through the recorder (the path a camera's frames take), into
       // recorded/, which the merge then reads.
       const fs::path replay_rig = folder / ".vbl-run" / "replay_rig.json";
-      ShotStep rec{"record", "capture", "replay the raw frames through the recorder", {}, {}, {}, {}};
+      ShotStep rec = NewStep("record", "capture", "replay the raw frames through the recorder");
       rec.generated.emplace_back(replay_rig.string(), ReplayRigText(folder));
       rec.args = {"record", "--rig", replay_rig.string(), "--out", F + "/recorded", "--full-speed"};
       rec.inputs = FilesUnder(folder / "raw");
@@ -169,7 +178,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       plan.steps.insert(plan.steps.begin(), rec);
       raw = F + "/recorded/{sensor}.####.exr";
     }
-    ShotStep s{"capture", "capture", "merge the raw sensor frames to HDR", {}, {}, {}, {}};
+    ShotStep s = NewStep("capture", "capture", "merge the raw sensor frames to HDR");
     s.args = frame_args({"merge", "--rig", rig, "--raw", raw, "--output", F + "/hdr/probe.####.exr"});
     for (const auto& a : ExtraArgs(*cap)) s.args.push_back(a);
     if (!do_cal && !fs::exists(rig)) Fail("{}: missing (the calibrate step is off)", rig);
@@ -182,9 +191,8 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
   if (do_pre) {
     if (!do_cal && !fs::exists(probe)) Fail("{}: missing (the calibrate step is off)", probe);
     const std::string out = do_col ? F + "/env_nocolor/env.####.exr" : F + "/env/env.####.exr";
-    ShotStep s{"preprocess", "preprocess", do_col ? "mirror ball to lat-long, no colour yet (for the colour fit)"
-                                                  : "mirror ball to lat-long",
-               {}, {}, {}, {}};
+    ShotStep s = NewStep("preprocess", "preprocess",
+                         do_col ? "mirror ball to lat-long, no colour yet (for the colour fit)" : "mirror ball to lat-long");
     s.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--no-color", "--output", out});
     for (const auto& a : ExtraArgs(*pre)) s.args.push_back(a);
     plan.steps.push_back(s);
@@ -195,7 +203,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     const std::string camera_field = col->Optional<std::string>("camera", "truth/calib/plate_camera.json");
     const std::string camera = (folder / camera_field).string();
     if (!fs::exists(camera)) col->FailAt("camera", fmt::format("{}: no such plate camera file", camera));
-    ShotStep s{"color", "calibrate", "fit the colour transform to the plate (Ceres)", {}, {}, {}, {}};
+    ShotStep s = NewStep("color", "calibrate", "fit the colour transform to the plate (Ceres)");
     s.args = {"color", "--env", F + "/env_nocolor/env.####.exr", "--plate", plate, "--camera", camera,
               "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
     for (const auto& a : ExtraArgs(*col)) s.args.push_back(a);
@@ -203,14 +211,14 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     s.input_sequences = {F + "/env_nocolor/env.####.exr", plate};
     s.outputs = {F + "/calib/color.json"};
     plan.steps.push_back(s);
-    ShotStep p{"preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps", {}, {}, {}, {}};
+    ShotStep p = NewStep("preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps");
     p.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--color", F + "/calib/color.json",
                          "--output", F + "/env/env.####.exr"});
     for (const auto& a : ExtraArgs(*pre)) p.args.push_back(a);
     plan.steps.push_back(p);
   }
   if (do_ren) {
-    ShotStep s{"render", "render", "render the objects lit by the maps and composite them into the plate", {}, {}, {}, {}};
+    ShotStep s = NewStep("render", "render", "render the objects lit by the maps and composite them into the plate");
     const auto scene = ren->Maybe<std::string>("scene");
     const int spp = ren->Integer("spp", 1, 1, 256);
     if (scene) {

@@ -28,6 +28,16 @@ vbl_cli_test(cli.info_bad_range
   COMMAND ${EXPECT} 1 "bad frame range '1-x'" -- ${VBL_BIN}/vbl info "a.####.exr" --frames 1-x)
 vbl_cli_test(cli.info_bad_option
   COMMAND ${EXPECT} 2 "--threads" -- ${VBL_BIN}/vbl info --threads -3 x.exr)
+# OpenImageIO is a module opened on first use (core/oiio_module.h): no executable links it (it
+# cost ~0.4 s a start), and where the module is missing a non-EXR image fails with a clear line.
+foreach(tool vbl vbl-capture vbl-calibrate vbl-preprocess vbl-render vbl-fixture)
+  vbl_cli_test(cli.no_openimageio_at_start.${tool}
+    COMMAND bash -c "! readelf -d ${VBL_BIN}/${tool} | grep -i openimageio")
+endforeach()
+vbl_cli_test(cli.info_without_oiio_module
+  COMMAND env VBL_OIIO_MODULE=/nonexistent/libvbl_oiio.so ${EXPECT} 1
+    "expect.sh: images other than EXR go through OpenImageIO, whose module could not be opened: /nonexistent/libvbl_oiio.so not found"
+    -- ${VBL_BIN}/vbl info ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
 if(EXISTS ${SHARED})
   vbl_cli_test(cli.info_latlong COMMAND ${VBL_BIN}/vbl info
     ${SHARED}/openexr/MultiResolution_OrientationLatLong.exr PASS "mip-map")
