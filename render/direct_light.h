@@ -82,21 +82,29 @@ VBL_HD inline float BalanceWeight(int n_a, float pdf_a, int n_b, float pdf_b) {
 }
 
 // The map's radiance toward d (piecewise constant over texels, as the samplers' densities are).
+VBL_HD inline const float* MapTexel(ImageView<const float> map, std::size_t texel) {
+  return map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
+}
 VBL_HD inline Vec3 EnvRadiance(ImageView<const float> map, Vec3 d) {
-  const std::size_t t = EnvTexelIndex(d, map.width(), map.height());
-  const float* px = map.Pixel(int(t % std::size_t(map.width())), int(t / std::size_t(map.width())));
+  const float* px = MapTexel(map, EnvTexelIndex(d, map.width(), map.height()));
   return {px[0], px[1], px[2]};
 }
 
 VBL_HD inline Vec3 TexelRadiance(const EnvTexel& t) { return {t.r, t.g, t.b}; }
 
 // The unoccluded integrand L(w) f(w) cos(w) toward wi (colour), 0 below the horizon.
-VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map, Vec3 wi) {
+// The same with wi's texel of `map` known (nothing read where the integrand is 0 anyway).
+VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map, Vec3 wi, std::size_t texel) {
   const float cos = Dot(sp.normal, wi);
   if (cos <= 0) return {};
   const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
   if (f.x + f.y + f.z <= 0) return {};
-  return EnvRadiance(map, wi) * f * cos;
+  const float* px = MapTexel(map, texel);
+  return Vec3{px[0], px[1], px[2]} * f * cos;
+}
+VBL_HD inline Vec3 Integrand(const ShadingPoint& sp, ImageView<const float> map, Vec3 wi) {
+  if (!(Dot(sp.normal, wi) > 0)) return {};  // below the horizon: no texel lookup
+  return Integrand(sp, map, wi, EnvTexelIndex(wi, map.width(), map.height()));
 }
 
 // With and without visibility, from the same samples: the shadow catcher needs both, and
@@ -276,7 +284,7 @@ struct Proposal {
     *value = {};
     if (s == CandidateSource::kBsdf) {
       if (lit) {
-        const float* px = map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
+        const float* px = env ? nullptr : MapTexel(map, texel);
         *value = (env ? TexelRadiance(env.Texel(texel)) : Vec3{px[0], px[1], px[2]}) * f * cos;
       }
       return bsdf_pdf;
@@ -289,7 +297,7 @@ struct Proposal {
   // Where Evaluate will read texel (to prefetch it).
   const void* TexelAddress(ImageView<const float> map, std::size_t texel) const {
     if (env) return &env.Texel(texel);
-    return map.Pixel(int(texel % std::size_t(map.width())), int(texel / std::size_t(map.width())));
+    return MapTexel(map, texel);
   }
 };
 

@@ -121,10 +121,6 @@ inline double NewSupportFraction(ImageView<const float> prev, ImageView<const fl
 
 namespace smc_detail {
 
-VBL_HD inline float Target(const ShadingPoint& sp, ImageView<const float> map, Vec3 d) {
-  return Luminance(Integrand(sp, map, d));
-}
-
 // log of the bridge g_prev^(1-a) g_cur^a; -inf where it is 0.
 VBL_HD inline double LogBridge(float g_prev, float g_cur, double a) {
   if (a < 1 && !(g_prev > 0)) return -INFINITY;
@@ -185,6 +181,33 @@ bool Initialise(const ShadingPoint& sp, ImageView<const float> map, const Propos
   return true;
 }
 
+// The texels of n <= kMaxSmcParticles directions in a w x h map, sixteen at a time.
+inline void TexelsOf(const Vec3* d, int n, int w, int h, std::size_t* out) {
+  for (int i = 0; i < n; i += kBatchMathMax) EnvTexelIndices(d + i, std::min(kBatchMathMax, n - i), w, h, out + i);
+}
+
+// The target at t-1 (g_prev, where `prev` is given), q's density and the integrand at t (one
+// read of map t's texel, or its record) at n directions. Every texel is computed and requested
+// before any is read: they are random cache misses, and one direction at a time they followed
+// each other (most of Propagate's time in perf).
+inline void EvaluateParticles(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
+                              const Proposal& q, const Vec3* d, int n, float* g_prev, float* density,
+                              Vec3* value) {
+  std::size_t texel[kMaxSmcParticles], prev_texel[kMaxSmcParticles];
+  TexelsOf(d, n, map.width(), map.height(), texel);
+  const bool with_prev = g_prev != nullptr && !prev.empty();
+  const bool same_size = prev.width() == map.width() && prev.height() == map.height();
+  if (with_prev && !same_size) TexelsOf(d, n, prev.width(), prev.height(), prev_texel);
+  for (int i = 0; i < n; ++i) {
+    VBL_PREFETCH(q.TexelAddress(map, texel[i]));
+    if (with_prev) VBL_PREFETCH(MapTexel(prev, same_size ? texel[i] : prev_texel[i]));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (g_prev) g_prev[i] = with_prev ? Luminance(Integrand(sp, prev, d[i], same_size ? texel[i] : prev_texel[i])) : 0.0f;
+    density[i] = q.Evaluate(sp, map, d[i], texel[i], &value[i]);
+  }
+}
+
 // Frame t-1 -> t; false when the state must be reinitialised.
 template <class Rng>
 bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, const Proposal& q,
@@ -192,12 +215,9 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
   const int n = p.particles, k_steps = std::max(1, p.intermediate);
   // g at t-1 and t, and q's density, per particle; g_t and q from one read of the texel.
   float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qx[kMaxSmcParticles];
-  for (int i = 0; i < n; ++i) {
-    gp[i] = Target(sp, prev, s.dir[i]);
-    Vec3 v;
-    qx[i] = q.Evaluate(sp, map, s.dir[i], &v);
-    gc[i] = Luminance(v);
-  }
+  Vec3 v[kMaxSmcParticles];
+  EvaluateParticles(sp, map, prev, q, s.dir, n, gp, qx, v);
+  for (int i = 0; i < n; ++i) gc[i] = Luminance(v[i]);
   const double z_prev = *s.z;
   double z = z_prev;
   const double nu = p.local_probability;
@@ -226,34 +246,47 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       Resample(n, s.dir, s.weight, gp, gc, qx, rng);
       if (stats) ++stats->resampled;
     }
-    // One MH move per particle, invariant to the bridge g_k.
+    // One MH move per particle, invariant to the bridge g_k: every particle's proposal first
+    // (a local step's angles four at a time), then all of them evaluated (EvaluateParticles),
+    // then each accepted or not.
+    Vec3 y[kMaxSmcParticles];
+    bool local[kMaxSmcParticles];
+    float cos_t[kMaxSmcParticles], phi[kMaxSmcParticles] = {}, sin_phi[kMaxSmcParticles], cos_phi[kMaxSmcParticles];
+    for (int i = 0; i < n; ++i) {
+      local[i] = rng() < nu;
+      if (local[i]) {
+        const float u1 = rng(), u2 = rng();
+        cos_t[i] = 1.0f - u1 * (1.0f - cos_delta);
+        phi[i] = 2.0f * kPiF * u2;
+      } else {
+        y[i] = q.Sample(sp, rng);
+      }
+    }
+    for (int i = 0; i < n; i += kBatchMathMax)
+      SinCosBatch(phi + i, std::min(kBatchMathMax, n - i), sin_phi + i, cos_phi + i);
+    for (int i = 0; i < n; ++i) {
+      if (!local[i]) continue;
+      const float c = cos_t[i], sn = std::sqrt(std::fmax(0.0f, 1.0f - c * c));
+      y[i] = Normalize(Frame(s.dir[i]).ToWorld({sn * cos_phi[i], sn * sin_phi[i], c}));
+    }
+    float gpy[kMaxSmcParticles], qy[kMaxSmcParticles];
+    Vec3 vy[kMaxSmcParticles];
+    EvaluateParticles(sp, map, prev, q, y, n, gpy, qy, vy);
     for (int i = 0; i < n; ++i) {
       const Vec3 x = s.dir[i];
-      Vec3 y;
-      if (rng() < nu) {
-        const float u1 = rng(), u2 = rng();
-        const float c = 1.0f - u1 * (1.0f - cos_delta), sn = std::sqrt(std::fmax(0.0f, 1.0f - c * c));
-        const float phi = 2.0f * kPiF * u2;
-        y = Normalize(Frame(x).ToWorld({sn * std::cos(phi), sn * std::sin(phi), c}));
-      } else {
-        y = q.Sample(sp, rng);
-      }
       if (stats) ++stats->moves;
-      const float gpy = a < 1 ? Target(sp, prev, y) : 0.0f;
-      Vec3 vy;
-      const float qy = q.Evaluate(sp, map, y, &vy);
-      const float gcy = Luminance(vy);
-      const double log_ty = LogBridge(gpy, gcy, a);
+      const float gcy = Luminance(vy[i]);
+      const double log_ty = LogBridge(gpy[i], gcy, a);
       if (!std::isfinite(log_ty)) continue;
-      const double fwd = ProposalPdf(x, y, nu, cos_delta, qy), back = ProposalPdf(y, x, nu, cos_delta, qx[i]);
+      const double fwd = ProposalPdf(x, y[i], nu, cos_delta, qy[i]), back = ProposalPdf(y[i], x, nu, cos_delta, qx[i]);
       if (!(fwd > 0)) continue;
       const double log_tx = LogBridge(gp[i], gc[i], a);
       const double log_ratio = log_ty - log_tx + std::log(back) - std::log(fwd);
       if (std::isfinite(log_tx) && !(std::log(std::fmax(double(rng()), 1e-300)) < log_ratio)) continue;
-      s.dir[i] = y;
-      gp[i] = a < 1 ? gpy : Target(sp, prev, y);
+      s.dir[i] = y[i];
+      gp[i] = gpy[i];
       gc[i] = gcy;
-      qx[i] = qy;
+      qx[i] = qy[i];
       if (stats) ++stats->accepted;
     }
   }
@@ -290,13 +323,14 @@ SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, 
   Vec3 vis{}, unocc{};
   {
     ShadowRayQueue shadows(visible, sp.position, &vis, shadow_rays);
+    float density[kMaxSmcParticles];
+    Vec3 v[kMaxSmcParticles];
+    smc_detail::EvaluateParticles(sp, map, {}, q, s.dir, p.particles, nullptr, density, v);
     for (int i = 0; i < p.particles; ++i) {
       if (!(s.weight[i] > 0)) continue;
-      Vec3 v;
-      q.Evaluate(sp, map, s.dir[i], &v);
-      const float g = Luminance(v);
+      const float g = Luminance(v[i]);
       if (!(g > 0)) continue;
-      const Vec3 h = v * (s.weight[i] / g);
+      const Vec3 h = v[i] * (s.weight[i] / g);
       unocc = unocc + h;
       shadows.Add(s.dir[i], h);
     }
