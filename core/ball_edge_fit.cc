@@ -142,19 +142,35 @@ class EdgeProblem {
     const double lo = std::max(0.0, r - inner), hi = r + o.outer_px;
     const int x0 = std::max(0, int(std::floor(cx - hi))), x1 = std::min(img.width() - 1, int(std::ceil(cx + hi)));
     const int y0 = std::max(0, int(std::floor(cy - hi))), y1 = std::min(img.height() - 1, int(std::ceil(cy + hi)));
+    auto take = [&](int x, int y) {
+      if (o.green_parity >= 0 && ((x + y) & 1) != o.green_parity) return;
+      const double px = x + 0.5, py = y + 0.5;
+      const double d = std::hypot(px - cx, py - cy);
+      if (d < lo || d > hi) return;
+      const float* p = img.Pixel(x, y);
+      const double v = img.channels() >= 3 ? 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2] : p[0];
+      if (!std::isfinite(v)) return;
+      const double angle = std::atan2(py - cy, px - cx) + kPi;
+      const int s = std::clamp(int(angle / (2 * kPi) * sectors_), 0, sectors_ - 1);
+      pixels_.push_back({px, py, v, s, ((y & 1) << 1) | (x & 1)});
+    };
+    // Only the annulus: on row y its pixels lie in two spans (one where the row passes above or
+    // below the hole), found from the circle's equation with a pixel of margin; `take` keeps
+    // the exact test. Visiting the whole bounding square cost a hypot for each of ~4 r^2
+    // pixels, most of this constructor, for the ~2 pi r (hi - lo) it keeps.
     for (int y = y0; y <= y1; ++y) {
-      for (int x = x0; x <= x1; ++x) {
-        if (o.green_parity >= 0 && ((x + y) & 1) != o.green_parity) continue;
-        const double px = x + 0.5, py = y + 0.5;
-        const double d = std::hypot(px - cx, py - cy);
-        if (d < lo || d > hi) continue;
-        const float* p = img.Pixel(x, y);
-        const double v = img.channels() >= 3 ? 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2] : p[0];
-        if (!std::isfinite(v)) continue;
-        const double angle = std::atan2(py - cy, px - cx) + kPi;
-        const int s = std::clamp(int(angle / (2 * kPi) * sectors_), 0, sectors_ - 1);
-        pixels_.push_back({px, py, v, s, ((y & 1) << 1) | (x & 1)});
+      const double dy = y + 0.5 - cy;
+      if (std::fabs(dy) > hi + 1) continue;
+      const double outer = std::sqrt(std::max(0.0, hi * hi - dy * dy)) + 1;
+      const double inner_w = dy * dy < lo * lo ? std::sqrt(lo * lo - dy * dy) - 1 : -1.0;
+      const int a0 = std::max(x0, int(std::floor(cx - 0.5 - outer))), a1 = std::min(x1, int(std::ceil(cx - 0.5 + outer)));
+      if (inner_w <= 0) {
+        for (int x = a0; x <= a1; ++x) take(x, y);
+        continue;
       }
+      const int h0 = int(std::ceil(cx - 0.5 - inner_w)), h1 = int(std::floor(cx - 0.5 + inner_w));  // inside the hole
+      for (int x = a0; x <= std::min(a1, h0 - 1); ++x) take(x, y);
+      for (int x = std::max(a0, h1 + 1); x <= a1; ++x) take(x, y);
     }
     // Each sector's residuals are relative to its own level, so a bright sector (the sun near
     // the rim) does not outweigh the rest.
