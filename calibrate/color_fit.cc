@@ -179,8 +179,9 @@ ColorTransform FitColor(const std::vector<Correspondence>& all, const ColorFitOp
     mean_plate += (c.plate[0] + c.plate[1] + c.plate[2]) / 3;
   }
   mean_plate /= fit.size();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(ata);
-  const double cond = svd.singularValues()(0) / std::max(svd.singularValues()(2), 1e-300);
+  // ata is symmetric positive semi-definite: its eigenvalues (ascending) are its singular values.
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(ata, Eigen::EigenvaluesOnly).eigenvalues();
+  const double cond = ev(2) / std::max(ev(0), 1e-300);
   if (!(cond < 1e8)) {
     Fail("colour fit: the probe colours are near-singular (condition number {:.3g}): the plate "
          "sees too few distinct colours to fit a 3x3 matrix", cond);
