@@ -193,16 +193,25 @@ TEST(Record, AFullSpeedReplayLongerThanTheWindowStaysInStep) {
 // cannot keep up (it compresses three frames per group while each reader decompresses one), so
 // groups are dropped — and every group is written, counted as dropped, or reported incomplete
 // (a reader the machine's load keeps late), never silently lost.
+// The whole replay lasts 12 ms: on a loaded machine (CTest runs cases side by side) a reader
+// descheduled for that long leaves every group incomplete and none dropped (seen once in CI:
+// 0 written, 0 dropped, 24 incomplete), so the rehearsal gets up to three attempts; every attempt
+// must still account for each group.
 TEST(Record, AQueueOfOneDropsAndCountsWhatItCannotHold) {
   ReplayRig r(24, 2000);
   RecordOptions o = r.Options();
   o.real_time = true;
   o.queue_groups = 1;
   o.writers = 1;
-  const RecordResult res = RunRecord(o);
+  RecordResult res;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    o.out = r.dir / ("raw" + std::to_string(attempt));
+    res = RunRecord(o);
+    ASSERT_EQ(res.summary.written + res.dropped + std::int64_t(res.incomplete.size()), 24) << "attempt " << attempt;
+    if (res.dropped > 0 && res.summary.written >= 1) break;
+  }
   EXPECT_GT(res.dropped, 0);
   EXPECT_GE(res.summary.written, 1);
-  EXPECT_EQ(res.summary.written + res.dropped + std::int64_t(res.incomplete.size()), 24);
 }
 
 // At full speed the same queue of one loses nothing: the replay waits for the writer.
