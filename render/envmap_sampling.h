@@ -15,6 +15,9 @@
 // estimators take: either table, chosen per run (`--env-sampler`), without virtual calls.
 #pragma once
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -49,6 +52,16 @@ inline EnvTexel EnvTexelOf(ImageView<const float> map, int x, int y, double prob
   return {p[0], p[1], p[2], float(probability)};
 }
 
+// The table builds' per-row work over every core (rows are independent; what sums across rows
+// stays in one serial loop, so the tables are the same to the bit however the rows are split). A
+// new map each frame is a serial step between two parallel frames (host code only).
+template <class F>
+void ForEachRow(int h, F&& f) {
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
+    for (int y = r.begin(); y < r.end(); ++y) f(y);
+  });
+}
+
 // Texel weights of a map: luminance x sin(theta) at the row centre, non-negative, finite. Into
 // a buffer the caller keeps: a new one per frame costs its page faults again (a 1024x512 map's
 // tables took 25 ms that way instead of 3).
@@ -56,14 +69,14 @@ inline void EnvTexelWeights(ImageView<const float> map, std::vector<double>* out
   const int w = map.width(), h = map.height();
   std::vector<double>& weights = *out;
   weights.resize(std::size_t(w) * h);
-  for (int y = 0; y < h; ++y) {
+  ForEachRow(h, [&](int y) {
     const double s = std::sin(kPi * (y + 0.5) / h);
     for (int x = 0; x < w; ++x) {
       const float* p = map.Pixel(x, y);
       const double l = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
       weights[std::size_t(y) * w + x] = std::isfinite(l) && l > 0 ? l * s : 0.0;
     }
-  }
+  });
 }
 
 // Solid-angle density of drawing direction d, given the probability of its texel.
@@ -133,15 +146,19 @@ class EnvCdfSampler {
     marginal_.Resize(h_, 1);
     texels_.resize(std::size_t(w_) * h_);
     std::vector<double> row_sum(std::size_t(h_), 0.0);
-    double total = 0;
-    for (int y = 0; y < h_; ++y) {
+    ForEachRow(h_, [&](int y) {
       double s = 0;
       for (int x = 0; x < w_; ++x) s += weights[std::size_t(y) * w_ + x];
       row_sum[std::size_t(y)] = s;
-      total += s;
-    }
+    });
+    double total = 0;
+    for (double s : row_sum) total += s;
     uniform_ = !(total > 0);
-    for (int y = 0; y < h_; ++y) {
+    // Each row's probability: uniform fallback, rows in proportion to their solid angle.
+    auto row_probability = [&](int y) {
+      return uniform_ ? LatLongTexelSolidAngle(y, w_, h_) * w_ / (4 * kPi) : row_sum[std::size_t(y)] / total;
+    };
+    ForEachRow(h_, [&](int y) {
       float* cdf = conditional_.Entries(y);
       cdf[0] = 0.0f;
       double acc = 0;
@@ -151,21 +168,18 @@ class EnvCdfSampler {
         cdf[x + 1] = float(acc);
       }
       cdf[w_] = 1.0f;
-    }
+      const double p = row_probability(y);
+      for (int x = 0; x < w_; ++x) {
+        const double px = uniform_ || rs <= 0 ? 1.0 / w_ : weights[std::size_t(y) * w_ + x] / rs;
+        texels_[std::size_t(y) * w_ + x] = EnvTexelOf(map, x, y, p * px);
+      }
+    });
     float* marginal = marginal_.Entries(0);
     marginal[0] = 0.0f;
     double acc = 0;
     for (int y = 0; y < h_; ++y) {
-      // Uniform fallback: rows in proportion to their solid angle.
-      const double p = uniform_ ? LatLongTexelSolidAngle(y, w_, h_) * w_ / (4 * kPi) : row_sum[std::size_t(y)] / total;
-      acc += p;
+      acc += row_probability(y);
       marginal[y + 1] = float(acc);
-      for (int x = 0; x < w_; ++x) {
-        const double px = uniform_ || row_sum[std::size_t(y)] <= 0
-                              ? 1.0 / w_
-                              : weights[std::size_t(y) * w_ + x] / row_sum[std::size_t(y)];
-        texels_[std::size_t(y) * w_ + x] = EnvTexelOf(map, x, y, p * px);
-      }
     }
     marginal[h_] = 1.0f;
     conditional_.Index();

@@ -97,7 +97,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   SmcField smc;
   ImageF prev_map;
   int prev_frame = SmcField::kNoFrame;
-  double table_ms = 0;
+  double table_ms = 0, first_table_ms = 0;  // the first build also allocates the tables (page faults)
   int tables_built = 0;
   std::int64_t rays = 0;
   bool warned_empty = false;
@@ -128,7 +128,8 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
       tables.Build(map.pixels.view());
-      table_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      (tables_built == 0 ? first_table_ms : table_ms) += ms;
       ++tables_built;
       sampler_hash = inputs["env"];
     }
@@ -174,8 +175,9 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   progress.Finish();
   if (o.previews && plate && !plan.frames.empty()) WritePreviewMovie(o.out, plan.frames.front().frame);
   if (tables_built > 0) {
-    spdlog::info("map tables built {} time(s), {:.1f} ms each; {:.1f} M shadow rays", tables_built,
-                 table_ms / tables_built, rays * 1e-6);
+    const std::string later = tables_built > 1 ? fmt::format(", then {:.1f} ms each", table_ms / (tables_built - 1)) : "";
+    spdlog::info("map tables built {} time(s): the first in {:.1f} ms (allocating them){}; {:.1f} M shadow rays",
+                 tables_built, first_table_ms, later, rays * 1e-6);
   }
   return summary;
 }
