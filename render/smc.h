@@ -135,11 +135,11 @@ VBL_HD inline double ProposalPdf(Vec3 x, Vec3 y, double nu, float cos_delta, flo
   return nu * cap + (nu < 1 ? (1 - nu) * q_y : 0.0);
 }
 
-// Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur and the
-// proposal's density q follow.
+// Systematic resampling of n particles in place (weights then 1/n); g_prev, g_cur, the
+// integrand's value and the proposal's density q follow.
 template <class Rng>
-void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, float* q, Rng&& rng) {
-  Vec3 d[kMaxSmcParticles];
+void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, Vec3* value, float* q, Rng&& rng) {
+  Vec3 d[kMaxSmcParticles], v[kMaxSmcParticles];
   float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qq[kMaxSmcParticles];
   const double u0 = rng();
   double acc = weight[0];
@@ -148,12 +148,14 @@ void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, floa
     const double u = (k + u0) / n;
     while (j + 1 < n && acc <= u) acc += weight[++j];
     d[k] = dir[j];
+    v[k] = value[j];
     gp[k] = g_prev[j];
     gc[k] = g_cur[j];
     qq[k] = q[j];
   }
   for (int k = 0; k < n; ++k) {
     dir[k] = d[k];
+    value[k] = v[k];
     g_prev[k] = gp[k];
     g_cur[k] = gc[k];
     q[k] = qq[k];
@@ -161,10 +163,11 @@ void Resample(int n, Vec3* dir, float* weight, float* g_prev, float* g_cur, floa
   }
 }
 
-// BIS draw of the particles; false when the point receives no light (nothing to track).
+// BIS draw of the particles, and each one's integrand L f cos at t in value[]; false when the
+// point receives no light (nothing to track).
 template <class Rng>
 bool Initialise(const ShadingPoint& sp, ImageView<const float> map, const Proposal& q, SmcPoint s,
-                const SmcParams& p, Rng&& rng) {
+                const SmcParams& p, Rng&& rng, Vec3* value) {
   CandidateSet c;
   DrawCandidates(sp, map, q, p.init_candidates, rng, &c);
   const double sum = c.weight_sum();
@@ -175,6 +178,7 @@ bool Initialise(const ShadingPoint& sp, ImageView<const float> map, const Propos
   *s.z = float(sum / c.count);
   c.Systematic(p.particles, rng(), [&](int k, int j) {
     s.dir[k] = c.dir[j];
+    value[k] = c.value[j];
     s.weight[k] = 1.0f / p.particles;
   });
   *s.valid = 1;
@@ -186,36 +190,36 @@ inline void TexelsOf(const Vec3* d, int n, int w, int h, std::size_t* out) {
   for (int i = 0; i < n; i += kBatchMathMax) EnvTexelIndices(d + i, std::min(kBatchMathMax, n - i), w, h, out + i);
 }
 
-// The target at t-1 (g_prev, where `prev` is given), q's density and the integrand at t (one
-// read of map t's texel, or its record) at n directions. Every texel is computed and requested
-// before any is read: they are random cache misses, and one direction at a time they followed
-// each other (most of Propagate's time in perf).
+// The target at t-1 (from `prev`), q's density and the integrand at t (one read of map t's
+// texel, or its record) at n directions. Every texel is computed and requested before any is
+// read: they are random cache misses, and one direction at a time they followed each other
+// (most of Propagate's time in perf).
 inline void EvaluateParticles(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
                               const Proposal& q, const Vec3* d, int n, float* g_prev, float* density,
                               Vec3* value) {
   std::size_t texel[kMaxSmcParticles], prev_texel[kMaxSmcParticles];
   TexelsOf(d, n, map.width(), map.height(), texel);
-  const bool with_prev = g_prev != nullptr && !prev.empty();
   const bool same_size = prev.width() == map.width() && prev.height() == map.height();
-  if (with_prev && !same_size) TexelsOf(d, n, prev.width(), prev.height(), prev_texel);
+  if (!same_size) TexelsOf(d, n, prev.width(), prev.height(), prev_texel);
+  const std::size_t* at_prev = same_size ? texel : prev_texel;
   for (int i = 0; i < n; ++i) {
     VBL_PREFETCH(q.TexelAddress(map, texel[i]));
-    if (with_prev) VBL_PREFETCH(MapTexel(prev, same_size ? texel[i] : prev_texel[i]));
+    VBL_PREFETCH(MapTexel(prev, at_prev[i]));
   }
   for (int i = 0; i < n; ++i) {
-    if (g_prev) g_prev[i] = with_prev ? Luminance(Integrand(sp, prev, d[i], same_size ? texel[i] : prev_texel[i])) : 0.0f;
+    g_prev[i] = Luminance(Integrand(sp, prev, d[i], at_prev[i]));
     density[i] = q.Evaluate(sp, map, d[i], texel[i], &value[i]);
   }
 }
 
-// Frame t-1 -> t; false when the state must be reinitialised.
+// Frame t-1 -> t, leaving each particle's integrand L f cos at t in value[] (the estimate's, so
+// that it is not evaluated again); false when the state must be reinitialised.
 template <class Rng>
 bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, const Proposal& q,
-               SmcPoint s, const SmcParams& p, Rng&& rng, SmcStats* stats) {
+               SmcPoint s, const SmcParams& p, Rng&& rng, SmcStats* stats, Vec3* v) {
   const int n = p.particles, k_steps = std::max(1, p.intermediate);
   // g at t-1 and t, and q's density, per particle; g_t and q from one read of the texel.
   float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qx[kMaxSmcParticles];
-  Vec3 v[kMaxSmcParticles];
   EvaluateParticles(sp, map, prev, q, s.dir, n, gp, qx, v);
   for (int i = 0; i < n; ++i) gc[i] = Luminance(v[i]);
   const double z_prev = *s.z;
@@ -243,7 +247,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
     const double ess = sq > 0 ? 1.0 / sq : 0.0;
     if (stats) stats->min_ess_fraction = std::min(stats->min_ess_fraction, ess / n);
     if (ess < p.ess_fraction * n) {
-      Resample(n, s.dir, s.weight, gp, gc, qx, rng);
+      Resample(n, s.dir, s.weight, gp, gc, v, qx, rng);
       if (stats) ++stats->resampled;
     }
     // One MH move per particle, invariant to the bridge g_k: every particle's proposal first
@@ -284,6 +288,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       const double log_ratio = log_ty - log_tx + std::log(back) - std::log(fwd);
       if (std::isfinite(log_tx) && !(std::log(std::fmax(double(rng()), 1e-300)) < log_ratio)) continue;
       s.dir[i] = y[i];
+      v[i] = vy[i];
       gp[i] = gpy[i];
       gc[i] = gcy;
       qx[i] = qy[i];
@@ -311,21 +316,19 @@ SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, 
                             SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
                             SmcStats* stats = nullptr, int* shadow_rays = nullptr, EnvSampling env = {}) {
   const Proposal q{p.source, env, p.points};
+  Vec3 v[kMaxSmcParticles];  // each particle's L f cos at t, from Propagate or Initialise
   bool fresh = reinit || !*s.valid || prev.empty();
-  if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats)) {
+  if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats, v)) {
     fresh = true;
     if (stats) ++stats->reinit_ratio;
   }
   if (fresh) {
     if (stats) ++stats->initialised;
-    if (!smc_detail::Initialise(sp, map, q, s, p, rng)) return {};
+    if (!smc_detail::Initialise(sp, map, q, s, p, rng, v)) return {};
   }
   Vec3 vis{}, unocc{};
   {
     ShadowRayQueue shadows(visible, sp.position, &vis, shadow_rays);
-    float density[kMaxSmcParticles];
-    Vec3 v[kMaxSmcParticles];
-    smc_detail::EvaluateParticles(sp, map, {}, q, s.dir, p.particles, nullptr, density, v);
     for (int i = 0; i < p.particles; ++i) {
       if (!(s.weight[i] > 0)) continue;
       const float g = Luminance(v[i]);
