@@ -190,6 +190,35 @@ TEST(BallEdgeModel, RecoversACircleDrawnFromTheModel) {
 // 0.08 px (centre RMS) and 0.05 px (radius) where the rays' circle is off by 0.13-0.3 px
 // (measured 0.017-0.063 and 0.004-0.023; without the content's curvature term m_j the radius
 // was 0.03-0.06 off).
+// The model's pixels are the annulus lo <= |p - c| <= hi exactly: it walks two spans a row found
+// from the circle's equation, which must lose no pixel of the brute-force scan over the whole
+// square (sub-pixel centres, a ball running off the image, green sites only).
+TEST(BallEdgeModel, UsesEveryPixelOfTheAnnulus) {
+  ImageF img(160, 120, 1);
+  for (float& v : img.pixels()) v = 1.0f;
+  struct Case {
+    double cx, cy, r;
+    int parity;
+  };
+  for (const Case c : {Case{80.3, 60.7, 40.2, -1}, Case{79.5, 59.5, 12.0, -1}, Case{150.2, 20.4, 35.6, -1},
+                       Case{81.1, 58.9, 47.3, 0}, Case{80.0, 60.0, 3.0, -1}}) {
+    EdgeFitOptions o;
+    o.inner_px = 2.25;
+    o.outer_px = 2.5;
+    o.iterations = 0;
+    o.green_parity = c.parity;
+    const double lo = std::max(0.0, c.r - o.inner_px), hi = c.r + o.outer_px;
+    int expected = 0;
+    for (int y = 0; y < img.height(); ++y)
+      for (int x = 0; x < img.width(); ++x) {
+        if (c.parity >= 0 && ((x + y) & 1) != c.parity) continue;
+        const double d = std::hypot(x + 0.5 - c.cx, y + 0.5 - c.cy);
+        expected += d >= lo && d <= hi;
+      }
+    EXPECT_EQ(FitBallEdge(img.view(), c.cx, c.cy, c.r, o).pixels, expected) << c.cx << ", " << c.cy << ", r " << c.r;
+  }
+}
+
 TEST(BallEdgeModel, FindsRenderedBallsToATenthOfAPixel) {
   for (const char* setting : {"probe.yaw_deg=90", "probe.yaw_deg=0", "probe.camera=perspective"}) {
     SCOPED_TRACE(setting);
