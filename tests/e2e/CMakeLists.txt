@@ -32,7 +32,7 @@ vbl_cli_test(cli.info_bad_option
 # cost ~0.4 s a start), and where the module is missing a non-EXR image fails with a clear line.
 foreach(tool vbl vbl-capture vbl-calibrate vbl-preprocess vbl-render vbl-fixture)
   vbl_cli_test(cli.no_openimageio_at_start.${tool}
-    COMMAND bash -c "! readelf -d ${VBL_BIN}/${tool} | grep -i openimageio")
+    COMMAND bash -c "readelf -d ${VBL_BIN}/${tool} >/dev/null && ! readelf -d ${VBL_BIN}/${tool} | grep -i openimageio")
 endforeach()
 vbl_cli_test(cli.info_without_oiio_module
   COMMAND env VBL_OIIO_MODULE=/nonexistent/libvbl_oiio.so ${EXPECT} 1
