@@ -9,11 +9,13 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #if defined(__SSE__)
 #include <xmmintrin.h>
 #endif
 
 #include "core/envmap.h"
+#include "core/error.h"
 
 namespace vbl::preprocess {
 namespace {
@@ -46,14 +48,17 @@ inline Float4 Load4(const float* p) {
 }
 
 // The same without clamping, for taps known to be inside the image (the common case: the
-// ball and its taps lie well inside the frame). RGB of the four neighbours is read as four
-// 4-wide loads (the fourth lane is the next pixel's red, weighted but never stored): one
+// ball and its taps lie well inside the frame), at a fixed-point position (qx, qy) in units of
+// 2^-shift px with the half-pixel offset already taken out: the integer part and the fraction
+// are a shift and a mask, no float-to-int conversion. RGB of the four neighbours is read as
+// four 4-wide loads (the fourth lane is the next pixel's red, weighted but never stored): one
 // vector blend instead of twelve scalar ones. The caller guarantees a pixel of margin, so the
 // extra lane stays inside the image.
-inline Float4 Bilinear3Inside(const float* data, std::ptrdiff_t stride, float x, float y) {
-  const float fx = x - 0.5f, fy = y - 0.5f;
-  const int x0 = int(fx), y0 = int(fy);  // fx, fy > 0 here
-  const float tx = fx - float(x0), ty = fy - float(y0);
+inline Float4 Bilinear3Inside(const float* data, std::ptrdiff_t stride, int qx, int qy, int shift,
+                              float unit) {
+  const int mask = (1 << shift) - 1;
+  const int x0 = qx >> shift, y0 = qy >> shift;  // qx, qy > 0 here
+  const float tx = float(qx & mask) * unit, ty = float(qy & mask) * unit;
   const float* p00 = data + std::ptrdiff_t(y0) * stride + 3 * x0;
   const float* p01 = p00 + stride;
   const Float4 top = Load4(p00) + tx * (Load4(p00 + 3) - Load4(p00));
@@ -88,25 +93,34 @@ Footprint PrincipalAxes(const double (&ju)[2], const double (&jv)[2]) {
 // Output texels [x0, x1) of one map row, every tap inside the image. A free function of plain
 // arguments: in a lambda reading members through `this`, the compiler must reload the tables'
 // pointers after every store to the output (a float store may alias them), which cost half the
-// time here.
-inline Float4 Texel(const float* data, std::ptrdiff_t stride, float cx, float cy,
-                    const std::uint32_t* first, const RemapTap* taps, int x) {
-  const std::uint32_t t0 = first[x], t1 = first[x + 1];
-  if (t1 == t0 + 1) {  // magnified texel: one bilinear tap of weight 1 (most texels)
-    return Bilinear3Inside(data, stride, cx + taps[t0].dx, cy + taps[t0].dy);
+// time here. `taps` points at texel x0's first tap and moves on with the texels.
+struct FixedCentre {
+  int qx, qy;   // the ball's centre less half a pixel, in units of 2^-shift px
+  int shift;
+  float unit;   // 2^-shift
+};
+
+inline Float4 Texel(const float* data, std::ptrdiff_t stride, FixedCentre c, int n,
+                    const RemapTap*& taps) {
+  const RemapTap* t = taps;
+  taps += n;
+  if (n == 1) {  // magnified texel: one bilinear tap of weight 1 (most texels)
+    return Bilinear3Inside(data, stride, c.qx + t->dx, c.qy + t->dy, c.shift, c.unit);
   }
   Float4 acc = Float4{0, 0, 0, 0};
-  for (std::uint32_t t = t0; t < t1; ++t) acc += Bilinear3Inside(data, stride, cx + taps[t].dx, cy + taps[t].dy);
-  return acc * (1.0f / float(t1 - t0));
+  for (int i = 0; i < n; ++i) acc += Bilinear3Inside(data, stride, c.qx + t[i].dx, c.qy + t[i].dy, c.shift, c.unit);
+  return acc * (1.0f / float(n));
 }
 
 typedef int Int4 __attribute__((vector_size(16)));
 
-// Compiled for AVX2 + FMA and AVX-512 as well, chosen at load time (the same 4-wide code: the
-// VEX encoding and FMA, ~14% here; wider vectors did not pay, docs/findings.md).
-[[gnu::target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")]] void ResampleSpanInside(
-    const float* data, std::ptrdiff_t stride, float cx, float cy, const std::uint32_t* first, const RemapTap* taps,
-    int x0, int x1, float scale, float* __restrict dst) {
+// kSingle: every texel of the span has one tap (most blocks away from the rim and the hidden
+// direction), so the counts are not read and no texel branches on its count.
+template <bool kSingle>
+[[gnu::always_inline]] inline void SpanBody(const float* data, std::ptrdiff_t stride, FixedCentre c,
+                                            const std::uint16_t* count, const RemapTap* taps, int x0,
+                                            int x1, float scale, float* __restrict dst) {
+  auto n = [&](int x) { return kSingle ? 1 : int(count[x]); };
   int x = x0;
 #if defined(__SSE__)
   // Four texels are twelve floats, three aligned vectors: written with streaming stores, which
@@ -114,10 +128,10 @@ typedef int Int4 __attribute__((vector_size(16)));
   // beyond the cache; that read was a quarter of the remap's memory traffic).
   if ((reinterpret_cast<std::uintptr_t>(dst + 3 * x) & 15) == 0) {
     for (; x + 4 <= x1; x += 4) {
-      const Float4 a0 = Texel(data, stride, cx, cy, first, taps, x) * scale;
-      const Float4 a1 = Texel(data, stride, cx, cy, first, taps, x + 1) * scale;
-      const Float4 a2 = Texel(data, stride, cx, cy, first, taps, x + 2) * scale;
-      const Float4 a3 = Texel(data, stride, cx, cy, first, taps, x + 3) * scale;
+      const Float4 a0 = Texel(data, stride, c, n(x), taps) * scale;
+      const Float4 a1 = Texel(data, stride, c, n(x + 1), taps) * scale;
+      const Float4 a2 = Texel(data, stride, c, n(x + 2), taps) * scale;
+      const Float4 a3 = Texel(data, stride, c, n(x + 3), taps) * scale;
       float* d = dst + 3 * x;
       _mm_stream_ps(d, __m128(__builtin_shuffle(a0, a1, Int4{0, 1, 2, 4})));
       _mm_stream_ps(d + 4, __m128(__builtin_shuffle(a1, a2, Int4{1, 2, 4, 5})));
@@ -126,24 +140,38 @@ typedef int Int4 __attribute__((vector_size(16)));
   }
 #endif
   for (; x < x1; ++x) {
-    const Float4 acc = Texel(data, stride, cx, cy, first, taps, x);
+    const Float4 acc = Texel(data, stride, c, n(x), taps);
     dst[3 * x] = acc[0] * scale;
     dst[3 * x + 1] = acc[1] * scale;
     dst[3 * x + 2] = acc[2] * scale;
   }
 }
 
+// Compiled for AVX2 + FMA and AVX-512 as well, chosen at load time (the same 4-wide code: the
+// VEX encoding and FMA, ~14% here; wider vectors did not pay, docs/findings.md).
+[[gnu::target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4")]] void ResampleSpanInside(
+    const float* data, std::ptrdiff_t stride, FixedCentre c, const std::uint16_t* count,
+    const RemapTap* taps, int x0, int x1, bool single, float scale, float* __restrict dst) {
+  if (single) {
+    SpanBody<true>(data, stride, c, count, taps, x0, x1, scale, dst);
+  } else {
+    SpanBody<false>(data, stride, c, count, taps, x0, x1, scale, dst);
+  }
+}
+
 // The same with every tap clamped to the image (a ball near the frame's edge).
-void ResampleSpanClamped(ImageView<const float> probe, float cx, float cy, const std::uint32_t* first,
-                         const RemapTap* taps, int x0, int x1, float scale, float* dst) {
+void ResampleSpanClamped(ImageView<const float> probe, float cx, float cy, float unit,
+                         const std::uint16_t* count, const RemapTap* taps, int x0, int x1,
+                         float scale, float* dst) {
   for (int x = x0; x < x1; ++x) {
     float acc[3] = {0, 0, 0};
-    for (std::uint32_t t = first[x]; t < first[x + 1]; ++t) {
+    const int n = count[x];
+    for (int i = 0; i < n; ++i, ++taps) {
       float rgb[3];
-      Bilinear3(probe, cx + taps[t].dx, cy + taps[t].dy, rgb);
+      Bilinear3(probe, cx + float(taps->dx) * unit, cy + float(taps->dy) * unit, rgb);
       for (int c = 0; c < 3; ++c) acc[c] += rgb[c];
     }
-    const float w = scale / float(std::max<std::uint32_t>(1, first[x + 1] - first[x]));
+    const float w = scale / float(std::max(1, n));
     for (int c = 0; c < 3; ++c) dst[3 * x + c] = acc[c] * w;
   }
 }
@@ -173,6 +201,15 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
       p.y *= inner / r;
     }
     return p;
+  };
+  // Taps are stored in fixed point: the finest unit (at most 1/256 px) whose 16 bits still
+  // reach the silhouette.
+  shift_ = 8;
+  while (shift_ > 0 && (inner + 1) * double(1 << shift_) > 32767) --shift_;
+  if ((inner + 1) > 32767) Fail("probe calibration: ball radius {} px is beyond the remap's 32767 px", ball.radius);
+  const double unit = std::ldexp(1.0, shift_);
+  auto fixed = [&](Point2 p) {
+    return RemapTap{std::int16_t(std::lround(p.x * unit)), std::int16_t(std::lround(p.y * unit))};
   };
   std::vector<std::vector<RemapTap>> rows(static_cast<std::size_t>(height));
   std::vector<std::vector<std::uint16_t>> counts(static_cast<std::size_t>(height));
@@ -206,29 +243,35 @@ LatLongRemap::LatLongRemap(const ProbeCalibration& cal, int width, int height,
               (n1 == 1 && n2 == 1)
                   ? c
                   : clamp_inside({c.x + a * f.major[0] + b * f.minor[0], c.y + a * f.major[1] + b * f.minor[1]});
-          row.push_back({float(p.x), float(p.y)});
+          row.push_back(fixed(p));
         }
       }
     }
   });
-  first_.resize(std::size_t(width) * height + 1);
+  blocks_per_row_ = (width + kBlockW - 1) / kBlockW;
+  count_.resize(std::size_t(width) * height);
+  block_first_.resize(std::size_t(blocks_per_row_) * height);
   std::size_t total = 0;
   for (const auto& r : rows) total += r.size();
+  if (total > std::numeric_limits<std::uint32_t>::max()) {
+    Fail("lat-long remap: {} taps for a {}x{} map are beyond the table's 2^32", total, width, height);
+  }
   taps_.reserve(total);
   std::size_t texel = 0;
   for (int y = 0; y < height; ++y) {
     const auto& r = rows[std::size_t(y)];
-    std::size_t k = 0;
-    for (int x = 0; x < width; ++x) {
-      first_[texel++] = std::uint32_t(taps_.size());
+    std::size_t k = taps_.size();  // texel x's first tap
+    taps_.insert(taps_.end(), r.begin(), r.end());
+    for (int x = 0; x < width; ++x, ++texel) {
+      if (x % kBlockW == 0) block_first_[std::size_t(y) * blocks_per_row_ + x / kBlockW] = std::uint32_t(k);
       const int n = counts[std::size_t(y)][std::size_t(x)];
-      for (int i = 0; i < n; ++i) taps_.push_back(r[k++]);
+      count_[texel] = std::uint16_t(n);
+      k += std::size_t(n);
       stats_.max_taps = std::max(stats_.max_taps, n);
     }
   }
-  first_[texel] = std::uint32_t(taps_.size());
   stats_.mean_taps = double(taps_.size()) / (double(width) * height);
-  for (const RemapTap& t : taps_) reach_ = std::max(reach_, double(std::hypot(t.dx, t.dy)));
+  for (const RemapTap& t : taps_) reach_ = std::max(reach_, std::hypot(double(t.dx), double(t.dy)) / unit);
   stats_.build_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -241,22 +284,33 @@ void LatLongRemap::Apply(ImageView<const float> probe, double cx, double cy,
                       cx + reach_ < probe.width() - 2 && cy + reach_ < probe.height() - 2;
   // Tiles of the map are compact regions of the probe: walking the map tile by tile keeps the
   // probe pixels a tile reads in cache (a whole row of the map sweeps the ball's full width).
-  constexpr int kTileW = 64, kTileH = 16;
-  tbb::parallel_for(tbb::blocked_range2d<int>(0, height_, kTileH, 0, width_, kTileW),
+  // A tile is kTileH rows of one kBlockW-wide block: its taps start at block_first_.
+  constexpr int kTileH = 16;
+  const double unit = std::ldexp(1.0, shift_);
+  const FixedCentre centre{int(std::lround((cx - 0.5) * unit)), int(std::lround((cy - 0.5) * unit)), shift_,
+                           float(1.0 / unit)};
+  tbb::parallel_for(tbb::blocked_range2d<int>(0, height_, kTileH, 0, blocks_per_row_, 1),
                     [&](const tbb::blocked_range2d<int>& tile) {
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
       const std::size_t row = std::size_t(y) * width_;
-      if (inside) {
-        ResampleSpanInside(probe.data(), probe.row_stride(), float(cx), float(cy), first_.data() + row,
-                           taps_.data(), tile.cols().begin(), tile.cols().end(), inv_reflectance_,
-                           out.Row(y));
-#if defined(__SSE__)
-        _mm_sfence();  // the streaming stores are visible before the task ends
-#endif
-      } else {
-        ResampleSpanClamped(probe, float(cx), float(cy), first_.data() + row, taps_.data(),
-                            tile.cols().begin(), tile.cols().end(), inv_reflectance_, out.Row(y));
+      for (int b = tile.cols().begin(); b < tile.cols().end(); ++b) {
+        const int x0 = b * kBlockW, x1 = std::min(width_, x0 + kBlockW);
+        const std::size_t block = std::size_t(y) * blocks_per_row_ + b;
+        const RemapTap* taps = taps_.data() + block_first_[block];
+        if (inside) {
+          // Every texel has a tap at least: as many taps as texels means one each.
+          const std::size_t end = block + 1 < block_first_.size() ? block_first_[block + 1] : taps_.size();
+          const bool single = end - block_first_[block] == std::size_t(x1 - x0);
+          ResampleSpanInside(probe.data(), probe.row_stride(), centre, count_.data() + row, taps, x0, x1, single,
+                             inv_reflectance_, out.Row(y));
+        } else {
+          ResampleSpanClamped(probe, float(cx), float(cy), centre.unit, count_.data() + row, taps, x0, x1,
+                              inv_reflectance_, out.Row(y));
+        }
       }
+#if defined(__SSE__)
+      if (inside) _mm_sfence();  // the streaming stores are visible before the task ends
+#endif
     }
   });
 }

@@ -8,7 +8,8 @@
 // taps along its length only (a grid along the texel's u and v sides, nearly parallel there,
 // stacked taps: 1.48 taps per texel instead of 1.26 for the same filter area).
 // Taps never leave the ball. Because taps are relative to the centre, a stabilised frame (the
-// ball moved by a few pixels) is resampled with the same table at its own centre.
+// ball moved by a few pixels) is resampled with the same table at its own centre (rounded to
+// the taps' fixed-point unit, 1/64 px for a 512-px ball).
 #pragma once
 
 #include <cstdint>
@@ -25,10 +26,12 @@ struct RemapStats {
   double build_ms = 0;
 };
 
-// One tap: an offset from the ball's centre (pixels). A texel's taps weigh alike (1/n): no
-// weight is stored, which keeps the table, read once per frame, a third smaller.
+// One tap: an offset from the ball's centre in fixed point, 1/2^shift of a pixel (shift is
+// chosen per table, 6 for a 512-px ball: 1/64 px, finer than cv::remap's 1/32). A texel's taps
+// weigh alike (1/n): no weight is stored. The table is read once per frame, so its size is
+// time: 4 bytes a tap and 2 a texel, where float offsets and a 32-bit index took 8 and 4.
 struct RemapTap {
-  float dx, dy;
+  std::int16_t dx, dy;
 };
 
 class LatLongRemap {
@@ -53,8 +56,14 @@ class LatLongRemap {
  private:
   int width_, height_;
   float inv_reflectance_;
-  std::vector<std::uint32_t> first_;  // taps of texel i: taps_[first_[i] .. first_[i + 1])
+  // Texel i has count_[i] taps, stored in texel order. The map is walked in blocks of
+  // kBlockW texels of a row; block_first_ holds the index of each block's first tap.
+  static constexpr int kBlockW = 64;
+  int blocks_per_row_ = 0;
+  std::vector<std::uint16_t> count_;
+  std::vector<std::uint32_t> block_first_;
   std::vector<RemapTap> taps_;
+  int shift_ = 0;  // taps are in units of 2^-shift_ px
   std::vector<float> centre_dx_, centre_dy_;
   double reach_ = 0;  // the farthest tap from the centre
   RemapStats stats_;

@@ -111,6 +111,46 @@ TEST(LatLongRemap, RecoversTheProceduralTruthAndTheSunsEnergy) {
   }
 }
 
+// Bilinear interpolation reproduces a linear ramp exactly, so on a ramp probe every texel of a
+// one-tap filter must read the ramp at its exact centre (CentreCoordinates, in double): the
+// table's fixed-point taps and centre are each rounded to half a unit, 2^-shift px, so
+// |error| <= (|a| + |b|) 2^-shift / 2 per term, 2^-6 px here for a 480 px ball. Checked for the
+// fast path (every tap inside the image) and, with the ball moved to the frame's corner, the
+// clamped one, on texels whose centre stays a pixel inside the frame.
+TEST(LatLongRemap, FixedPointTapsReadARampAtTheExactCentre) {
+  const Fixture f(Params({"probe.width=1024", "probe.height=1024", "probe.ball_radius_px=480"}));
+  const ProbeCalibration cal = TrueCalibration(f);
+  const LatLongRemap remap(cal, 512, 256, /*max_taps_per_axis=*/1);
+  const double a = 0.011, b = -0.007, c0 = 30.0;  // per pixel (times the channel number); > 0
+  ImageF probe(1024, 1024, 3);
+  for (int y = 0; y < 1024; ++y)
+    for (int x = 0; x < 1024; ++x)
+      for (int c = 0; c < 3; ++c) probe(x, y, c) = float((c + 1) * (a * x + b * y) + c0);
+  const double unit = 1.0 / 64;
+  for (const auto [cx, cy] : {std::pair{cal.ball.cx + 0.3, cal.ball.cy - 0.2}, std::pair{40.7, 500.1}}) {
+    SCOPED_TRACE(testing::Message() << "centre " << cx << ", " << cy);
+    ImageF out(512, 256, 3);
+    remap.Apply(probe.view(), cx, cy, out.view());
+    std::vector<float> mx, my;
+    remap.CentreCoordinates(cx, cy, mx, my);
+    int checked = 0;
+    double worst = 0;
+    for (int y = 0; y < 256; ++y)
+      for (int x = 0; x < 512; ++x) {
+        const double px = mx[std::size_t(y) * 512 + x], py = my[std::size_t(y) * 512 + x];
+        if (px < 1 || py < 1 || px > 1022 || py > 1022) continue;
+        for (int c = 0; c < 3; ++c) {
+          const double want = ((c + 1) * (a * px + b * py) + c0) / cal.reflectance;
+          const double bound = (c + 1) * (std::abs(a) + std::abs(b)) * unit / cal.reflectance + 1e-6 * want;
+          worst = std::max(worst, std::abs(out(x, y, c) - want) / bound);
+        }
+        ++checked;
+      }
+    EXPECT_GT(checked, 512 * 256 / 4);
+    EXPECT_LE(worst, 1.0) << "worst error in units of the rounding bound";
+  }
+}
+
 TEST(LatLongRemap, OneHotTexelLandsOnItself) {
   const Fixture f(Params({"probe.background_radiance=0", "probe.supersample=4"}));
   const ProbeCalibration cal = TrueCalibration(f);
