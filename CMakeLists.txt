@@ -19,6 +19,7 @@ option(VBL_BUILD_BENCH "Build the benchmark programs in bench/" ON)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(VblDependencies)
 include(VblHelpers)
+include(VblArch)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 

@@ -13,14 +13,14 @@ endfunction()
 function(vbl_add_tool name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} vbl_cpu_check)
 endfunction()
 
 # vbl_add_test(NAME SOURCES... DEPS ...): one GoogleTest binary, each case its own CTest test.
 function(vbl_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} vbl_cpu_check GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     VBL_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
     VBL_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

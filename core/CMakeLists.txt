@@ -19,4 +19,12 @@ target_link_libraries(vbl_oiio PRIVATE OpenImageIO::OpenImageIO)
 set_target_properties(vbl_oiio PROPERTIES PREFIX "lib" OUTPUT_NAME vbl_oiio)
 add_dependencies(vbl_core vbl_oiio)
 
+# Linked into every executable by vbl_add_tool and vbl_add_test: refuses a CPU below
+# VBL_X86_LEVEL in one line (cmake/VblArch.cmake), itself compiled for the baseline.
+add_library(vbl_cpu_check OBJECT cpu_level_check.cc)
+if(VBL_ARCH_LEVEL MATCHES "-v[234]$")
+  set_source_files_properties(cpu_level_check.cc PROPERTIES COMPILE_OPTIONS -march=x86-64)
+  target_compile_definitions(vbl_cpu_check PRIVATE VBL_CPU_LEVEL="${VBL_ARCH_LEVEL}")
+endif()
+
 vbl_add_tool(vbl SOURCES tools/vbl_main.cc DEPS vbl_core)

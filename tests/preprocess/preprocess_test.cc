@@ -127,7 +127,7 @@ TEST(LatLongRemap, FixedPointTapsReadARampAtTheExactCentre) {
     for (int x = 0; x < 1024; ++x)
       for (int c = 0; c < 3; ++c) probe(x, y, c) = float((c + 1) * (a * x + b * y) + c0);
   const double unit = 1.0 / 64;
-  for (const auto [cx, cy] : {std::pair{cal.ball.cx + 0.3, cal.ball.cy - 0.2}, std::pair{40.7, 500.1}}) {
+  for (const auto& [cx, cy] : {std::pair{cal.ball.cx + 0.3, cal.ball.cy - 0.2}, std::pair{40.7, 500.1}}) {
     SCOPED_TRACE(testing::Message() << "centre " << cx << ", " << cy);
     ImageF out(512, 256, 3);
     remap.Apply(probe.view(), cx, cy, out.view());
