@@ -75,6 +75,44 @@ class ShadowRayQueue {
   int n_ = 0;
 };
 
+// Shadow rays of many shading points (a tile's pixels), traced kEnvBatch at a time: a full packet
+// with an origin per ray (`visible.BatchFrom(origins, dirs, n, out)`, else one at a time). Each
+// ray carries a value added to its own *target when nothing blocks it, each target's values in
+// the order they were queued (so a target's sum is the one ShadowRayQueue gives, to the bit).
+// A shading point's 15 + 15 samples left ~12 rays over after its one full packet, traced one by
+// one; pooled with the next points' they fill packets too. Targets must live until Flush.
+template <class Visible>
+class PooledShadowRays {
+ public:
+  VBL_HD explicit PooledShadowRays(Visible& visible) : visible_(visible) {}
+  VBL_HD ~PooledShadowRays() { Flush(); }
+  VBL_HD void Add(Vec3 origin, Vec3 direction, Vec3 value, Vec3* target) {
+    origins_[n_] = origin;
+    dirs_[n_] = direction;
+    values_[n_] = value;
+    targets_[n_] = target;
+    if (++n_ == kEnvBatch) Flush();
+  }
+  VBL_HD void Flush() {
+    if (n_ == 0) return;
+    bool unblocked[kEnvBatch];
+    if constexpr (requires { visible_.BatchFrom(origins_, dirs_, n_, unblocked); }) {
+      visible_.BatchFrom(origins_, dirs_, n_, unblocked);
+    } else {
+      for (int k = 0; k < n_; ++k) unblocked[k] = visible_(origins_[k], dirs_[k]);
+    }
+    for (int k = 0; k < n_; ++k)
+      if (unblocked[k]) *targets_[k] = *targets_[k] + values_[k];
+    n_ = 0;
+  }
+
+ private:
+  Visible& visible_;
+  Vec3 origins_[kEnvBatch], dirs_[kEnvBatch], values_[kEnvBatch];
+  Vec3* targets_[kEnvBatch];
+  int n_ = 0;
+};
+
 // The balance-heuristic weight of a sample drawn by one technique (counts n_a, n_b).
 VBL_HD inline float BalanceWeight(int n_a, float pdf_a, int n_b, float pdf_b) {
   const float a = n_a * pdf_a, b = n_b * pdf_b;
@@ -113,18 +151,19 @@ struct DirectPair {
   Vec3 visible, unoccluded;
 };
 
-template <class Sampler, class Visible, class Rng>
-DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
-                                 const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr,
-                                 bool want_unoccluded = true) {
-  DirectPair sum{};
+// The MIS samples of one shading point: returns the unoccluded sum (when want_unoccluded) and
+// hands each sample with a contribution to shadow_ray(wi, value), whose visible ones make the
+// visible sum. The estimators below trace those rays per point (ShadowRayQueue) or pool them
+// across points (PooledShadowRays).
+template <class Sampler, class ShadowRay, class Rng>
+Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler, const MisCounts& counts,
+                ShadowRay&& shadow_ray, Rng&& rng, bool want_unoccluded) {
+  Vec3 unoccluded{};
   const float nb = float(counts.bsdf), nl = float(counts.light);
   const int w = map.width();
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
   // record holds both the radiance and the density; light_pdf < 0: a BSDF sample, its map
   // density read from the record.
-  // The batch's samples with a contribution wait for their shadow rays, traced together.
-  ShadowRayQueue shadows(visible, sp.position, &sum.visible, shadow_rays);
   auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
@@ -137,8 +176,8 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
     const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * light_pdf;
     if (!(denom > 0)) return;
     const Vec3 value = radiance * f * (cos / denom);
-    if (want_unoccluded) sum.unoccluded = sum.unoccluded + value;
-    shadows.Add(wi, value);
+    if (want_unoccluded) unoccluded = unoccluded + value;
+    shadow_ray(wi, value);
   };
   // Samples in batches: directions and texels first (each record prefetched), then each one
   // evaluated with its shadow ray. A record is a cache miss (random texels of a map of
@@ -215,10 +254,40 @@ DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> 
       evaluate_light(m);
     }
   }
-  // The queue fills its packets across both techniques (15 + 15 samples: two packets, not
-  // four part-empty ones) and traces what is left here.
+  return unoccluded;
+}
+
+template <class Sampler, class Visible, class Rng>
+DirectPair EstimateDirectMisPair(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
+                                 const MisCounts& counts, Visible&& visible, Rng&& rng, int* shadow_rays = nullptr,
+                                 bool want_unoccluded = true) {
+  DirectPair sum{};
+  // The samples with a contribution wait for their shadow rays, traced together. The queue fills
+  // its packets across both techniques (15 + 15 samples: two packets, not four part-empty ones)
+  // and traces what is left at the end.
+  ShadowRayQueue shadows(visible, sp.position, &sum.visible, shadow_rays);
+  sum.unoccluded = MisSamples(sp, map, sampler, counts, [&](Vec3 wi, Vec3 value) { shadows.Add(wi, value); }, rng,
+                              want_unoccluded);
   shadows.Flush();
   return sum;
+}
+
+// The same with the shadow rays pooled across shading points: the visible sum is added to
+// *visible (zero it first; read it after pool.Flush()), the unoccluded sum returned.
+template <class Sampler, class Visible, class Rng>
+Vec3 EstimateDirectMisPooled(const ShadingPoint& sp, ImageView<const float> map, const Sampler& sampler,
+                             const MisCounts& counts, PooledShadowRays<Visible>& pool, Vec3* visible, Rng&& rng,
+                             int* shadow_rays, bool want_unoccluded) {
+  int rays = 0;
+  const Vec3 unoccluded = MisSamples(
+      sp, map, sampler, counts,
+      [&](Vec3 wi, Vec3 value) {
+        pool.Add(sp.position, wi, value, visible);
+        ++rays;
+      },
+      rng, want_unoccluded);
+  if (shadow_rays) *shadow_rays += rays;
+  return unoccluded;
 }
 
 template <class Sampler, class Visible, class Rng>

@@ -106,22 +106,31 @@ void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, floa
     for (int k0 = 0; k0 < n; k0 += 16) VisibleBatch(o, d + k0, std::min(16, n - k0), visible + k0, eps);
     return;
   }
+  Vec3 origins[16];
+  for (int k = 0; k < n; ++k) origins[k] = o;
+  VisibleBatch(origins, d, n, visible, eps);
+}
+
+void EmbreeScene::VisibleBatch(const Vec3* o, const Vec3* d, int n, bool* visible, float eps) const {
+  if (n <= 0) return;
+  if (n > 16) {  // one packet at a time
+    for (int k0 = 0; k0 < n; k0 += 16) VisibleBatch(o + k0, d + k0, std::min(16, n - k0), visible + k0, eps);
+    return;
+  }
   // A packet costs about what 16 single rays from the same point cost, however few of its lanes
   // are valid (bench_render, 640x360 sphere, 2 threads: 16 valid 14.9 Mrays/s against 14.5 for
   // single rays, 12 valid 12.2, 8 valid 11.2, 4 valid 6.5, 2 valid 3.6): only a full one is
   // traced as a packet.
   if (n < 16) {
-    for (int k = 0; k < n; ++k) visible[k] = Visible(o, d[k], eps);
+    for (int k = 0; k < n; ++k) visible[k] = Visible(o[k], d[k], eps);
     return;
   }
   alignas(64) RTCRay16 r;
   alignas(64) int valid[16];
   for (int k = 0; k < 16; ++k) {
-    const bool on = k < n;
-    valid[k] = on ? -1 : 0;
-    const Vec3 dk = on ? d[k] : Vec3{0, 1, 0};
-    r.org_x[k] = o.x, r.org_y[k] = o.y, r.org_z[k] = o.z;
-    r.dir_x[k] = dk.x, r.dir_y[k] = dk.y, r.dir_z[k] = dk.z;
+    valid[k] = -1;
+    r.org_x[k] = o[k].x, r.org_y[k] = o[k].y, r.org_z[k] = o[k].z;
+    r.dir_x[k] = d[k].x, r.dir_y[k] = d[k].y, r.dir_z[k] = d[k].z;
     r.tnear[k] = eps;
     r.tfar[k] = std::numeric_limits<float>::infinity();
     r.time[k] = 0;
@@ -132,7 +141,7 @@ void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, floa
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   rtcOccluded16(valid, rtc_, &ctx, &r);
-  for (int k = 0; k < n; ++k) visible[k] = r.tfar[k] >= 0;  // tfar = -inf on a hit
+  for (int k = 0; k < 16; ++k) visible[k] = r.tfar[k] >= 0;  // tfar = -inf on a hit
 }
 
 }  // namespace vbl::render

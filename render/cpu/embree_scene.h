@@ -31,6 +31,9 @@ class EmbreeScene {
   // point share the top of the BVH: raw Embree traced them 15-40% faster than one at a time),
   // the rest one at a time (a part-filled packet costs about a full one).
   void VisibleBatch(Vec3 origin, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
+  // The same with an origin per ray (the shadow rays of neighbouring shading points pooled into
+  // full packets: render/direct_light.h PooledShadowRays).
+  void VisibleBatch(const Vec3* origins, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }
   RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput

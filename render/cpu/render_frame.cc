@@ -4,6 +4,8 @@
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
+#include <vector>
+
 #include "core/error.h"
 #include "render/random.h"
 
@@ -50,6 +52,15 @@ struct EmbreeShadowRays {
   const EmbreeScene& rt;
   bool operator()(Vec3 p, Vec3 d) const { return rt.Visible(p, d); }
   void Batch(Vec3 p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
+  void BatchFrom(const Vec3* p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
+};
+
+// A pixel of a tile whose samples wait for pooled shadow rays: its samples are slots
+// [first, first + count) of the tile's buffer.
+struct PendingPixel {
+  int x, y, covered;
+  std::size_t first, count;
+  int rays;
 };
 
 void AddStats(SmcStats& a, const SmcStats& b) {
@@ -112,9 +123,17 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   const ImageView<const float> map = env.map;
   const EnvSampling sampler = env.sampler;
 
-  // One estimate for the camera sample (i, j) of pixel (x, y).
-  auto shade = [&](const Hit& hit, Vec3 d, std::size_t point, Pcg32& rng, int& rays, SmcStats& stats) {
-    ShadedSample s;
+  // MIS (and its one-technique forms, and the reference) pools its shadow rays across a tile's
+  // pixels into full packets, where a pixel's estimate is not needed before the tile ends (one
+  // round; --target-error decides after each round).
+  const bool pool_rays = o.pool_shadow_rays && !use_smc && o.estimator != Estimator::kBis && max_rounds == 1;
+  using Pool = PooledShadowRays<const EmbreeShadowRays>;
+
+  // One estimate for the camera sample (i, j) of pixel (x, y), into s. With a pool, the visible
+  // terms (s.object, s.with) are complete only after pool->Flush().
+  auto shade = [&](const Hit& hit, Vec3 d, std::size_t point, Pcg32& rng, int& rays, SmcStats& stats, Pool* pool,
+                   ShadedSample& s) {
+    s = ShadedSample{};
     s.hit = true;
     ShadingPoint sp;
     sp.position = hit.position + hit.normal * 1e-4f;
@@ -137,11 +156,15 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
           EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays, sampler);
       (ground ? s.with : s.object) = r.visible;
       s.without = ground ? r.unoccluded : Vec3{};
-      return s;
+      return;
     }
-    if (ground) {
-      // Both terms from the same samples: their difference (the shadow) is then free of the
-      // shading noise they share.
+    // On the ground both terms come from the same samples: their difference (the shadow) is then
+    // free of the shading noise they share.
+    if (pool) {
+      const Vec3 unoccluded =
+          EstimateDirectMisPooled(sp, map, sampler, mis, *pool, ground ? &s.with : &s.object, rng, &rays, ground);
+      if (ground) s.without = unoccluded;
+    } else if (ground) {
       const DirectPair r = EstimateDirectMisPair(sp, map, sampler, mis, visible, rng, &rays);
       s.with = r.visible;
       s.without = r.unoccluded;
@@ -149,13 +172,36 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, sampler, o.bis, visible, rng, false, &rays)
                                                  : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
     }
-    return s;
+  };
+
+  // A pixel's result: the sums of its rounds' samples (obj, with, without over n * n * rounds).
+  auto write_pixel = [&](int x, int y, int covered, Vec3 obj, Vec3 with, Vec3 without, int rounds) {
+    const float inv = 1.0f / float(n * n * rounds);
+    float* po = out.object.view().Pixel(x, y);
+    po[0] = obj.x * inv;
+    po[1] = obj.y * inv;
+    po[2] = obj.z * inv;
+    po[3] = float(covered) / float(n * n);
+    float* ps = out.shadow.view().Pixel(x, y);
+    ps[0] = (with.x - without.x) * inv;
+    ps[1] = (with.y - without.y) * inv;
+    ps[2] = (with.z - without.z) * inv;
   };
 
   tbb::parallel_for(tbb::blocked_range2d<int>(0, h, 16, 0, w, 16), [&](const tbb::blocked_range2d<int>& tile) {
     SmcStats& stats = smc_stats.local();
     Hit hits[16 * 16];
     Vec3 dirs[16 * 16];
+    // With pooled rays the tile's samples wait here until its last packet is traced: reserved
+    // for the whole tile, so the pool's targets never move.
+    Pool pool(visible);
+    std::vector<ShadedSample> slots;
+    std::vector<PendingPixel> pending;
+    if (pool_rays) {
+      const std::size_t pixels = tile.rows().size() * tile.cols().size();
+      slots.reserve(pixels * std::size_t(n * n));
+      pending.reserve(pixels);
+    }
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
       for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
         Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
@@ -171,6 +217,16 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
             covered += hits[k].hit && hits[k].geometry != rt.ground_id();
           }
         if (any == 0) continue;  // plate only: nothing to shade
+        const std::size_t first_point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n);
+        if (pool_rays) {
+          PendingPixel& p = pending.emplace_back(PendingPixel{x, y, covered, slots.size(), 0, 0});
+          for (int k = 0; k < n * n; ++k) {
+            if (!hits[k].hit) continue;
+            shade(hits[k], dirs[k], first_point + std::size_t(k), rng, p.rays, stats, &pool, slots.emplace_back());
+          }
+          p.count = slots.size() - p.first;
+          continue;
+        }
         Vec3 obj{}, with{}, without{};
         double sum = 0, sum2 = 0;
         int rays = 0, round = 0;
@@ -178,8 +234,8 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
           Vec3 r_obj{}, r_with{}, r_without{};
           for (int k = 0; k < n * n; ++k) {
             if (!hits[k].hit) continue;
-            const std::size_t point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n) + std::size_t(k);
-            const ShadedSample s = shade(hits[k], dirs[k], point, rng, rays, stats);
+            ShadedSample s;
+            shade(hits[k], dirs[k], first_point + std::size_t(k), rng, rays, stats, nullptr, s);
             r_obj = r_obj + s.object;
             r_with = r_with + s.with;
             r_without = r_without + s.without;
@@ -201,17 +257,22 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
         shaded.local() += 1;
         shadow_rays.local() += rays;
         rounds_done.local() += round;
-        const float inv = 1.0f / float(n * n * round);
-        float* po = out.object.view().Pixel(x, y);
-        po[0] = obj.x * inv;
-        po[1] = obj.y * inv;
-        po[2] = obj.z * inv;
-        po[3] = float(covered) / float(n * n);
-        float* ps = out.shadow.view().Pixel(x, y);
-        ps[0] = (with.x - without.x) * inv;
-        ps[1] = (with.y - without.y) * inv;
-        ps[2] = (with.z - without.z) * inv;
+        write_pixel(x, y, covered, obj, with, without, round);
       }
+    }
+    // The pooled pixels: their last rays, then their sums in the order of the loop above.
+    pool.Flush();
+    for (const PendingPixel& p : pending) {
+      Vec3 r_obj{}, r_with{}, r_without{};
+      for (std::size_t i = p.first; i < p.first + p.count; ++i) {
+        r_obj = r_obj + slots[i].object;
+        r_with = r_with + slots[i].with;
+        r_without = r_without + slots[i].without;
+      }
+      shaded.local() += 1;
+      shadow_rays.local() += p.rays;
+      rounds_done.local() += 1;
+      write_pixel(p.x, p.y, p.covered, Vec3{} + r_obj, Vec3{} + r_with, Vec3{} + r_without, 1);
     }
   });
   if (!plate.empty()) {

@@ -37,6 +37,10 @@ struct RenderOptions {
   int max_rounds = 64;
   int samples_per_axis = 1;     // R = n^2 camera samples per pixel
   std::uint64_t seed = 1;
+  // MIS pools its shadow rays across a tile's pixels into full packets (one round only); false
+  // traces them per shading point. The images are the same to the bit (test
+  // RenderFrame.PooledShadowRaysGiveTheSameImage): a switch for that test and for benchmarks.
+  bool pool_shadow_rays = true;
 };
 
 struct FrameLayers {

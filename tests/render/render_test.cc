@@ -135,6 +135,69 @@ TEST(EmbreeScene, PacketShadowRaysAgreeWithSingleRays) {
   EXPECT_GT(open, 100);
 }
 
+// The same with an origin per ray (the pooled shadow rays of neighbouring shading points).
+TEST(EmbreeScene, PacketShadowRaysFromManyOriginsAgreeWithSingleRays) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  Pcg32 rng(12, 5);
+  int blocked = 0, open = 0;
+  for (int n : {3, 16, 48}) {
+    for (int batch_index = 0; batch_index < 200; ++batch_index) {
+      std::vector<Vec3> origins(static_cast<std::size_t>(n)), dirs(static_cast<std::size_t>(n));
+      for (int k = 0; k < n; ++k) {
+        origins[std::size_t(k)] = {4 * rng() - 2, 0, -6 + 4 * rng()};
+        const float z = rng(), phi = 2 * float(kPi) * rng(), r = std::sqrt(std::max(0.0f, 1 - z * z));
+        dirs[std::size_t(k)] = {r * std::cos(phi), z, r * std::sin(phi)};
+      }
+      std::vector<char> batch(static_cast<std::size_t>(n));
+      rt.VisibleBatch(origins.data(), dirs.data(), n, reinterpret_cast<bool*>(batch.data()));
+      for (int k = 0; k < n; ++k) {
+        const bool single = rt.Visible(origins[std::size_t(k)], dirs[std::size_t(k)]);
+        ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " batch " << batch_index << " ray " << k;
+        (single ? open : blocked) += 1;
+      }
+    }
+  }
+  EXPECT_GT(blocked, 100);
+  EXPECT_GT(open, 100);
+}
+
+// Pooling the shadow rays of a tile's pixels into packets changes which rays share a packet,
+// not which are blocked nor the order in which a sample's values are summed: every estimator
+// that pools gives the image of the per-point queue to the bit, with the same ray count. A sun
+// texel makes shadows on the ground and on the sphere's far side.
+TEST(RenderFrame, PooledShadowRaysGiveTheSameImage) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  ImageF env(64, 32, 3, 0.5f);
+  for (int c = 0; c < 3; ++c) env(20, 6, c) = 4000.0f;
+  const EnvCdfSampler sampler(env.view());
+  for (const Estimator e : {Estimator::kMis, Estimator::kBsdf, Estimator::kEnv, Estimator::kReference}) {
+    for (const int n : {1, 2}) {
+      SCOPED_TRACE(testing::Message() << EstimatorName(e) << ", " << n * n << " camera samples");
+      RenderOptions o;
+      o.estimator = e;
+      o.reference_samples = 20;
+      o.samples_per_axis = n;
+      const FrameLayers pooled = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 2);
+      o.pool_shadow_rays = false;
+      const FrameLayers single = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 2);
+      EXPECT_EQ(pooled.shadow_rays, single.shadow_rays);
+      EXPECT_GT(pooled.shadow_rays, 1000);
+      ASSERT_EQ(pooled.object.pixels().size(), single.object.pixels().size());
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < pooled.object.pixels().size(); ++i)
+        differ += pooled.object.pixels()[i] != single.object.pixels()[i];
+      for (std::size_t i = 0; i < pooled.shadow.pixels().size(); ++i)
+        differ += pooled.shadow.pixels()[i] != single.shadow.pixels()[i];
+      EXPECT_EQ(differ, 0u);
+      double shadow = 0;
+      for (float v : pooled.shadow.pixels()) shadow += v;
+      EXPECT_LT(shadow, -1.0) << "the sun casts a shadow on the ground";
+    }
+  }
+}
+
 TEST(RenderFrame, SameSeedSameImage) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);
