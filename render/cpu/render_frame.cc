@@ -192,16 +192,36 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     SmcStats& stats = smc_stats.local();
     Hit hits[16 * 16];
     Vec3 dirs[16 * 16];
-    // With pooled rays the tile's samples wait here until its last packet is traced: reserved
-    // for the whole tile, so the pool's targets never move.
-    Pool pool(visible);
+    // With pooled rays the samples of up to kPendingSlots / (n * n) pixels wait here until their
+    // last packet is traced (TBB's ranges can be far larger than the 16 x 16 grain). Reserved
+    // once, so the pool's targets never move.
+    constexpr std::size_t kPendingSlots = 4096;
+    const std::size_t per_pixel = std::size_t(n * n), capacity = std::max(kPendingSlots, per_pixel);
     std::vector<ShadedSample> slots;
     std::vector<PendingPixel> pending;
+    Pool pool(visible);  // after the slots: destroyed (and flushed) before them
     if (pool_rays) {
-      const std::size_t pixels = tile.rows().size() * tile.cols().size();
-      slots.reserve(pixels * std::size_t(n * n));
-      pending.reserve(pixels);
+      slots.reserve(capacity);
+      pending.reserve(capacity);
     }
+    // The pooled pixels: their last rays, then their sums in the order they were shaded.
+    auto finish_pending = [&] {
+      pool.Flush();
+      for (const PendingPixel& p : pending) {
+        Vec3 r_obj{}, r_with{}, r_without{};
+        for (std::size_t i = p.first; i < p.first + p.count; ++i) {
+          r_obj = r_obj + slots[i].object;
+          r_with = r_with + slots[i].with;
+          r_without = r_without + slots[i].without;
+        }
+        shaded.local() += 1;
+        shadow_rays.local() += p.rays;
+        rounds_done.local() += 1;
+        write_pixel(p.x, p.y, p.covered, Vec3{} + r_obj, Vec3{} + r_with, Vec3{} + r_without, 1);
+      }
+      pending.clear();
+      slots.clear();
+    };
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
       for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
         Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
@@ -219,6 +239,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
         if (any == 0) continue;  // plate only: nothing to shade
         const std::size_t first_point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n);
         if (pool_rays) {
+          if (slots.size() + per_pixel > capacity) finish_pending();
           PendingPixel& p = pending.emplace_back(PendingPixel{x, y, covered, slots.size(), 0, 0});
           for (int k = 0; k < n * n; ++k) {
             if (!hits[k].hit) continue;
@@ -260,20 +281,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
         write_pixel(x, y, covered, obj, with, without, round);
       }
     }
-    // The pooled pixels: their last rays, then their sums in the order of the loop above.
-    pool.Flush();
-    for (const PendingPixel& p : pending) {
-      Vec3 r_obj{}, r_with{}, r_without{};
-      for (std::size_t i = p.first; i < p.first + p.count; ++i) {
-        r_obj = r_obj + slots[i].object;
-        r_with = r_with + slots[i].with;
-        r_without = r_without + slots[i].without;
-      }
-      shaded.local() += 1;
-      shadow_rays.local() += p.rays;
-      rounds_done.local() += 1;
-      write_pixel(p.x, p.y, p.covered, Vec3{} + r_obj, Vec3{} + r_with, Vec3{} + r_without, 1);
-    }
+    finish_pending();
   });
   if (!plate.empty()) {
     for (int y = 0; y < h; ++y)

@@ -173,7 +173,9 @@ TEST(RenderFrame, PooledShadowRaysGiveTheSameImage) {
   for (int c = 0; c < 3; ++c) env(20, 6, c) = 4000.0f;
   const EnvCdfSampler sampler(env.view());
   for (const Estimator e : {Estimator::kMis, Estimator::kBsdf, Estimator::kEnv, Estimator::kReference}) {
-    for (const int n : {1, 2}) {
+    for (const int n : {1, 2, 8}) {
+      // 64 camera samples a pixel: the pending samples fill their buffer (4096) every 64 pixels.
+      if (n == 8 && e != Estimator::kMis) continue;
       SCOPED_TRACE(testing::Message() << EstimatorName(e) << ", " << n * n << " camera samples");
       RenderOptions o;
       o.estimator = e;
