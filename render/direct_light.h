@@ -32,53 +32,10 @@ struct ShadingPoint {
   Material material;
 };
 
-// The shadow rays of n directions from p: together where the visibility test can trace a batch
-// (`visible.Batch(p, dirs, n, out)`: Embree packets), else one at a time.
-template <class Visible>
-VBL_HD void VisibleBatch(Visible& visible, Vec3 p, const Vec3* dirs, int n, bool* out) {
-  if constexpr (requires { visible.Batch(p, dirs, n, out); }) {
-    visible.Batch(p, dirs, n, out);
-  } else {
-    for (int k = 0; k < n; ++k) out[k] = visible(p, dirs[k]);
-  }
-}
-
-// Shadow rays from one point, queued and traced kEnvBatch at a time (one packet): each carries
-// the value that is added to *sum when nothing blocks it, in the order they were queued.
-template <class Visible>
-class ShadowRayQueue {
- public:
-  VBL_HD ShadowRayQueue(Visible& visible, Vec3 origin, Vec3* sum, int* traced)
-      : visible_(visible), origin_(origin), sum_(sum), traced_(traced) {}
-  VBL_HD ~ShadowRayQueue() { Flush(); }
-  VBL_HD void Add(Vec3 direction, Vec3 value) {
-    dirs_[n_] = direction;
-    values_[n_] = value;
-    if (++n_ == kEnvBatch) Flush();
-  }
-  VBL_HD void Flush() {
-    if (n_ == 0) return;
-    bool unblocked[kEnvBatch];
-    VisibleBatch(visible_, origin_, dirs_, n_, unblocked);
-    for (int k = 0; k < n_; ++k)
-      if (unblocked[k]) *sum_ = *sum_ + values_[k];
-    if (traced_) *traced_ += n_;
-    n_ = 0;
-  }
-
- private:
-  Visible& visible_;
-  Vec3 origin_;
-  Vec3* sum_;
-  int* traced_;
-  Vec3 dirs_[kEnvBatch], values_[kEnvBatch];
-  int n_ = 0;
-};
-
 // Shadow rays of many shading points (a tile's pixels), traced kEnvBatch at a time: a full packet
 // with an origin per ray (`visible.BatchFrom(origins, dirs, n, out)`, else one at a time). Each
 // ray carries a value added to its own *target when nothing blocks it, each target's values in
-// the order they were queued (so a target's sum is the one ShadowRayQueue gives, to the bit).
+// the order they were queued (so a target's sum is, to the bit, what tracing it alone gives).
 // A shading point's 15 + 15 samples left ~12 rays over after its one full packet, traced one by
 // one; pooled with the next points' they fill packets too. Targets must live until Flush.
 template <class Visible>
@@ -111,6 +68,26 @@ class PooledShadowRays {
   Vec3 origins_[kEnvBatch], dirs_[kEnvBatch], values_[kEnvBatch];
   Vec3* targets_[kEnvBatch];
   int n_ = 0;
+};
+
+// Shadow rays from one point, traced like the pool's: each carries the value that is added to
+// *sum when nothing blocks it, in the order they were queued.
+template <class Visible>
+class ShadowRayQueue {
+ public:
+  VBL_HD ShadowRayQueue(Visible& visible, Vec3 origin, Vec3* sum, int* traced)
+      : pool_(visible), origin_(origin), sum_(sum), traced_(traced) {}
+  VBL_HD void Add(Vec3 direction, Vec3 value) {
+    pool_.Add(origin_, direction, value, sum_);
+    if (traced_) ++*traced_;
+  }
+  VBL_HD void Flush() { pool_.Flush(); }
+
+ private:
+  PooledShadowRays<Visible> pool_;  // flushed when the queue goes
+  Vec3 origin_;
+  Vec3* sum_;
+  int* traced_;
 };
 
 // The balance-heuristic weight of a sample drawn by one technique (counts n_a, n_b).

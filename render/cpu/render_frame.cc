@@ -47,11 +47,10 @@ struct ShadedSample {
   bool covered = false, hit = false;
 };
 
-// The estimators' visibility test: one ray, or a batch from one point as an Embree packet.
+// The estimators' visibility test: one ray, or a batch (an origin per ray) as an Embree packet.
 struct EmbreeShadowRays {
   const EmbreeScene& rt;
   bool operator()(Vec3 p, Vec3 d) const { return rt.Visible(p, d); }
-  void Batch(Vec3 p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
   void BatchFrom(const Vec3* p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
 };
 

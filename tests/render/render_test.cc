@@ -108,58 +108,40 @@ TEST(RenderFrame, TheSphereCastsAShadowOnTheGround) {
 
 // The estimators' packets of shadow rays answer exactly what single rays answer, for every
 // batch size (a partial packet, a full one, more than one packet), from points on the ground
-// around the sphere, where some directions are blocked and some are not.
+// around the sphere, where some directions are blocked and some are not: rays from one point,
+// and rays from a point each (the pooled shadow rays of neighbouring shading points).
 TEST(EmbreeScene, PacketShadowRaysAgreeWithSingleRays) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);
   Pcg32 rng(11, 3);
-  int blocked = 0, open = 0;
-  for (int n : {1, 5, 16, 40}) {
-    for (int point = 0; point < 200; ++point) {
-      const Vec3 o{4 * rng() - 2, 0, -6 + 4 * rng()};
-      std::vector<Vec3> dirs(static_cast<std::size_t>(n));
-      for (Vec3& d : dirs) {
-        const float z = rng(), phi = 2 * float(kPi) * rng(), r = std::sqrt(std::max(0.0f, 1 - z * z));
-        d = {r * std::cos(phi), z, r * std::sin(phi)};
-      }
-      std::vector<char> batch(static_cast<std::size_t>(n));
-      rt.VisibleBatch(o, dirs.data(), n, reinterpret_cast<bool*>(batch.data()));
-      for (int k = 0; k < n; ++k) {
-        const bool single = rt.Visible(o, dirs[std::size_t(k)]);
-        ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " point " << point << " ray " << k;
-        (single ? open : blocked) += 1;
-      }
-    }
-  }
-  EXPECT_GT(blocked, 100);
-  EXPECT_GT(open, 100);
-}
-
-// The same with an origin per ray (the pooled shadow rays of neighbouring shading points).
-TEST(EmbreeScene, PacketShadowRaysFromManyOriginsAgreeWithSingleRays) {
-  const Scene scene = SphereScene(true);
-  const EmbreeScene rt(scene);
-  Pcg32 rng(12, 5);
-  int blocked = 0, open = 0;
-  for (int n : {3, 16, 48}) {
-    for (int batch_index = 0; batch_index < 200; ++batch_index) {
-      std::vector<Vec3> origins(static_cast<std::size_t>(n)), dirs(static_cast<std::size_t>(n));
-      for (int k = 0; k < n; ++k) {
-        origins[std::size_t(k)] = {4 * rng() - 2, 0, -6 + 4 * rng()};
-        const float z = rng(), phi = 2 * float(kPi) * rng(), r = std::sqrt(std::max(0.0f, 1 - z * z));
-        dirs[std::size_t(k)] = {r * std::cos(phi), z, r * std::sin(phi)};
-      }
-      std::vector<char> batch(static_cast<std::size_t>(n));
-      rt.VisibleBatch(origins.data(), dirs.data(), n, reinterpret_cast<bool*>(batch.data()));
-      for (int k = 0; k < n; ++k) {
-        const bool single = rt.Visible(origins[std::size_t(k)], dirs[std::size_t(k)]);
-        ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " batch " << batch_index << " ray " << k;
-        (single ? open : blocked) += 1;
+  for (const bool one_origin : {true, false}) {
+    SCOPED_TRACE(one_origin ? "one origin" : "an origin per ray");
+    int blocked = 0, open = 0;
+    for (int n : {1, 5, 16, 40}) {
+      for (int batch_index = 0; batch_index < 200; ++batch_index) {
+        std::vector<Vec3> origins(static_cast<std::size_t>(n)), dirs(static_cast<std::size_t>(n));
+        for (int k = 0; k < n; ++k) {
+          origins[std::size_t(k)] = one_origin && k > 0 ? origins[0] : Vec3{4 * rng() - 2, 0, -6 + 4 * rng()};
+          const float z = rng(), phi = 2 * float(kPi) * rng(), r = std::sqrt(std::max(0.0f, 1 - z * z));
+          dirs[std::size_t(k)] = {r * std::cos(phi), z, r * std::sin(phi)};
+        }
+        std::vector<char> batch(static_cast<std::size_t>(n));
+        bool* out = reinterpret_cast<bool*>(batch.data());
+        if (one_origin) {
+          rt.VisibleBatch(origins[0], dirs.data(), n, out);
+        } else {
+          rt.VisibleBatch(origins.data(), dirs.data(), n, out);
+        }
+        for (int k = 0; k < n; ++k) {
+          const bool single = rt.Visible(origins[std::size_t(k)], dirs[std::size_t(k)]);
+          ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " batch " << batch_index << " ray " << k;
+          (single ? open : blocked) += 1;
+        }
       }
     }
+    EXPECT_GT(blocked, 100);
+    EXPECT_GT(open, 100);
   }
-  EXPECT_GT(blocked, 100);
-  EXPECT_GT(open, 100);
 }
 
 // Pooling the shadow rays of a tile's pixels into packets changes which rays share a packet,
