@@ -100,17 +100,6 @@ bool EmbreeScene::Visible(Vec3 o, Vec3 d, float eps) const {
   return r.tfar >= 0;  // Embree sets tfar to -inf on a hit
 }
 
-void EmbreeScene::VisibleBatch(Vec3 o, const Vec3* d, int n, bool* visible, float eps) const {
-  if (n <= 0) return;
-  if (n > 16) {  // one packet at a time
-    for (int k0 = 0; k0 < n; k0 += 16) VisibleBatch(o, d + k0, std::min(16, n - k0), visible + k0, eps);
-    return;
-  }
-  Vec3 origins[16];
-  for (int k = 0; k < n; ++k) origins[k] = o;
-  VisibleBatch(origins, d, n, visible, eps);
-}
-
 void EmbreeScene::VisibleBatch(const Vec3* o, const Vec3* d, int n, bool* visible, float eps) const {
   if (n <= 0) return;
   if (n > 16) {  // one packet at a time

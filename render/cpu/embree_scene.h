@@ -27,12 +27,10 @@ class EmbreeScene {
   Hit Intersect(Vec3 origin, Vec3 direction) const;
   // True when nothing blocks the ray (origin offset along it by `epsilon`).
   bool Visible(Vec3 origin, Vec3 direction, float epsilon = 1e-4f) const;
-  // The same for n directions from one origin: each full 16 as an Embree packet (rays from one
-  // point share the top of the BVH: raw Embree traced them 15-40% faster than one at a time),
-  // the rest one at a time (a part-filled packet costs about a full one).
-  void VisibleBatch(Vec3 origin, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
-  // The same with an origin per ray (the shadow rays of neighbouring shading points pooled into
-  // full packets: render/direct_light.h PooledShadowRays).
+  // The same for n rays, an origin each: each full 16 as an Embree packet (rays from nearby
+  // points share the top of the BVH: raw Embree traced them 15-40% faster than one at a time),
+  // the rest one at a time (a part-filled packet costs about a full one). The estimators' shadow
+  // rays, pooled across neighbouring shading points (render/direct_light.h PooledShadowRays).
   void VisibleBatch(const Vec3* origins, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }

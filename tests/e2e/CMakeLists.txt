@@ -34,6 +34,14 @@ foreach(tool vbl vbl-capture vbl-calibrate vbl-preprocess vbl-render vbl-fixture
   vbl_cli_test(cli.no_openimageio_at_start.${tool}
     COMMAND bash -c "readelf -d ${VBL_BIN}/${tool} >/dev/null && ! readelf -d ${VBL_BIN}/${tool} | grep -i openimageio")
 endforeach()
+# Built for x86-64-v2 or later (cmake/VblArch.cmake), every executable carries the check that
+# refuses an older CPU in one line (core/cpu_level_check.cc): dropped from a target, this fails.
+if(VBL_ARCH_LEVEL MATCHES "-v[234]$")
+  foreach(tool vbl vbl-capture vbl-calibrate vbl-preprocess vbl-render vbl-fixture bench_render)
+    vbl_cli_test(cli.cpu_level_check_linked.${tool}
+      COMMAND bash -c "nm -C ${VBL_BIN}/${tool} | grep -q RefuseAnOlderCpu")
+  endforeach()
+endif()
 vbl_cli_test(cli.info_without_oiio_module
   COMMAND env VBL_OIIO_MODULE=/nonexistent/libvbl_oiio.so ${EXPECT} 1
     "expect.sh: images other than EXR go through OpenImageIO, whose module could not be opened: /nonexistent/libvbl_oiio.so not found"

@@ -126,12 +126,7 @@ TEST(EmbreeScene, PacketShadowRaysAgreeWithSingleRays) {
           dirs[std::size_t(k)] = {r * std::cos(phi), z, r * std::sin(phi)};
         }
         std::vector<char> batch(static_cast<std::size_t>(n));
-        bool* out = reinterpret_cast<bool*>(batch.data());
-        if (one_origin) {
-          rt.VisibleBatch(origins[0], dirs.data(), n, out);
-        } else {
-          rt.VisibleBatch(origins.data(), dirs.data(), n, out);
-        }
+        rt.VisibleBatch(origins.data(), dirs.data(), n, reinterpret_cast<bool*>(batch.data()));
         for (int k = 0; k < n; ++k) {
           const bool single = rt.Visible(origins[std::size_t(k)], dirs[std::size_t(k)]);
           ASSERT_EQ(bool(batch[std::size_t(k)]), single) << "n " << n << " batch " << batch_index << " ray " << k;
