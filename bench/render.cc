@@ -146,8 +146,10 @@ struct Budget {
 };
 
 std::string MethodName(const Budget& b);
+std::string SeriesName(const Budget& b);
 
-// Every budget of the comparison; with `methods` non-empty only those whose method is named.
+// Every budget of the comparison; with `methods` non-empty only those whose series is named
+// ("mis" the CDF tables' budgets, "mis-alias" the alias tables').
 std::vector<Budget> Budgets(const RenderOptions& base, const std::vector<std::string>& methods = {}) {
   std::vector<Budget> b;
   auto add = [&](Estimator e, const std::string& label, auto&& set) {
@@ -193,7 +195,7 @@ std::vector<Budget> Budgets(const RenderOptions& base, const std::vector<std::st
     }
   }
   if (!methods.empty())
-    std::erase_if(b, [&](const Budget& x) { return std::find(methods.begin(), methods.end(), MethodName(x)) == methods.end(); });
+    std::erase_if(b, [&](const Budget& x) { return std::find(methods.begin(), methods.end(), SeriesName(x)) == methods.end(); });
   return b;
 }
 
@@ -420,7 +422,7 @@ int main(int argc, char** argv) {
   std::string only;
   std::vector<std::string> methods;
   app.add_option("--only", only, "only the configurations whose name contains this (e.g. sphere-lambert-sun-640x360)");
-  app.add_option("--methods", methods, "only these methods' budgets (e.g. mis mis-random bis-mix); the reference always runs")
+  app.add_option("--methods", methods, "only these series' budgets (e.g. mis mis-alias mis-random bis-mix); the reference always runs")
       ->delimiter(',');
   CLI11_PARSE(app, argc, argv);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
@@ -461,7 +463,7 @@ int main(int argc, char** argv) {
   {
     std::vector<std::string> known, tags{sequence_tag};
     for (const Budget& b : Budgets(base))
-      if (std::find(known.begin(), known.end(), MethodName(b)) == known.end()) known.push_back(MethodName(b));
+      if (std::find(known.begin(), known.end(), SeriesName(b)) == known.end()) known.push_back(SeriesName(b));
     for (const std::string& m : methods)
       if (std::find(known.begin(), known.end(), m) == known.end()) {
         fmt::print(stderr, "bench_render: --methods: unknown method '{}' (known: {})\n", m, fmt::join(known, ", "));

@@ -210,12 +210,10 @@ void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
   WriteTextAtomically(path, j.dump(2) + "\n");
 }
 
-Vec3 CameraCalibration::PixelDirection(double px, double py) const {
-  const double t = std::tan(fov_y_deg * kPi / 360.0);
-  const double x = (2.0 * px / width - 1.0) * t * double(width) / height;
-  const double y = (1.0 - 2.0 * py / height) * t;
-  return Normalize(camera_to_world * Vec3{float(x), float(y), -1.0f});
-}
+Vec3 CameraCalibration::PixelDirection(double px, double py) const { return PixelDirections(*this)(px, py); }
+
+PixelDirections::PixelDirections(const CameraCalibration& c)
+    : width_(c.width), height_(c.height), tan_(std::tan(c.fov_y_deg * kPi / 360.0)), camera_to_world_(c.camera_to_world) {}
 
 CameraCalibration LoadCameraCalibration(const std::string& path) {
   ConfigFile file(path, "vbl.camera", 1);

@@ -88,6 +88,23 @@ struct CameraCalibration {
   Vec3 PixelDirection(double px, double py) const;
 };
 
+// PixelDirection for many positions of one camera, the same to the bit: the field of view's
+// tangent taken once (one per camera ray was 2% of a MIS frame at 640x360).
+class PixelDirections {
+ public:
+  explicit PixelDirections(const CameraCalibration& c);
+  Vec3 operator()(double px, double py) const {
+    const double x = (2.0 * px / width_ - 1.0) * tan_ * double(width_) / height_;
+    const double y = (1.0 - 2.0 * py / height_) * tan_;
+    return Normalize(camera_to_world_ * Vec3{float(x), float(y), -1.0f});
+  }
+
+ private:
+  int width_, height_;
+  double tan_;
+  Mat3 camera_to_world_;
+};
+
 CameraCalibration LoadCameraCalibration(const std::string& path);
 void SaveCameraCalibration(const std::string& path, const CameraCalibration& camera);
 

@@ -178,13 +178,12 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   Point2 points[kBatch];
   auto prepare_bsdf = [&](int i0, int m) {
     float u1[kBatch] = {}, u2[kBatch] = {};  // zeroed: GCC cannot see that m >= 1 and warns
-    for (int k = 0; k < m; ++k) {
-      if (sobol) {
-        const Point2 u = bsdf_set[std::uint32_t(i0 + k)];
-        u1[k] = u.u1, u2[k] = u.u2;
-      } else {
-        u1[k] = rng(), u2[k] = rng();
-      }
+    if (sobol) {
+      Point2 u[kBatch];
+      bsdf_set.Points(std::uint32_t(i0), m, u);
+      for (int k = 0; k < m; ++k) u1[k] = u[k].u1, u2[k] = u[k].u2;
+    } else {
+      for (int k = 0; k < m; ++k) u1[k] = rng(), u2[k] = rng();
     }
     // Directions and their texels a batch at a time (their trigonometry four lanes at a time).
     SampleBsdfBatch(sp.material, sp.normal, sp.wo, u1, u2, m, dirs);
@@ -196,7 +195,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   };
   auto draw_light = [&](int i0, int m) {
     if (sobol) {
-      for (int k = 0; k < m; ++k) points[k] = light_set[std::uint32_t(i0 + k)];
+      light_set.Points(std::uint32_t(i0), m, points);
       sampler.DrawPoints(points, m, drawn, rng);
     } else {
       sampler.DrawBatch(rng, m, drawn);  // the tables' own draws (the alias table's 48-bit slot and coin)
@@ -415,24 +414,29 @@ void DrawCandidates(const ShadingPoint& sp, ImageView<const float> map, const Pr
   for (int j0 = 0; j0 < c->count; j0 += kBatch) {
     const int n = std::min(kBatch, c->count - j0);
     int n_env = 0, n_bsdf = 0;
+    if (sobol) {
+      // Stratified candidates: j below `split` from the BSDF's set (point j), from there to
+      // `end` from the map's (point j, or j - half for the mixture): a run of each set's points.
+      const bool mix = source == CandidateSource::kMix;
+      const int split = mix ? half : source == CandidateSource::kEnv ? 0 : c->count;
+      const int end = std::min(j0 + n, mix ? 2 * half : c->count);
+      const int b_end = std::clamp(split, j0, end);
+      Point2 u[kBatch];
+      n_bsdf = b_end - j0;
+      bsdf_set.Points(std::uint32_t(j0), n_bsdf, u);
+      for (int i = 0; i < n_bsdf; ++i) {
+        bsdf_u1[i] = u[i].u1;
+        bsdf_u2[i] = u[i].u2;
+        bsdf_slots[i] = i;
+      }
+      n_env = end - b_end;
+      env_set.Points(std::uint32_t(mix ? b_end - half : b_end), n_env, env_points);
+      for (int i = 0; i < n_env; ++i) env_slots[i] = b_end - j0 + i;
+    }
+    // Independent, and an odd M's last mixture candidate: one draw of q each.
     for (int k = 0; k < n; ++k) {
       const int j = j0 + k;
-      // Independent, and an odd M's last mixture candidate: one draw of q.
-      if (!sobol || (source == CandidateSource::kMix && j >= 2 * half)) {
-        c->dir[j] = proposal.Sample(sp, rng);
-        continue;
-      }
-      const bool from_env = source == CandidateSource::kEnv || (source == CandidateSource::kMix && j >= half);
-      const int index = source == CandidateSource::kMix && from_env ? j - half : j;
-      const Point2 u = (from_env ? env_set : bsdf_set)[std::uint32_t(index)];
-      if (from_env) {
-        env_points[n_env] = u;
-        env_slots[n_env++] = k;
-      } else {
-        bsdf_u1[n_bsdf] = u.u1;
-        bsdf_u2[n_bsdf] = u.u2;
-        bsdf_slots[n_bsdf++] = k;
-      }
+      if (!sobol || (source == CandidateSource::kMix && j >= 2 * half)) c->dir[j] = proposal.Sample(sp, rng);
     }
     // Each candidate's texel: a map draw's is the drawn one, the BSDF's are looked up four at a
     // time, a single draw of q (independent points) on its own.

@@ -90,6 +90,53 @@ class OwenSobol2D {
     const std::uint32_t y = ReverseBits32(LaineKarrasPermutation(SobolDimension1Reversed(i), seed2_));
     return {FixedToUnit(x), FixedToUnit(y), x};
   }
+  // Points first .. first + count - 1 into out, each the same to the bit as operator[]'s.
+  // Eight at a time where the compiler has vectors: a point is ~50 dependent integer operations
+  // (two hashes of four multiplies, two bit reversals, a digit loop), and one at a time they were
+  // 6% of a MIS frame (perf, bench_render sun sphere, 15 + 15 samples); the estimators take
+  // their points a batch at a time anyway.
+  VBL_HD void Points(std::uint32_t first, int count, Point2* out) const {
+#if defined(__GNUC__) && !defined(__CUDACC__)
+    typedef std::uint32_t U8 __attribute__((vector_size(32)));
+    typedef std::int32_t I8 __attribute__((vector_size(32)));
+    typedef float F8 __attribute__((vector_size(32)));
+    auto reverse = [](U8 x) {
+      x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+      x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+      x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
+      x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
+      return (x >> 16) | (x << 16);
+    };
+    auto permute = [](U8 x, std::uint32_t seed) {
+      x += seed;
+      x ^= x * 0x6c50b47cu;
+      x ^= x * 0xb82f1e52u;
+      x ^= x * 0xc7afe638u;
+      x ^= x * 0x8d22f6e6u;
+      return x;
+    };
+    auto to_unit = [](U8 x) { return __builtin_convertvector(I8(x >> 8), F8) * (1.0f / 16777216.0f); };
+    for (int k0 = 0; k0 < count; k0 += 8) {
+      const std::uint32_t base = first + std::uint32_t(k0);
+      const U8 i = U8{0, 1, 2, 3, 4, 5, 6, 7} + base;
+      // SobolDimension1Reversed in every lane, for as many digits as the largest index has:
+      // lane 7's, or, where the indices wrap past 2^32, lane 0's (then 32). Lanes past the
+      // last point are computed and dropped.
+      U8 d1 = {}, bits = i;
+      std::uint32_t r = 1u;
+      while ((bits[0] | bits[7]) != 0) {
+        d1 ^= r & (U8{} - (bits & 1u));
+        bits >>= 1;
+        r ^= r << 1;
+      }
+      const U8 x = reverse(permute(i, seed1_)), y = reverse(permute(d1, seed2_));
+      const F8 fx = to_unit(x), fy = to_unit(y);
+      for (int l = 0; l < 8 && k0 + l < count; ++l) out[k0 + l] = {fx[l], fy[l], x[l]};
+    }
+#else
+    for (int k = 0; k < count; ++k) out[k] = (*this)[first + std::uint32_t(k)];
+#endif
+  }
 
  private:
   template <class Rng>

@@ -63,24 +63,56 @@ Hit EmbreeScene::Intersect(Vec3 o, Vec3 d) const {
   rh.ray.flags = 0;
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(rtc_, &ctx, &rh);
+  return MakeHit(o, d, rh.hit.geomID, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v,
+                 {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
+}
+
+void EmbreeScene::IntersectBatch(Vec3 o, const Vec3* d, int n, Hit* hits) const {
+  int k0 = 0;
+  for (; k0 + 16 <= n; k0 += 16) {
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    for (int k = 0; k < 16; ++k) {
+      const Vec3 dk = d[k0 + k];
+      valid[k] = -1;
+      rh.ray.org_x[k] = o.x, rh.ray.org_y[k] = o.y, rh.ray.org_z[k] = o.z;
+      rh.ray.dir_x[k] = dk.x, rh.ray.dir_y[k] = dk.y, rh.ray.dir_z[k] = dk.z;
+      rh.ray.tnear[k] = 0;
+      rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+      rh.ray.time[k] = 0;
+      rh.ray.mask[k] = 0xFFFFFFFF;
+      rh.ray.id[k] = unsigned(k);
+      rh.ray.flags[k] = 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    rtcIntersect16(valid, rtc_, &ctx, &rh);
+    for (int k = 0; k < 16; ++k)
+      hits[k0 + k] = MakeHit(o, d[k0 + k], rh.hit.geomID[k], rh.hit.primID[k], rh.ray.tfar[k], rh.hit.u[k], rh.hit.v[k],
+                             {rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]});
+  }
+  for (; k0 < n; ++k0) hits[k0] = Intersect(o, d[k0]);
+}
+
+Hit EmbreeScene::MakeHit(Vec3 o, Vec3 d, unsigned geometry, unsigned prim, float t, float u, float v, Vec3 ng) const {
   Hit h;
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
+  if (geometry == RTC_INVALID_GEOMETRY_ID) return h;
   h.hit = true;
-  h.geometry = int(rh.hit.geomID);
-  h.t = rh.ray.tfar;
+  h.geometry = int(geometry);
+  h.t = t;
   h.position = o + d * h.t;
   if (h.geometry == ground_id()) {
     h.normal = {0, 1, 0};
   } else {
     // Smooth shading: the vertex normals interpolated with the hit's barycentrics.
     const Mesh& m = scene_.meshes[std::size_t(h.geometry)];
-    const unsigned* tri = &m.indices[3 * std::size_t(rh.hit.primID)];
-    const float u = rh.hit.u, v = rh.hit.v;
+    const unsigned* tri = &m.indices[3 * std::size_t(prim)];
     h.normal = Normalize(m.normals[tri[0]] * (1 - u - v) + m.normals[tri[1]] * u + m.normals[tri[2]] * v);
     if (Dot(h.normal, d) > 0) {
       // Seen from behind the shading normal: use the geometric one facing the ray.
-      const Vec3 ng = Normalize(Vec3{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z});
-      h.normal = Dot(ng, d) < 0 ? ng : -ng;
+      const Vec3 g = Normalize(ng);
+      h.normal = Dot(g, d) < 0 ? g : -g;
     }
   }
   return h;

@@ -25,6 +25,10 @@ class EmbreeScene {
   EmbreeScene& operator=(const EmbreeScene&) = delete;
 
   Hit Intersect(Vec3 origin, Vec3 direction) const;
+  // Intersect for n rays from one origin (camera rays): each full 16 as an Embree packet, the
+  // rest one at a time. The same hits as Intersect, up to the last bits of t and the
+  // barycentrics (Embree's packet and single-ray kernels round differently).
+  void IntersectBatch(Vec3 origin, const Vec3* directions, int n, Hit* hits) const;
   // True when nothing blocks the ray (origin offset along it by `epsilon`).
   bool Visible(Vec3 origin, Vec3 direction, float epsilon = 1e-4f) const;
   // The same for n rays, an origin each: each full 16 as an Embree packet (rays from nearby
@@ -37,6 +41,9 @@ class EmbreeScene {
   RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput
 
  private:
+  // The hit of a ray that struck primitive `prim` of `geometry` at distance t, barycentrics (u, v).
+  Hit MakeHit(Vec3 origin, Vec3 direction, unsigned geometry, unsigned prim, float t, float u, float v, Vec3 ng) const;
+
   const Scene& scene_;
   RTCDevice device_ = nullptr;
   RTCScene rtc_ = nullptr;

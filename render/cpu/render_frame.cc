@@ -187,15 +187,22 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     ps[2] = (with.z - without.z) * inv;
   };
 
+  // Camera rays are traced for `chunk` pixels of a row at a time: kCameraBatch samples, or one
+  // pixel's n x n.
+  const PixelDirections pixel_direction(cam);
+  constexpr int kCameraBatch = 16 * 16;
+  const std::size_t per_pixel = std::size_t(n * n);
+  const int chunk = std::max(1, kCameraBatch / (n * n));
   tbb::parallel_for(tbb::blocked_range2d<int>(0, h, 16, 0, w, 16), [&](const tbb::blocked_range2d<int>& tile) {
     SmcStats& stats = smc_stats.local();
-    Hit hits[16 * 16];
-    Vec3 dirs[16 * 16];
+    std::int64_t tile_shaded = 0, tile_rays = 0, tile_rounds = 0;  // into the totals once a tile
+    Hit hits[kCameraBatch];
+    Vec3 dirs[kCameraBatch];
     // With pooled rays the samples of up to kPendingSlots / (n * n) pixels wait here until their
     // last packet is traced (TBB's ranges can be far larger than the 16 x 16 grain). Reserved
     // once, so the pool's targets never move.
     constexpr std::size_t kPendingSlots = 4096;
-    const std::size_t per_pixel = std::size_t(n * n), capacity = std::max(kPendingSlots, per_pixel);
+    const std::size_t capacity = std::max(kPendingSlots, per_pixel);
     std::vector<ShadedSample> slots;
     std::vector<PendingPixel> pending;
     Pool pool(visible);  // after the slots: destroyed (and flushed) before them
@@ -213,74 +220,85 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
           r_with = r_with + slots[i].with;
           r_without = r_without + slots[i].without;
         }
-        shaded.local() += 1;
-        shadow_rays.local() += p.rays;
-        rounds_done.local() += 1;
+        ++tile_shaded;
+        tile_rays += p.rays;
+        ++tile_rounds;
         write_pixel(p.x, p.y, p.covered, Vec3{} + r_obj, Vec3{} + r_with, Vec3{} + r_without, 1);
       }
       pending.clear();
       slots.clear();
     };
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
-      for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
-        Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
-                  std::uint64_t(y) * std::uint64_t(w) + std::uint64_t(x));
-        // Camera rays once per pixel; rounds reuse the hits.
-        int any = 0, covered = 0;
-        for (int j = 0; j < n; ++j)
-          for (int i = 0; i < n; ++i) {
-            const int k = j * n + i;
-            dirs[k] = cam.PixelDirection(x + (i + 0.5) / n, y + (j + 0.5) / n);
-            hits[k] = rt.Intersect(origin, dirs[k]);
-            any += hits[k].hit;
-            covered += hits[k].hit && hits[k].geometry != rt.ground_id();
+      for (int x0 = tile.cols().begin(); x0 < tile.cols().end(); x0 += chunk) {
+        const int x1 = std::min(x0 + chunk, tile.cols().end());
+        // Camera rays once per pixel (rounds reuse the hits), a run of pixels at a time: they
+        // share the origin and nearly the direction, so Embree's packets trace them for less.
+        int m = 0;
+        for (int x = x0; x < x1; ++x)
+          for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) dirs[m++] = pixel_direction(x + (i + 0.5) / n, y + (j + 0.5) / n);
+        rt.IntersectBatch(origin, dirs, m, hits);
+        for (int x = x0; x < x1; ++x) {
+          const Hit* pixel_hits = hits + std::size_t(x - x0) * per_pixel;
+          const Vec3* pixel_dirs = dirs + std::size_t(x - x0) * per_pixel;
+          Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
+                    std::uint64_t(y) * std::uint64_t(w) + std::uint64_t(x));
+          int any = 0, covered = 0;
+          for (std::size_t k = 0; k < per_pixel; ++k) {
+            any += pixel_hits[k].hit;
+            covered += pixel_hits[k].hit && pixel_hits[k].geometry != rt.ground_id();
           }
-        if (any == 0) continue;  // plate only: nothing to shade
-        const std::size_t first_point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n);
-        if (pool_rays) {
-          if (slots.size() + per_pixel > capacity) finish_pending();
-          PendingPixel& p = pending.emplace_back(PendingPixel{x, y, covered, slots.size(), 0, 0});
-          for (int k = 0; k < n * n; ++k) {
-            if (!hits[k].hit) continue;
-            shade(hits[k], dirs[k], first_point + std::size_t(k), rng, p.rays, stats, &pool, slots.emplace_back());
+          if (any == 0) continue;  // plate only: nothing to shade
+          const std::size_t first_point = (std::size_t(y) * std::size_t(w) + std::size_t(x)) * std::size_t(n * n);
+          if (pool_rays) {
+            if (slots.size() + per_pixel > capacity) finish_pending();
+            PendingPixel& p = pending.emplace_back(PendingPixel{x, y, covered, slots.size(), 0, 0});
+            for (int k = 0; k < n * n; ++k) {
+              if (!pixel_hits[k].hit) continue;
+              shade(pixel_hits[k], pixel_dirs[k], first_point + std::size_t(k), rng, p.rays, stats, &pool,
+                    slots.emplace_back());
+            }
+            p.count = slots.size() - p.first;
+            continue;
           }
-          p.count = slots.size() - p.first;
-          continue;
+          Vec3 obj{}, with{}, without{};
+          double sum = 0, sum2 = 0;
+          int rays = 0, round = 0;
+          while (round < max_rounds) {
+            Vec3 r_obj{}, r_with{}, r_without{};
+            for (int k = 0; k < n * n; ++k) {
+              if (!pixel_hits[k].hit) continue;
+              ShadedSample s;
+              shade(pixel_hits[k], pixel_dirs[k], first_point + std::size_t(k), rng, rays, stats, nullptr, s);
+              r_obj = r_obj + s.object;
+              r_with = r_with + s.with;
+              r_without = r_without + s.without;
+            }
+            obj = obj + r_obj;
+            with = with + r_with;
+            without = without + r_without;
+            ++round;
+            if (max_rounds == 1) break;
+            const double v = Luminance(r_obj + r_with);
+            sum += v;
+            sum2 += v * v;
+            if (round >= kMinRounds) {
+              const double mean = sum / round;
+              const double var = std::max(0.0, (sum2 - sum * mean) / (round - 1));
+              if (std::sqrt(var / round) <= o.target_error * std::fabs(mean)) break;
+            }
+          }
+          ++tile_shaded;
+          tile_rays += rays;
+          tile_rounds += round;
+          write_pixel(x, y, covered, obj, with, without, round);
         }
-        Vec3 obj{}, with{}, without{};
-        double sum = 0, sum2 = 0;
-        int rays = 0, round = 0;
-        while (round < max_rounds) {
-          Vec3 r_obj{}, r_with{}, r_without{};
-          for (int k = 0; k < n * n; ++k) {
-            if (!hits[k].hit) continue;
-            ShadedSample s;
-            shade(hits[k], dirs[k], first_point + std::size_t(k), rng, rays, stats, nullptr, s);
-            r_obj = r_obj + s.object;
-            r_with = r_with + s.with;
-            r_without = r_without + s.without;
-          }
-          obj = obj + r_obj;
-          with = with + r_with;
-          without = without + r_without;
-          ++round;
-          if (max_rounds == 1) break;
-          const double v = Luminance(r_obj + r_with);
-          sum += v;
-          sum2 += v * v;
-          if (round >= kMinRounds) {
-            const double mean = sum / round;
-            const double var = std::max(0.0, (sum2 - sum * mean) / (round - 1));
-            if (std::sqrt(var / round) <= o.target_error * std::fabs(mean)) break;
-          }
-        }
-        shaded.local() += 1;
-        shadow_rays.local() += rays;
-        rounds_done.local() += round;
-        write_pixel(x, y, covered, obj, with, without, round);
       }
     }
     finish_pending();
+    shaded.local() += tile_shaded;
+    shadow_rays.local() += tile_rays;
+    rounds_done.local() += tile_rounds;
   });
   if (!plate.empty()) {
     for (int y = 0; y < h; ++y)

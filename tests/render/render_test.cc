@@ -139,6 +139,58 @@ TEST(EmbreeScene, PacketShadowRaysAgreeWithSingleRays) {
   }
 }
 
+// Camera rays traced as packets hit what single rays hit: the same object, the same distance
+// and normal up to rounding (Embree's packet kernels round differently), for every batch size
+// (part of a packet left over, one, several), over rays that hit the sphere, the ground and
+// nothing, and from behind the sphere's shading normals near its silhouette.
+TEST(EmbreeScene, PacketCameraRaysAgreeWithSingleRays) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  const Vec3 origin{0, 1, 0};
+  const PixelDirections pixel(scene.camera);
+  int sphere = 0, ground = 0, missed = 0;
+  for (int n : {1, 7, 16, 37, 256}) {
+    std::vector<Vec3> dirs;
+    for (int y = 0; y < scene.camera.height; y += 3)
+      for (int x = 0; x < scene.camera.width; ++x) dirs.push_back(pixel(x + 0.5, y + 0.5));
+    for (std::size_t k0 = 0; k0 + std::size_t(n) <= dirs.size(); k0 += std::size_t(n)) {
+      std::vector<Hit> batch(static_cast<std::size_t>(n));
+      rt.IntersectBatch(origin, dirs.data() + k0, n, batch.data());
+      for (int k = 0; k < n; ++k) {
+        const Hit one = rt.Intersect(origin, dirs[k0 + std::size_t(k)]);
+        const Hit& b = batch[std::size_t(k)];
+        ASSERT_EQ(b.hit, one.hit) << "n " << n << " ray " << k0 + std::size_t(k);
+        if (!one.hit) {
+          ++missed;
+          continue;
+        }
+        ASSERT_EQ(b.geometry, one.geometry);
+        (one.geometry == rt.ground_id() ? ground : sphere) += 1;
+        ASSERT_NEAR(b.t, one.t, 1e-5f * one.t);
+        ASSERT_GT(Dot(b.normal, one.normal), 1 - 1e-5f);
+        ASSERT_LT(Length(b.position - one.position), 1e-5f * one.t);
+      }
+    }
+  }
+  EXPECT_GT(sphere, 100);
+  EXPECT_GT(ground, 100);
+  EXPECT_GT(missed, 100);
+}
+
+// Camera rays come from the calibration's directions: the batch form is PixelDirection's to the bit.
+TEST(EmbreeScene, PixelDirectionsArePixelDirection) {
+  CameraCalibration c = Camera();
+  c.fov_y_deg = 37.5;
+  const PixelDirections pixel(c);
+  for (double py : {0.0, 0.5, 17.25, double(c.height)})
+    for (double px : {0.0, 0.5, 31.125, double(c.width)}) {
+      const Vec3 a = pixel(px, py), b = c.PixelDirection(px, py);
+      ASSERT_EQ(a.x, b.x);
+      ASSERT_EQ(a.y, b.y);
+      ASSERT_EQ(a.z, b.z);
+    }
+}
+
 // Pooling the shadow rays of a tile's pixels into packets changes which rays share a packet,
 // not which are blocked nor the order in which a sample's values are summed: every estimator
 // that pools gives the image of the per-point queue to the bit, with the same ray count. A sun

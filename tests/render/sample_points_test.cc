@@ -34,6 +34,23 @@ TEST(SamplePoints, SobolDimensionsAreTheKnownSequences) {
   }
 }
 
+// The batched points are operator[]'s to the bit: at the start of a set, across the eight-lane
+// groups' edges, at large indices, and where the indices wrap past 2^32.
+TEST(SamplePoints, BatchedPointsAreTheSameAsOneAtATime) {
+  const OwenSobol2D set(0x9e3779b9u, 0x7f4a7c15u);
+  for (std::uint32_t first : {0u, 1u, 7u, 13u, 1000u, 65535u, 1u << 20, 0x7ffffffbu, 0xfffffff0u, 0xfffffffcu})
+    for (int count : {1, 5, 8, 9, 16, 21}) {
+      Point2 batch[21];
+      set.Points(first, count, batch);
+      for (int k = 0; k < count; ++k) {
+        const Point2 one = set[first + std::uint32_t(k)];
+        ASSERT_EQ(batch[k].bits1, one.bits1) << first << " + " << k;
+        ASSERT_EQ(batch[k].u1, one.u1) << first << " + " << k;
+        ASSERT_EQ(batch[k].u2, one.u2) << first << " + " << k;
+      }
+    }
+}
+
 // The first 2^m points of every scrambled set hold exactly one point in each cell of every
 // 2^a x 2^(m-a) grid (a (0, m, 2)-net): the scramble keeps Sobol's strata. A scramble whose
 // digit permutation looked at lower digits, or unscrambled points shifted by a random offset
