@@ -22,6 +22,9 @@ include(VblHelpers)
 include(VblArch)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# No code reads errno after a math call, so sqrt and its kin compile to one instruction instead
+# of one plus a branch to libm for the errno of a negative argument (the results are the same).
+add_compile_options(-fno-math-errno)
 
 add_subdirectory(core)
 add_subdirectory(capture)

@@ -88,57 +88,45 @@ VBL_HD inline Vec3 SamplePowerCosine(Vec3 axis, float e, float u1, float u2) {
   return Frame(axis).ToWorld({s * std::cos(phi), s * std::sin(phi), c});
 }
 
-// f(wo, wi) (without the cosine).
-VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
+// A material's value f(wo, wi) (without the cosine) and the density (solid angle) of SampleBsdf
+// returning wi, computed together: MIS needs both for every sample, and they share the Phong
+// forms' power (a libm pow), the half vector, GGX's D and Lambda (two pows a sample were 6% of
+// a Blinn-Phong MIS frame).
+struct BsdfValue {
+  Vec3 f;
+  float pdf;
+};
+VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
   const float ci = Dot(n, wi), co = Dot(n, wo);
-  if (ci <= 0 || co <= 0) return {};
+  const bool lit = ci > 0 && co > 0;
   switch (m.kind) {
     case MaterialKind::kLambert:
-      return m.kd * (1.0f / kPiF);
+      return {lit ? m.kd * (1.0f / kPiF) : Vec3{}, std::fmax(0.0f, ci) / kPiF};
     case MaterialKind::kModifiedPhong: {
-      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi));
-      return m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * std::pow(ca, m.exponent));
+      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi)), p = std::pow(ca, m.exponent);
+      return {lit ? m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p) : Vec3{},
+              (m.exponent + 1.0f) / (2.0f * kPiF) * p};
     }
     case MaterialKind::kBlinnPhong: {
       const Vec3 h = Normalize(wo + wi);
-      const float d = (m.exponent + 2.0f) / (2.0f * kPiF) * std::pow(std::fmax(0.0f, Dot(n, h)), m.exponent);
-      return m.ks * (d / (4.0f * ci * co));
+      const float nh = std::fmax(0.0f, Dot(n, h)), oh = Dot(wo, h), p = std::pow(nh, m.exponent);
+      BsdfValue v{{}, oh <= 0 ? 0.0f : (m.exponent + 1.0f) / (2.0f * kPiF) * p / (4.0f * oh)};
+      if (lit) v.f = m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p / (4.0f * ci * co));
+      return v;
     }
     case MaterialKind::kGgx: {
       const Vec3 h = Normalize(wo + wi);
-      const float g2 = 1.0f / (1.0f + GgxLambda(co, m.roughness) + GgxLambda(ci, m.roughness));
-      return m.ks * (GgxD(Dot(n, h), m.roughness) * g2 / (4.0f * ci * co));
+      const float d = GgxD(Dot(n, h), m.roughness), lambda_o = GgxLambda(co, m.roughness);
+      BsdfValue v{{}, co <= 0 || Dot(wo, h) <= 0 ? 0.0f : 1.0f / (1.0f + lambda_o) * d / (4.0f * co)};
+      if (lit) v.f = m.ks * (d * (1.0f / (1.0f + lambda_o + GgxLambda(ci, m.roughness))) / (4.0f * ci * co));
+      return v;
     }
   }
-  return {};
+  return {{}, 0.0f};
 }
 
-// Density (solid angle) of SampleBsdf returning wi.
-VBL_HD inline float BsdfPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
-  switch (m.kind) {
-    case MaterialKind::kLambert:
-      return std::fmax(0.0f, Dot(n, wi)) / kPiF;
-    case MaterialKind::kModifiedPhong: {
-      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi));
-      return (m.exponent + 1.0f) / (2.0f * kPiF) * std::pow(ca, m.exponent);
-    }
-    case MaterialKind::kBlinnPhong: {
-      const Vec3 h = Normalize(wo + wi);
-      const float nh = std::fmax(0.0f, Dot(n, h)), oh = Dot(wo, h);
-      if (oh <= 0) return 0.0f;
-      return (m.exponent + 1.0f) / (2.0f * kPiF) * std::pow(nh, m.exponent) / (4.0f * oh);
-    }
-    case MaterialKind::kGgx: {
-      const float co = Dot(n, wo);
-      if (co <= 0) return 0.0f;
-      const Vec3 h = Normalize(wo + wi);
-      if (Dot(wo, h) <= 0) return 0.0f;
-      const float g1 = 1.0f / (1.0f + GgxLambda(co, m.roughness));
-      return g1 * GgxD(Dot(n, h), m.roughness) / (4.0f * co);
-    }
-  }
-  return 0.0f;
-}
+VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) { return EvalBsdfAndPdf(m, n, wo, wi).f; }
+VBL_HD inline float BsdfPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) { return EvalBsdfAndPdf(m, n, wo, wi).pdf; }
 
 VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, float u2) {
   switch (m.kind) {

@@ -144,13 +144,14 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
-    const Vec3 f = EvalBsdf(sp.material, sp.normal, sp.wo, wi);
+    const BsdfValue bsdf = EvalBsdfAndPdf(sp.material, sp.normal, sp.wo, wi);
+    const Vec3 f = bsdf.f;
     if (f.x + f.y + f.z <= 0) return;
     const EnvTexel& t = sampler.Texel(texel);
     const Vec3 radiance = TexelRadiance(t);
     if (radiance.x + radiance.y + radiance.z <= 0) return;
     if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
-    const float denom = nb * BsdfPdf(sp.material, sp.normal, sp.wo, wi) + nl * light_pdf;
+    const float denom = nb * bsdf.pdf + nl * light_pdf;
     if (!(denom > 0)) return;
     const Vec3 value = radiance * f * (cos / denom);
     if (want_unoccluded) unoccluded = unoccluded + value;
@@ -323,9 +324,10 @@ struct Proposal {
   float Evaluate(const ShadingPoint& sp, ImageView<const float> map, Vec3 d, std::size_t texel, Vec3* value) const {
     const CandidateSource s = effective();
     const float cos = Dot(sp.normal, d);
-    const Vec3 f = cos > 0 ? EvalBsdf(sp.material, sp.normal, sp.wo, d) : Vec3{};
+    const BsdfValue bsdf = EvalBsdfAndPdf(sp.material, sp.normal, sp.wo, d);
+    const Vec3 f = cos > 0 ? bsdf.f : Vec3{};
     const bool lit = cos > 0 && f.x + f.y + f.z > 0;
-    const float bsdf_pdf = s == CandidateSource::kEnv ? 0.0f : BsdfPdf(sp.material, sp.normal, sp.wo, d);
+    const float bsdf_pdf = s == CandidateSource::kEnv ? 0.0f : bsdf.pdf;
     *value = {};
     if (s == CandidateSource::kBsdf) {
       if (lit) {
