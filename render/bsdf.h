@@ -45,6 +45,10 @@ struct Frame {  // an orthonormal basis around a normal (Duff et al. 2017)
   VBL_HD Vec3 ToLocal(Vec3 v) const { return {Dot(v, t), Dot(v, b), Dot(v, n)}; }
 };
 
+// max(0, x), 0 for a NaN x as std::fmax gives: one instruction, where GCC calls libm's fmaxf
+// (0.7% of a Blinn-Phong MIS frame).
+VBL_HD inline float AtLeastZero(float x) { return 0.0f < x ? x : 0.0f; }
+
 // GGX pieces in the local frame of the normal (z up).
 VBL_HD inline float GgxD(float cos_h, float alpha) {
   if (cos_h <= 0) return 0.0f;
@@ -54,7 +58,7 @@ VBL_HD inline float GgxD(float cos_h, float alpha) {
 // Smith's Lambda for a direction at cos theta = c.
 VBL_HD inline float GgxLambda(float c, float alpha) {
   if (c <= 0) return 0.0f;
-  const float tan2 = std::fmax(0.0f, 1.0f - c * c) / (c * c);
+  const float tan2 = AtLeastZero(1.0f - c * c) / (c * c);
   return 0.5f * (-1.0f + std::sqrt(1.0f + alpha * alpha * tan2));
 }
 // A visible normal for local view direction v (Heitz 2018, "Sampling the GGX distribution of
@@ -68,9 +72,9 @@ VBL_HD inline Vec3 SampleGgxVisibleNormal(Vec3 v, float alpha, float u1, float u
   const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
   const float p1 = r * std::cos(phi);
   const float s = 0.5f * (1.0f + vh.z);
-  const float p2 = (1.0f - s) * std::sqrt(std::fmax(0.0f, 1.0f - p1 * p1)) + s * r * std::sin(phi);
-  const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(std::fmax(0.0f, 1.0f - p1 * p1 - p2 * p2));
-  return Normalize(Vec3{alpha * nh.x, alpha * nh.y, std::fmax(0.0f, nh.z)});
+  const float p2 = (1.0f - s) * std::sqrt(AtLeastZero(1.0f - p1 * p1)) + s * r * std::sin(phi);
+  const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(AtLeastZero(1.0f - p1 * p1 - p2 * p2));
+  return Normalize(Vec3{alpha * nh.x, alpha * nh.y, AtLeastZero(nh.z)});
 }
 
 VBL_HD inline Vec3 Reflect(Vec3 w, Vec3 n) { return n * (2.0f * Dot(w, n)) - w; }
@@ -78,38 +82,43 @@ VBL_HD inline Vec3 Reflect(Vec3 w, Vec3 n) { return n * (2.0f * Dot(w, n)) - w; 
 // Cosine-weighted hemisphere direction around n.
 VBL_HD inline Vec3 SampleCosine(Vec3 n, float u1, float u2) {
   const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
-  return Frame(n).ToWorld({r * std::cos(phi), r * std::sin(phi), std::sqrt(std::fmax(0.0f, 1.0f - u1))});
+  return Frame(n).ToWorld({r * std::cos(phi), r * std::sin(phi), std::sqrt(AtLeastZero(1.0f - u1))});
 }
 
 // A direction around `axis` with density (e + 1) / (2 pi) cos^e (angle to axis).
 VBL_HD inline Vec3 SamplePowerCosine(Vec3 axis, float e, float u1, float u2) {
   const float c = std::pow(u1, 1.0f / (e + 1.0f));
-  const float s = std::sqrt(std::fmax(0.0f, 1.0f - c * c)), phi = 2.0f * kPiF * u2;
+  const float s = std::sqrt(AtLeastZero(1.0f - c * c)), phi = 2.0f * kPiF * u2;
   return Frame(axis).ToWorld({s * std::cos(phi), s * std::sin(phi), c});
 }
 
 // A material's value f(wo, wi) (without the cosine) and the density (solid angle) of SampleBsdf
 // returning wi, computed together: MIS needs both for every sample, and they share the Phong
 // forms' power (a libm pow), the half vector, GGX's D and Lambda (two pows a sample were 6% of
-// a Blinn-Phong MIS frame).
+// a Blinn-Phong MIS frame). Always inlined: as a call, its 16-byte result went back through
+// the stack and the caller's load of it waited on a store it could not forward from (a quarter
+// of the function's time, perf).
 struct BsdfValue {
   Vec3 f;
   float pdf;
 };
+#if defined(__GNUC__) && !defined(__CUDACC__)
+[[gnu::always_inline]]
+#endif
 VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) {
   const float ci = Dot(n, wi), co = Dot(n, wo);
   const bool lit = ci > 0 && co > 0;
   switch (m.kind) {
     case MaterialKind::kLambert:
-      return {lit ? m.kd * (1.0f / kPiF) : Vec3{}, std::fmax(0.0f, ci) / kPiF};
+      return {lit ? m.kd * (1.0f / kPiF) : Vec3{}, AtLeastZero(ci) / kPiF};
     case MaterialKind::kModifiedPhong: {
-      const float ca = std::fmax(0.0f, Dot(Reflect(wo, n), wi)), p = std::pow(ca, m.exponent);
+      const float ca = AtLeastZero(Dot(Reflect(wo, n), wi)), p = std::pow(ca, m.exponent);
       return {lit ? m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p) : Vec3{},
               (m.exponent + 1.0f) / (2.0f * kPiF) * p};
     }
     case MaterialKind::kBlinnPhong: {
       const Vec3 h = Normalize(wo + wi);
-      const float nh = std::fmax(0.0f, Dot(n, h)), oh = Dot(wo, h), p = std::pow(nh, m.exponent);
+      const float nh = AtLeastZero(Dot(n, h)), oh = Dot(wo, h), p = std::pow(nh, m.exponent);
       BsdfValue v{{}, oh <= 0 ? 0.0f : (m.exponent + 1.0f) / (2.0f * kPiF) * p / (4.0f * oh)};
       if (lit) v.f = m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p / (4.0f * ci * co));
       return v;
@@ -164,10 +173,10 @@ inline void SampleBsdfBatch(const Material& m, Vec3 n, Vec3 wo, const float* u1,
     float sin_t, cos_t;  // of the angle to the axis
     if (m.kind == MaterialKind::kLambert) {
       sin_t = std::sqrt(u1[i]);
-      cos_t = std::sqrt(std::fmax(0.0f, 1.0f - u1[i]));
+      cos_t = std::sqrt(AtLeastZero(1.0f - u1[i]));
     } else {
       cos_t = std::pow(u1[i], 1.0f / (m.exponent + 1.0f));
-      sin_t = std::sqrt(std::fmax(0.0f, 1.0f - cos_t * cos_t));
+      sin_t = std::sqrt(AtLeastZero(1.0f - cos_t * cos_t));
     }
     const Vec3 d = f.ToWorld({sin_t * c[i], sin_t * s[i], cos_t});
     out[i] = m.kind == MaterialKind::kBlinnPhong ? Reflect(wo, d) : d;

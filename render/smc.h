@@ -270,7 +270,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       SinCosBatch(phi + i, std::min(kBatchMathMax, n - i), sin_phi + i, cos_phi + i);
     for (int i = 0; i < n; ++i) {
       if (!local[i]) continue;
-      const float c = cos_t[i], sn = std::sqrt(std::fmax(0.0f, 1.0f - c * c));
+      const float c = cos_t[i], sn = std::sqrt(AtLeastZero(1.0f - c * c));
       y[i] = Normalize(Frame(s.dir[i]).ToWorld({sn * cos_phi[i], sn * sin_phi[i], c}));
     }
     float gpy[kMaxSmcParticles], qy[kMaxSmcParticles];
