@@ -193,38 +193,43 @@ TEST(EmbreeScene, PixelDirectionsArePixelDirection) {
 
 // Pooling the shadow rays of a tile's pixels into packets changes which rays share a packet,
 // not which are blocked nor the order in which a sample's values are summed: every estimator
-// that pools gives the image of the per-point queue to the bit, with the same ray count. A sun
-// texel makes shadows on the ground and on the sphere's far side.
+// that pools gives the image of the per-point queue to the bit, with the same ray count, with
+// the CDFs and with the alias table (whose draws take from rng), with stratified and with
+// independent points. A sun texel makes shadows on the ground and on the sphere's far side.
 TEST(RenderFrame, PooledShadowRaysGiveTheSameImage) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);
   ImageF env(64, 32, 3, 0.5f);
   for (int c = 0; c < 3; ++c) env(20, 6, c) = 4000.0f;
   const EnvCdfSampler sampler(env.view());
+  const EnvAliasSampler alias(env.view());
+  auto same = [](const FrameLayers& a, const FrameLayers& b) {
+    EXPECT_EQ(a.shadow_rays, b.shadow_rays);
+    EXPECT_EQ(a.object.pixels(), b.object.pixels());
+    EXPECT_EQ(a.shadow.pixels(), b.shadow.pixels());
+  };
   for (const Estimator e : {Estimator::kMis, Estimator::kBsdf, Estimator::kEnv, Estimator::kReference}) {
     for (const int n : {1, 2, 8}) {
-      // 64 camera samples a pixel: the pending samples fill their buffer (4096) every 64 pixels.
-      if (n == 8 && e != Estimator::kMis) continue;
-      SCOPED_TRACE(testing::Message() << EstimatorName(e) << ", " << n * n << " camera samples");
-      RenderOptions o;
-      o.estimator = e;
-      o.reference_samples = 20;
-      o.samples_per_axis = n;
-      const FrameLayers pooled = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 2);
-      o.pool_shadow_rays = false;
-      const FrameLayers single = RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 2);
-      EXPECT_EQ(pooled.shadow_rays, single.shadow_rays);
-      EXPECT_GT(pooled.shadow_rays, 1000);
-      ASSERT_EQ(pooled.object.pixels().size(), single.object.pixels().size());
-      std::size_t differ = 0;
-      for (std::size_t i = 0; i < pooled.object.pixels().size(); ++i)
-        differ += pooled.object.pixels()[i] != single.object.pixels()[i];
-      for (std::size_t i = 0; i < pooled.shadow.pixels().size(); ++i)
-        differ += pooled.shadow.pixels()[i] != single.shadow.pixels()[i];
-      EXPECT_EQ(differ, 0u);
-      double shadow = 0;
-      for (float v : pooled.shadow.pixels()) shadow += v;
-      EXPECT_LT(shadow, -1.0) << "the sun casts a shadow on the ground";
+      for (const int variant : {0, 1, 2}) {  // CDFs; the alias table; independent points
+        // 64 camera samples a pixel: the pending samples fill their buffer (4096) every 64 pixels.
+        if (n == 8 && e != Estimator::kMis) continue;
+        if (variant > 0 && (e != Estimator::kMis || n == 8)) continue;
+        SCOPED_TRACE(testing::Message() << EstimatorName(e) << ", " << n * n << " camera samples, variant " << variant);
+        RenderOptions o;
+        o.estimator = e;
+        o.reference_samples = 20;
+        o.samples_per_axis = n;
+        if (variant == 2) o.mis.points = SamplePoints::kIndependent;
+        const EnvFrame frame{env.view(), variant == 1 ? EnvSampling(&alias) : EnvSampling(&sampler), {}};
+        const FrameLayers pooled = RenderFrame(scene, rt, frame, {}, o, 2);
+        o.pool_shadow_rays = false;
+        const FrameLayers single = RenderFrame(scene, rt, frame, {}, o, 2);
+        EXPECT_GT(pooled.shadow_rays, 1000);
+        same(pooled, single);
+        double shadow = 0;
+        for (float v : pooled.shadow.pixels()) shadow += v;
+        EXPECT_LT(shadow, -1.0) << "the sun casts a shadow on the ground";
+      }
     }
   }
 }
