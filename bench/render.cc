@@ -159,7 +159,7 @@ std::vector<Budget> Budgets(const RenderOptions& base, const std::vector<std::st
     b.push_back({e, label, o});
   };
   for (int n : {4, 16, 64}) add(Estimator::kBsdf, fmt::format("N_rho={}", n), [&](RenderOptions& o) { o.mis = {n, 0}; });
-  for (int n : {4, 16, 64}) add(Estimator::kEnv, fmt::format("N_L={}", n), [&](RenderOptions& o) { o.mis = {0, n}; });
+  for (int n : {4, 8, 16, 64}) add(Estimator::kEnv, fmt::format("N_L={}", n), [&](RenderOptions& o) { o.mis = {0, n}; });
   for (int n : {1, 4, 8, 15, 32}) add(Estimator::kMis, fmt::format("N_rho=N_L={}", n), [&](RenderOptions& o) { o.mis = {n, n}; });
   // The same with independent points instead of the stratified sets (what stratification buys;
   // and for BIS's mixture candidates below).
@@ -607,6 +607,21 @@ int main(int argc, char** argv) {
             fmt::print("cycles {} spp: relMSE {:.3g} in {:.2f} s ({:.2f} s sampling); vbl MIS at that error {:.3f} s: "
                        "{:.1f}x ({:.1f}x sampling only)\n",
                        s, cycles_rel, seconds[s], sampling, *vbl_s, seconds[s] / *vbl_s, sampling / *vbl_s);
+          }
+          // Every vbl series at that error: the fastest one's frames a second (the goal of 10 at
+          // Cycles' 16 spp error, here on the CPU).
+          std::string fastest;
+          double fastest_s = 0;
+          for (const auto& [name, os] : object_series)
+            if (const auto t = TimeAtError(os, cycles_rel); t && (fastest.empty() || *t < fastest_s)) {
+              fastest = name;
+              fastest_s = *t;
+            }
+          if (!fastest.empty()) {
+            metrics["vbl_fastest_series_at_equal_error"] = fastest;
+            metrics["vbl_fastest_frames_per_s_at_equal_error"] = 1 / fastest_s;
+            fmt::print("cycles {} spp: the fastest vbl estimator at that error: {}, {:.3f} s a frame ({:.1f} frames/s)\n", s,
+                       fastest, fastest_s, 1 / fastest_s);
           }
           report.Add("cycles", true, cp, seconds[s], metrics);
           cs.x.push_back(seconds[s]);

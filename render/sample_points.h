@@ -23,7 +23,10 @@
 
 namespace vbl::render {
 
-VBL_HD inline std::uint32_t ReverseBits32(std::uint32_t x) {
+// Templates over the word: a std::uint32_t, or a vector of them (OwenSobol2D::Points), whose
+// operators act lane by lane.
+template <class U>
+VBL_HD inline U ReverseBits32(U x) {
   x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
   x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
   x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
@@ -33,7 +36,8 @@ VBL_HD inline std::uint32_t ReverseBits32(std::uint32_t x) {
 
 // A bijection of 32-bit words in which bit k of the result depends only on bits 0..k of x (and
 // on the seed): each step is an addition or x ^ (x * even constant).
-VBL_HD inline std::uint32_t LaineKarrasPermutation(std::uint32_t x, std::uint32_t seed) {
+template <class U>
+VBL_HD inline U LaineKarrasPermutation(U x, std::uint32_t seed) {
   x += seed;
   x ^= x * 0x6c50b47cu;
   x ^= x * 0xb82f1e52u;
@@ -100,21 +104,6 @@ class OwenSobol2D {
     typedef std::uint32_t U8 __attribute__((vector_size(32)));
     typedef std::int32_t I8 __attribute__((vector_size(32)));
     typedef float F8 __attribute__((vector_size(32)));
-    auto reverse = [](U8 x) {
-      x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
-      x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
-      x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
-      x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
-      return (x >> 16) | (x << 16);
-    };
-    auto permute = [](U8 x, std::uint32_t seed) {
-      x += seed;
-      x ^= x * 0x6c50b47cu;
-      x ^= x * 0xb82f1e52u;
-      x ^= x * 0xc7afe638u;
-      x ^= x * 0x8d22f6e6u;
-      return x;
-    };
     auto to_unit = [](U8 x) { return __builtin_convertvector(I8(x >> 8), F8) * (1.0f / 16777216.0f); };
     for (int k0 = 0; k0 < count; k0 += 8) {
       const std::uint32_t base = first + std::uint32_t(k0);
@@ -129,7 +118,8 @@ class OwenSobol2D {
         bits >>= 1;
         r ^= r << 1;
       }
-      const U8 x = reverse(permute(i, seed1_)), y = reverse(permute(d1, seed2_));
+      const U8 x = ReverseBits32(LaineKarrasPermutation(i, seed1_));
+      const U8 y = ReverseBits32(LaineKarrasPermutation(d1, seed2_));
       const F8 fx = to_unit(x), fy = to_unit(y);
       for (int l = 0; l < 8 && k0 + l < count; ++l) out[k0 + l] = {fx[l], fy[l], x[l]};
     }
