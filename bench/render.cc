@@ -466,7 +466,7 @@ int main(int argc, char** argv) {
       if (std::find(known.begin(), known.end(), SeriesName(b)) == known.end()) known.push_back(SeriesName(b));
     for (const std::string& m : methods)
       if (std::find(known.begin(), known.end(), m) == known.end()) {
-        fmt::print(stderr, "bench_render: --methods: unknown method '{}' (known: {})\n", m, fmt::join(known, ", "));
+        fmt::print(stderr, "bench_render: --methods: unknown series '{}' (known: {})\n", m, fmt::join(known, ", "));
         return 2;
       }
     for (const Config& c : configs) tags.push_back(fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h));

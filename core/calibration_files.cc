@@ -212,8 +212,12 @@ void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
 
 Vec3 CameraCalibration::PixelDirection(double px, double py) const { return PixelDirections(*this)(px, py); }
 
-PixelDirections::PixelDirections(const CameraCalibration& c)
-    : width_(c.width), height_(c.height), tan_(std::tan(c.fov_y_deg * kPi / 360.0)), camera_to_world_(c.camera_to_world) {}
+PixelDirections::PixelDirections(const CameraCalibration& c) : camera_to_world_(c.camera_to_world) {
+  half_y_ = std::tan(c.fov_y_deg * kPi / 360.0);
+  half_x_ = half_y_ * double(c.width) / c.height;
+  step_x_ = 2.0 * half_x_ / c.width;
+  step_y_ = 2.0 * half_y_ / c.height;
+}
 
 CameraCalibration LoadCameraCalibration(const std::string& path) {
   ConfigFile file(path, "vbl.camera", 1);

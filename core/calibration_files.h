@@ -88,20 +88,21 @@ struct CameraCalibration {
   Vec3 PixelDirection(double px, double py) const;
 };
 
-// PixelDirection for many positions of one camera, the same to the bit: the field of view's
-// tangent taken once (one per camera ray was 2% of a MIS frame at 640x360).
+// PixelDirection for many positions of one camera: what does not depend on the pixel (the
+// field of view's tangent, the steps of a pixel in the image plane) computed once, so a camera
+// ray costs two multiply-adds and the rotation (a tan and two divisions per ray were 2% of a
+// MIS frame at 640x360). PixelDirection is this, made for one call.
 class PixelDirections {
  public:
   explicit PixelDirections(const CameraCalibration& c);
   Vec3 operator()(double px, double py) const {
-    const double x = (2.0 * px / width_ - 1.0) * tan_ * double(width_) / height_;
-    const double y = (1.0 - 2.0 * py / height_) * tan_;
+    const double x = px * step_x_ - half_x_, y = half_y_ - py * step_y_;
     return Normalize(camera_to_world_ * Vec3{float(x), float(y), -1.0f});
   }
 
  private:
-  int width_, height_;
-  double tan_;
+  double step_x_, step_y_;  // the image plane (at distance 1) per pixel
+  double half_x_, half_y_;  // its half width and half height
   Mat3 camera_to_world_;
 };
 

@@ -1,6 +1,8 @@
 // The CPU renderer end to end: Embree hits, shading, shadows, compositing, scene files.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 
 #include "core/calibration_files.h"
@@ -177,18 +179,35 @@ TEST(EmbreeScene, PacketCameraRaysAgreeWithSingleRays) {
   EXPECT_GT(missed, 100);
 }
 
-// Camera rays come from the calibration's directions: the batch form is PixelDirection's to the bit.
-TEST(EmbreeScene, PixelDirectionsArePixelDirection) {
-  CameraCalibration c = Camera();
+// A camera ray is the pinhole's: through the image centre along the camera's -Z, through the
+// middle of the top edge at half the vertical field of view from it, through the middle of the
+// left edge at atan(aspect tan(fov / 2)), and through pixel centres evenly spaced on the image
+// plane — here for a tilted, turned camera, whose rotation each direction carries.
+TEST(EmbreeScene, PixelDirectionsAreThePinholes) {
+  CameraCalibration c = Camera(64, 48);
   c.fov_y_deg = 37.5;
+  c.camera_to_world = RotationY(0.7) * RotationX(-0.3);
   const PixelDirections pixel(c);
-  for (double py : {0.0, 0.5, 17.25, double(c.height)})
-    for (double px : {0.0, 0.5, 31.125, double(c.width)}) {
-      const Vec3 a = pixel(px, py), b = c.PixelDirection(px, py);
-      ASSERT_EQ(a.x, b.x);
-      ASSERT_EQ(a.y, b.y);
-      ASSERT_EQ(a.z, b.z);
-    }
+  const Vec3 axis = Normalize(c.camera_to_world * Vec3{0, 0, -1});
+  auto angle = [&](Vec3 d) { return std::acos(std::clamp(double(Dot(d, axis)), -1.0, 1.0)); };
+  const double half = 37.5 * kPi / 360.0;
+  EXPECT_NEAR(angle(pixel(32, 24)), 0.0, 1e-3);
+  EXPECT_NEAR(angle(pixel(32, 0)), half, 2e-6);
+  EXPECT_NEAR(angle(pixel(32, 48)), half, 2e-6);
+  EXPECT_NEAR(angle(pixel(0, 24)), std::atan(64.0 / 48.0 * std::tan(half)), 2e-6);
+  // The top edge is up: the camera's +Y in the world.
+  EXPECT_GT(Dot(pixel(32, 0), c.camera_to_world * Vec3{0, 1, 0}), 0.0f);
+  // Pixel centres along a row are equally spaced on the image plane (distance 1 along the axis).
+  const Vec3 right = c.camera_to_world * Vec3{1, 0, 0};
+  auto plane_x = [&](Vec3 d) { return double(Dot(d, right)) / Dot(d, axis); };
+  const double step = plane_x(pixel(1.5, 10.5)) - plane_x(pixel(0.5, 10.5));
+  EXPECT_NEAR(step, 2 * std::tan(half) * 64.0 / 48.0 / 64.0, 1e-6);
+  for (int x = 1; x < 64; ++x) EXPECT_NEAR(plane_x(pixel(x + 0.5, 10.5)) - plane_x(pixel(x - 0.5, 10.5)), step, 1e-6);
+  // One call and many agree.
+  const Vec3 a = pixel(17.25, 31.125), b = c.PixelDirection(17.25, 31.125);
+  EXPECT_EQ(a.x, b.x);
+  EXPECT_EQ(a.y, b.y);
+  EXPECT_EQ(a.z, b.z);
 }
 
 // Pooling the shadow rays of a tile's pixels into packets changes which rays share a packet,
