@@ -188,12 +188,17 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   };
 
   // Camera rays are traced for `chunk` pixels of a row at a time: kCameraBatch samples, or one
-  // pixel's n x n.
+  // pixel's n x n. Tiles span whole 16-pixel columns (the range is over column blocks): split
+  // down to any width, TBB's tiles were often 10 or 20 pixels wide, and a fifth of the camera
+  // rays were traced one by one, left over from a packet.
   const PixelDirections pixel_direction(cam);
-  constexpr int kCameraBatch = 16 * 16;
+  constexpr int kCameraBatch = 16 * 16, kColumns = 16;
   const std::size_t per_pixel = std::size_t(n * n);
   const int chunk = std::max(1, kCameraBatch / (n * n));
-  tbb::parallel_for(tbb::blocked_range2d<int>(0, h, 16, 0, w, 16), [&](const tbb::blocked_range2d<int>& tile) {
+  const int column_blocks = (w + kColumns - 1) / kColumns;
+  const tbb::blocked_range2d<int> tiles(0, h, 16, 0, column_blocks, 1);
+  tbb::parallel_for(tiles, [&](const tbb::blocked_range2d<int>& tile) {
+    const int tile_x0 = tile.cols().begin() * kColumns, tile_x1 = std::min(w, tile.cols().end() * kColumns);
     SmcStats& stats = smc_stats.local();
     std::int64_t tile_shaded = 0, tile_rays = 0, tile_rounds = 0;  // into the totals once a tile
     Hit hits[kCameraBatch];
@@ -229,8 +234,8 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       slots.clear();
     };
     for (int y = tile.rows().begin(); y < tile.rows().end(); ++y) {
-      for (int x0 = tile.cols().begin(); x0 < tile.cols().end(); x0 += chunk) {
-        const int x1 = std::min(x0 + chunk, tile.cols().end());
+      for (int x0 = tile_x0; x0 < tile_x1; x0 += chunk) {
+        const int x1 = std::min(x0 + chunk, tile_x1);
         // Camera rays once per pixel (rounds reuse the hits), a run of pixels at a time: they
         // share the origin and nearly the direction, so Embree's packets trace them for less.
         int m = 0;
