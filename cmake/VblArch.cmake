@@ -26,4 +26,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   endif()
   message(STATUS "vbl: compiling for ${VBL_ARCH_LEVEL}")
   add_compile_options(-march=${VBL_ARCH_LEVEL})
+  # Below v3 GCC notes every inline function that takes or returns a 32-byte vector (the Sobol
+  # points' eight lanes) "changes the ABI" against AVX code (-Wpsabi): that only matters between
+  # objects built with different flags, and every object of a build gets this one -march.
+  if(NOT VBL_ARCH_LEVEL MATCHES "v[34]$")
+    add_compile_options(-Wno-psabi)
+  endif()
 endif()

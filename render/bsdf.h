@@ -102,6 +102,17 @@ struct BsdfValue {
   Vec3 f;
   float pdf;
 };
+// The Phong forms from their power p (of the reflected direction's cosine, or of the half
+// vector's), lit: both cosines positive, oh: the half vector's cosine to wo.
+VBL_HD inline BsdfValue ModifiedPhongValue(const Material& m, bool lit, float p) {
+  return {lit ? m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p) : Vec3{}, (m.exponent + 1.0f) / (2.0f * kPiF) * p};
+}
+VBL_HD inline BsdfValue BlinnPhongValue(const Material& m, bool lit, float ci, float co, float oh, float p) {
+  BsdfValue v{{}, oh <= 0 ? 0.0f : (m.exponent + 1.0f) / (2.0f * kPiF) * p / (4.0f * oh)};
+  if (lit) v.f = m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p / (4.0f * ci * co));
+  return v;
+}
+
 #if defined(__GNUC__) && !defined(__CUDACC__)
 [[gnu::always_inline]]
 #endif
@@ -111,17 +122,11 @@ VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 
   switch (m.kind) {
     case MaterialKind::kLambert:
       return {lit ? m.kd * (1.0f / kPiF) : Vec3{}, AtLeastZero(ci) / kPiF};
-    case MaterialKind::kModifiedPhong: {
-      const float ca = AtLeastZero(Dot(Reflect(wo, n), wi)), p = std::pow(ca, m.exponent);
-      return {lit ? m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p) : Vec3{},
-              (m.exponent + 1.0f) / (2.0f * kPiF) * p};
-    }
+    case MaterialKind::kModifiedPhong:
+      return ModifiedPhongValue(m, lit, std::pow(AtLeastZero(Dot(Reflect(wo, n), wi)), m.exponent));
     case MaterialKind::kBlinnPhong: {
       const Vec3 h = Normalize(wo + wi);
-      const float nh = AtLeastZero(Dot(n, h)), oh = Dot(wo, h), p = std::pow(nh, m.exponent);
-      BsdfValue v{{}, oh <= 0 ? 0.0f : (m.exponent + 1.0f) / (2.0f * kPiF) * p / (4.0f * oh)};
-      if (lit) v.f = m.ks * ((m.exponent + 2.0f) / (2.0f * kPiF) * p / (4.0f * ci * co));
-      return v;
+      return BlinnPhongValue(m, lit, ci, co, Dot(wo, h), std::pow(AtLeastZero(Dot(n, h)), m.exponent));
     }
     case MaterialKind::kGgx: {
       const Vec3 h = Normalize(wo + wi);
@@ -132,6 +137,35 @@ VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 
     }
   }
   return {{}, 0.0f};
+}
+
+// EvalBsdfAndPdf at count <= kBatchMathMax directions, the Phong forms' powers a vector at a
+// time (PowUnitBatch: within ~1e-7 (1 + |e log2 x|) of libm's; its powf was 3% of a Blinn-Phong
+// MIS frame).
+inline void EvalBsdfAndPdfBatch(const Material& m, Vec3 n, Vec3 wo, const Vec3* wi, int count, BsdfValue* out) {
+  const bool modified = m.kind == MaterialKind::kModifiedPhong;
+  if (!modified && m.kind != MaterialKind::kBlinnPhong) {
+    for (int i = 0; i < count; ++i) out[i] = EvalBsdfAndPdf(m, n, wo, wi[i]);
+    return;
+  }
+  const float co = Dot(n, wo);
+  const Vec3 r = Reflect(wo, n);
+  float base[kBatchMathMax] = {}, oh[kBatchMathMax] = {}, p[kBatchMathMax];  // zeroed, as in SampleBsdfBatch
+  for (int i = 0; i < count; ++i) {
+    if (modified) {
+      base[i] = AtLeastZero(Dot(r, wi[i]));
+    } else {
+      const Vec3 h = Normalize(wo + wi[i]);
+      base[i] = AtLeastZero(Dot(n, h));
+      oh[i] = Dot(wo, h);
+    }
+  }
+  PowUnitBatch(base, m.exponent, count, p);
+  for (int i = 0; i < count; ++i) {
+    const float ci = Dot(n, wi[i]);
+    const bool lit = ci > 0 && co > 0;
+    out[i] = modified ? ModifiedPhongValue(m, lit, p[i]) : BlinnPhongValue(m, lit, ci, co, oh[i], p[i]);
+  }
 }
 
 VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) { return EvalBsdfAndPdf(m, n, wo, wi).f; }
@@ -159,23 +193,29 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
 
 // SampleBsdf of `count` <= kBatchMathMax points (u1[i], u2[i]), the same directions: where the
 // lobe is a cosine power around one axis (Lambert and the Phong forms) the azimuths' sines and
-// cosines are taken four at a time (render/batch_math.h) and the axis' frame once; GGX one by one.
+// cosines (and the Phong forms' powers) are taken a vector at a time (render/batch_math.h) and the
+// axis' frame once; GGX one by one.
 inline void SampleBsdfBatch(const Material& m, Vec3 n, Vec3 wo, const float* u1, const float* u2, int count, Vec3* out) {
   if (m.kind == MaterialKind::kGgx) {
     for (int i = 0; i < count; ++i) out[i] = SampleBsdf(m, n, wo, u1[i], u2[i]);
     return;
   }
-  float phi[kBatchMathMax], s[kBatchMathMax], c[kBatchMathMax];
+  // Zeroed: GCC cannot see that count >= 1, and warned of reads of phi.
+  float phi[kBatchMathMax] = {}, s[kBatchMathMax], c[kBatchMathMax], power[kBatchMathMax];
   for (int i = 0; i < count; ++i) phi[i] = 2.0f * kPiF * u2[i];
   SinCosBatch(phi, count, s, c);
+  const bool lambert = m.kind == MaterialKind::kLambert;
+  // The Phong forms' cos theta = u1^(1 / (e + 1)), a vector at a time (a libm powf a sample
+  // was 3% of a Blinn-Phong MIS frame).
+  if (!lambert) PowUnitBatch(u1, 1.0f / (m.exponent + 1.0f), count, power);
   const Frame f(m.kind == MaterialKind::kModifiedPhong ? Reflect(wo, n) : n);
   for (int i = 0; i < count; ++i) {
     float sin_t, cos_t;  // of the angle to the axis
-    if (m.kind == MaterialKind::kLambert) {
+    if (lambert) {
       sin_t = std::sqrt(u1[i]);
       cos_t = std::sqrt(AtLeastZero(1.0f - u1[i]));
     } else {
-      cos_t = std::pow(u1[i], 1.0f / (m.exponent + 1.0f));
+      cos_t = power[i];
       sin_t = std::sqrt(AtLeastZero(1.0f - cos_t * cos_t));
     }
     const Vec3 d = f.ToWorld({sin_t * c[i], sin_t * s[i], cos_t});

@@ -139,12 +139,11 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   const float nb = float(counts.bsdf), nl = float(counts.light);
   const int w = map.width();
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
-  // record holds both the radiance and the density; light_pdf < 0: a BSDF sample, its map
-  // density read from the record.
-  auto contribute = [&](Vec3 wi, std::size_t texel, float light_pdf) {
+  // record holds both the radiance and the density; bsdf: the material's value and density at
+  // wi; light_pdf < 0: a BSDF sample, its map density read from the record.
+  auto contribute = [&](Vec3 wi, std::size_t texel, const BsdfValue& bsdf, float light_pdf) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
-    const BsdfValue bsdf = EvalBsdfAndPdf(sp.material, sp.normal, sp.wo, wi);
     const Vec3 f = bsdf.f;
     if (f.x + f.y + f.z <= 0) return;
     const EnvTexel& t = sampler.Texel(texel);
@@ -186,7 +185,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
     } else {
       for (int k = 0; k < m; ++k) u1[k] = rng(), u2[k] = rng();
     }
-    // Directions and their texels a batch at a time (their trigonometry four lanes at a time).
+    // Directions and their texels a batch at a time (their trigonometry a vector at a time).
     SampleBsdfBatch(sp.material, sp.normal, sp.wo, u1, u2, m, dirs);
     EnvTexelIndices(dirs, m, w, map.height(), texels);
     for (int k = 0; k < m; ++k) {
@@ -202,13 +201,19 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
       sampler.DrawBatch(rng, m, drawn);  // the tables' own draws (the alias table's 48-bit slot and coin)
     }
   };
+  // Each batch's material values and densities together (the Phong forms' powers in vectors).
+  BsdfValue bsdf[kBatch];
+  Vec3 light_dirs[kBatch];
   auto evaluate_bsdf = [&](int m) {
-    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], -1.0f);
+    EvalBsdfAndPdfBatch(sp.material, sp.normal, sp.wo, dirs, m, bsdf);
+    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], bsdf[k], -1.0f);
   };
   auto evaluate_light = [&](int m) {
+    for (int k = 0; k < m; ++k) light_dirs[k] = drawn[k].direction;
+    EvalBsdfAndPdfBatch(sp.material, sp.normal, sp.wo, light_dirs, m, bsdf);
     for (int k = 0; k < m; ++k) {
       const EnvSample& e = drawn[k];
-      contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), e.pdf);
+      contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), bsdf[k], e.pdf);
     }
   };
   if (interleave) {

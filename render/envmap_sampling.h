@@ -93,7 +93,7 @@ inline std::size_t EnvTexelIndex(Vec3 d, int w, int h) {
   return std::size_t(y) * std::size_t(w) + std::size_t(x);
 }
 
-// EnvTexelIndex(d[i], w, h) for i < n <= kBatchMathMax, four at a time (render/batch_math.h;
+// EnvTexelIndex(d[i], w, h) for i < n <= kBatchMathMax, a vector at a time (render/batch_math.h;
 // the same arithmetic, the angles by its polynomials). d need not be unit; a zero d gets the
 // texel of (0.5, 0.5), as DirectionToLatLong gives it.
 inline void EnvTexelIndices(const Vec3* d, int n, int w, int h, std::size_t* out) {
@@ -102,25 +102,25 @@ inline void EnvTexelIndices(const Vec3* d, int n, int w, int h, std::size_t* out
     using namespace lanes;
     float x[kBatchMathMax] = {}, y[kBatchMathMax] = {}, z[kBatchMathMax] = {};
     for (int i = 0; i < n; ++i) x[i] = d[i].x, y[i] = d[i].y, z[i] = d[i].z;
-    const F4 inv_pi = Splat(float(1 / kPi)), one = Splat(1.0f), half = Splat(0.5f), zero = Splat(0.0f);
-    const I4 last_x = I4{} + (w - 1), last_y = I4{} + (h - 1);
-    for (int i = 0; i < n; i += 4) {
-      const F4 vx = Load(x + i), vy = Load(y + i), vz = Load(z + i);
-      const F4 len = Sqrt(vx * vx + vy * vy + vz * vz);
-      const I4 degenerate = ~(len > zero);
-      F4 c = Select(degenerate, zero, vy / len);
+    const FV inv_pi = Splat(float(1 / kPi)), one = Splat(1.0f), half = Splat(0.5f), zero = Splat(0.0f);
+    const IV last_x = IV{} + (w - 1), last_y = IV{} + (h - 1);
+    for (int i = 0; i < n; i += kLanes) {
+      const FV vx = Load(x + i), vy = Load(y + i), vz = Load(z + i);
+      const FV len = Sqrt(vx * vx + vy * vy + vz * vz);
+      const IV degenerate = ~(len > zero);
+      FV c = Select(degenerate, zero, vy / len);
       c = Select(c < -one, -one, Select(c > one, one, c));
-      F4 u = half * (one - Atan2(vx, vz) * inv_pi), v = Acos(c) * inv_pi;
+      FV u = half * (one - Atan2(vx, vz) * inv_pi), v = Acos(c) * inv_pi;
       u = Select(u >= one, u - one, u);
       u = Select(u < zero, u + one, u);
       v = Select(v < zero, zero, Select(v > one, one, v));
       u = Select(degenerate, half, u);
       v = Select(degenerate, half, v);
-      I4 tx = __builtin_convertvector(u * Splat(float(w)), I4), ty = __builtin_convertvector(v * Splat(float(h)), I4);
+      IV tx = __builtin_convertvector(u * Splat(float(w)), IV), ty = __builtin_convertvector(v * Splat(float(h)), IV);
       tx = tx > last_x ? last_x : tx;
       ty = ty > last_y ? last_y : ty;
-      const I4 t = ty * w + tx;
-      for (int k = 0; k < 4 && i + k < n; ++k) out[i + k] = std::size_t(std::uint32_t(t[k]));
+      const IV t = ty * w + tx;
+      for (int k = 0; k < kLanes && i + k < n; ++k) out[i + k] = std::size_t(std::uint32_t(t[k]));
     }
     return;
   }
@@ -202,7 +202,7 @@ class EnvCdfSampler {
   // are in flight together instead of one chain after another.
   template <class Rng>
   void DrawBatch(Rng&& rng, int n, EnvSample* out) const {
-    Point2 p[kEnvBatch];
+    Point2 p[kEnvBatch] = {};  // zeroed: GCC cannot see that n >= 1
     for (int k = 0; k < n; ++k) {
       p[k].u1 = rng();
       p[k].u2 = rng();
@@ -243,7 +243,7 @@ class EnvCdfSampler {
       u[k] = (out[k].x + r2[k]) / w_;
       v[k] = (out[k].y + r1[k]) / h_;
     }
-    LatLongToDirections(u, v, n, dirs);  // four at a time
+    LatLongToDirections(u, v, n, dirs);  // a vector at a time
     for (int k = 0; k < n; ++k) out[k].direction = dirs[k];
     for (int k = 0; k < n; ++k)
       out[k].pdf = EnvDirectionPdf(texels_[texel[k]].probability, w_, h_, out[k].direction);

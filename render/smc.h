@@ -251,7 +251,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
       if (stats) ++stats->resampled;
     }
     // One MH move per particle, invariant to the bridge g_k: every particle's proposal first
-    // (a local step's angles four at a time), then all of them evaluated (EvaluateParticles),
+    // (a local step's angles a vector at a time), then all of them evaluated (EvaluateParticles),
     // then each accepted or not.
     Vec3 y[kMaxSmcParticles];
     bool local[kMaxSmcParticles];

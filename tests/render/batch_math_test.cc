@@ -1,4 +1,4 @@
-// The batched sin/cos, atan2 and acos (render/batch_math.h) against double-precision libm, and
+// The batched sin/cos, atan2, acos and powers (render/batch_math.h) against double-precision libm, and
 // the lat-long conversions built on them against the scalar ones the rest of vbl uses.
 #include <gtest/gtest.h>
 
@@ -70,6 +70,36 @@ TEST(BatchMath, Atan2AndAcosWithin4e7) {
   EXPECT_LT(worst, 4e-7);
 }
 
+// x^e for x in [0, 1] (the Phong lobes' powers, exponents 1 .. 10^4, and their sampling's
+// 1 / (e + 1)) within 4e-7 (1 + |e log2 x|) relative of double-precision pow, 0 at x = 0, and
+// 0 or below 2^-124 where the power is below 2^-125.
+TEST(BatchMath, PowUnitWithinItsBound) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u01(0, 1);
+  std::vector<float> x;
+  for (int i = 0; i < 100000; ++i) x.push_back(u01(rng));
+  for (int i = 0; i < 20000; ++i) x.push_back(std::pow(10.0f, -30 * u01(rng)));  // down to 1e-30
+  for (int i = 0; i < 20000; ++i) x.push_back(1.0f - 1e-4f * u01(rng));         // near 1: tight lobes
+  for (float v : {0.0f, 1.0f, 0.5f, 0.70710677f, 0.70710683f, 1e-38f}) x.push_back(v);
+  for (float e : {1e-4f, 1.0f / 51, 0.5f, 1.0f, 2.0f, 50.0f, 1000.0f, 1e4f}) {
+    std::vector<float> out(x.size());
+    ForBatches(x, [&](std::size_t i, int n) { PowUnitBatch(&x[i], e, n, &out[i]); });
+    double worst = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const double want = x[i] > 0 ? std::pow(double(x[i]), double(e)) : 0.0;
+      if (x[i] == 0) {
+        ASSERT_EQ(out[i], 0.0f);
+      } else if (want < std::ldexp(1.0, -125)) {
+        ASSERT_LT(out[i], std::ldexp(1.0, -124)) << "x " << x[i] << " e " << e;
+      } else {
+        const double bound = 4e-7 * (1 + std::fabs(e * std::log2(double(x[i]))));
+        worst = std::max(worst, std::fabs(out[i] - want) / want / bound);
+      }
+    }
+    EXPECT_LT(worst, 1.0) << "e " << e;
+  }
+}
+
 // The texel of a direction and the direction of a texel position agree with the scalar
 // conversions, but for directions within float rounding of a texel's edge, which may land one
 // texel over.
@@ -133,9 +163,22 @@ TEST(BatchMath, SampleBsdfBatchMatchesSampleBsdf) {
       for (int i = 0; i < count; ++i) u1[i] = u01(rng), u2[i] = u01(rng);
       Vec3 got[kBatchMathMax];
       SampleBsdfBatch(m, n, wo, u1, u2, count, got);
-      for (int i = 0; i < count; ++i) worst = std::max(worst, double(Length(got[i] - SampleBsdf(m, n, wo, u1[i], u2[i]))));
+      for (int i = 0; i < count; ++i) {
+        const Vec3 want = SampleBsdf(m, n, wo, u1[i], u2[i]);
+        // The Phong forms' batch takes cos theta from a vector power (within ~3e-7 of libm's),
+        // and sin theta = sqrt(1 - cos^2) moves by cos / sin times that near the axis; the
+        // Blinn-Phong direction, a reflection about the sampled half vector, twice as much.
+        double bound = 2e-6;
+        if (kind == MaterialKind::kModifiedPhong || kind == MaterialKind::kBlinnPhong) {
+          const bool blinn = kind == MaterialKind::kBlinnPhong;
+          const Vec3 axis = blinn ? n : Reflect(wo, n);
+          const double c = Dot(axis, blinn ? Normalize(wo + want) : want), sn = std::sqrt(std::max(1e-12, 1 - c * c));
+          bound += (blinn ? 2 : 1) * 3e-7 * std::fabs(c) / sn;
+        }
+        worst = std::max(worst, double(Length(got[i] - want)) / bound);
+      }
     }
-    EXPECT_LT(worst, 2e-6) << "material " << int(kind);
+    EXPECT_LT(worst, 1.0) << "material " << int(kind);
   }
 }
 
