@@ -14,6 +14,7 @@
 
 #include "core/envmap.h"
 #include "render/bsdf.h"
+#include "render/env_sample_pool.h"
 #include "render/envmap_sampling.h"
 #include "render/sample_points.h"
 
@@ -25,6 +26,10 @@ struct MisCounts {
   // Each technique's N points: a scrambled Sobol set (stratified, render/sample_points.h) or
   // independent uniforms.
   SamplePoints points = SamplePoints::kOwenSobol;
+  // The frame's shared map draws (render/env_sample_pool.h): with stratified points and N_L up to
+  // EnvSamplePool::kMaxBlock each point takes a random block of them; null: each point draws
+  // its own from the tables.
+  const EnvSamplePool* pool = nullptr;
 };
 
 struct ShadingPoint {
@@ -140,16 +145,23 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   const int w = map.width();
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
   // record holds both the radiance and the density; bsdf: the material's value and density at
-  // wi; light_pdf < 0: a BSDF sample, its map density read from the record.
-  auto contribute = [&](Vec3 wi, std::size_t texel, const BsdfValue& bsdf, float light_pdf) {
+  // wi; light_pdf < 0: a BSDF sample, its map density read from the record; shared: a pooled
+  // draw, which carries its radiance and density (no record read).
+  auto contribute = [&](Vec3 wi, std::size_t texel, const BsdfValue& bsdf, float light_pdf,
+                        const PooledEnvSample* shared) {
     const float cos = Dot(sp.normal, wi);
     if (cos <= 0) return;
     const Vec3 f = bsdf.f;
     if (f.x + f.y + f.z <= 0) return;
-    const EnvTexel& t = sampler.Texel(texel);
-    const Vec3 radiance = TexelRadiance(t);
+    Vec3 radiance;
+    if (shared) {
+      radiance = shared->radiance;
+    } else {
+      const EnvTexel& t = sampler.Texel(texel);
+      radiance = TexelRadiance(t);
+      if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
+    }
     if (radiance.x + radiance.y + radiance.z <= 0) return;
-    if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
     const float denom = nb * bsdf.pdf + nl * light_pdf;
     if (!(denom > 0)) return;
     const Vec3 value = radiance * f * (cos / denom);
@@ -167,7 +179,16 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   // techniques and rounds stay independent), or independent uniforms.
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
-  const OwenSobol2D light_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
+  // The map's points: a block of the frame's shared draws, or the point's own set.
+  const int light_block = EnvSamplePool::BlockFor(counts.light);
+  const EnvSamplePool* pool = sobol && counts.pool && !counts.pool->empty() && counts.light > 0 &&
+                                      light_block <= EnvSamplePool::kMaxBlock
+                                  ? counts.pool
+                                  : nullptr;
+  const PooledEnvSample* shared = pool ? pool->RandomBlock(light_block, rng) : nullptr;
+  if (shared)
+    for (int k = 0; k < counts.light; k += 2) VBL_PREFETCH(shared + k);  // two draws a line
+  const OwenSobol2D light_set = sobol && !shared ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   // The rounds interleave only where that leaves rng's stream as it was: with stratified points
   // the BSDF batches take nothing from rng (only the alias table's draws do, in the same order
   // either way); independent BSDF points take theirs first, as before.
@@ -194,6 +215,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
     }
   };
   auto draw_light = [&](int i0, int m) {
+    if (shared) return;  // drawn already
     if (sobol) {
       light_set.Points(std::uint32_t(i0), m, points);
       sampler.DrawPoints(points, m, drawn, rng);
@@ -206,14 +228,18 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   Vec3 light_dirs[kBatch];
   auto evaluate_bsdf = [&](int m) {
     EvalBsdfAndPdfBatch(sp.material, sp.normal, sp.wo, dirs, m, bsdf);
-    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], bsdf[k], -1.0f);
+    for (int k = 0; k < m; ++k) contribute(dirs[k], texels[k], bsdf[k], -1.0f, nullptr);
   };
-  auto evaluate_light = [&](int m) {
-    for (int k = 0; k < m; ++k) light_dirs[k] = drawn[k].direction;
+  auto evaluate_light = [&](int i0, int m) {
+    for (int k = 0; k < m; ++k) light_dirs[k] = shared ? shared[i0 + k].direction : drawn[k].direction;
     EvalBsdfAndPdfBatch(sp.material, sp.normal, sp.wo, light_dirs, m, bsdf);
     for (int k = 0; k < m; ++k) {
-      const EnvSample& e = drawn[k];
-      contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), bsdf[k], e.pdf);
+      if (shared) {
+        contribute(light_dirs[k], 0, bsdf[k], shared[i0 + k].pdf, &shared[i0 + k]);
+      } else {
+        const EnvSample& e = drawn[k];
+        contribute(e.direction, std::size_t(e.y) * std::size_t(w) + std::size_t(e.x), bsdf[k], e.pdf, nullptr);
+      }
     }
   };
   if (interleave) {
@@ -222,7 +248,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
       prepare_bsdf(i0, mb);
       draw_light(i0, ml);
       evaluate_bsdf(mb);
-      evaluate_light(ml);
+      evaluate_light(i0, ml);
     }
   } else {
     for (int i0 = 0; i0 < counts.bsdf; i0 += kBatch) {
@@ -233,7 +259,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
     for (int i0 = 0; i0 < counts.light; i0 += kBatch) {
       const int m = std::min(kBatch, counts.light - i0);
       draw_light(i0, m);
-      evaluate_light(m);
+      evaluate_light(i0, m);
     }
   }
   return unoccluded;

@@ -114,6 +114,14 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
   if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
+  // The frame's shared map draws, a new scramble each frame.
+  EnvSamplePool map_draws;
+  if (o.share_map_draws && (o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv) &&
+      mis.points == SamplePoints::kOwenSobol && mis.light > 0 &&
+      EnvSamplePool::BlockFor(mis.light) <= EnvSamplePool::kMaxBlock) {
+    map_draws.Build(env.sampler, o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame)));
+    mis.pool = &map_draws;
+  }
   const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
 
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;

@@ -41,6 +41,10 @@ struct RenderOptions {
   // traces them per shading point. The images are the same to the bit (test
   // RenderFrame.PooledShadowRaysGiveTheSameImage): a switch for that test and for benchmarks.
   bool pool_shadow_rays = true;
+  // MIS and env take their map draws from a pool drawn once a frame (render/env_sample_pool.h)
+  // where the points are stratified and N_L <= EnvSamplePool::kMaxBlock; false: each point
+  // draws its own (as the reference always does).
+  bool share_map_draws = true;
 };
 
 struct FrameLayers {

@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
   app.add_option("--sample-points", points,
                  "how MIS, BIS and SMC's BIS draw place each technique's samples: owen-sobol (stratified, scrambled per shading point) or random")
       ->check(CLI::IsMember({"owen-sobol", "random"}))->capture_default_str();
+  app.add_flag("--own-map-draws", [&](std::int64_t) { o.render.share_map_draws = false; },
+               "MIS and env: each shading point draws its own map samples (default: a random block of 2^16 draws made once a frame, the same statistics per pixel for less time)");
   app.add_option("--bis-m", o.render.bis.candidates, "BIS candidates M")
       ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
   app.add_option("--bis-n", o.render.bis.resampled, "BIS resampled N (shadow rays)")

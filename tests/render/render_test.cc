@@ -253,6 +253,46 @@ TEST(RenderFrame, PooledShadowRaysGiveTheSameImage) {
   }
 }
 
+// The frame's shared map draws against each point's own: the same image in expectation. Per
+// frame, the sphere's and the ground's mean over pixels (each pixel the sum of its layers) from
+// 24 frames each way agree within 4 sigma of the frames' spread; and a frame with shared draws
+// differs from its own-draws twin (they are other samples) but not by more than the noise.
+TEST(RenderFrame, SharedMapDrawsGiveTheSameImageInExpectation) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  ImageF env(64, 32, 3, 0.5f);
+  for (int c = 0; c < 3; ++c) env(20, 6, c) = env(21, 6, c) = 2000.0f;
+  const EnvCdfSampler sampler(env.view());
+  const EnvFrame frame{env.view(), EnvSampling(&sampler), {}};
+  for (const Estimator e : {Estimator::kMis, Estimator::kEnv}) {
+    SCOPED_TRACE(EstimatorName(e));
+    double sum[2] = {}, sum2[2] = {};
+    const int frames = 24;
+    for (int shared = 0; shared < 2; ++shared) {
+      RenderOptions o;
+      o.estimator = e;
+      o.mis = {4, 4};
+      o.share_map_draws = shared == 1;
+      for (int f = 0; f < frames; ++f) {
+        const FrameLayers l = RenderFrame(scene, rt, frame, {}, o, f);
+        double mean = 0;
+        for (int y = 0; y < l.object.height(); ++y)
+          for (int x = 0; x < l.object.width(); ++x) mean += l.object(x, y, 1) + l.shadow(x, y, 1);
+        mean /= double(l.object.width()) * l.object.height();
+        sum[shared] += mean;
+        sum2[shared] += mean * mean;
+      }
+    }
+    double m[2], var_mean[2];
+    for (int k = 0; k < 2; ++k) {
+      m[k] = sum[k] / frames;
+      var_mean[k] = std::max(0.0, (sum2[k] - sum[k] * m[k]) / (frames - 1)) / frames;
+    }
+    EXPECT_GT(var_mean[1], 0.0) << "the shared draws' frames differ";
+    EXPECT_NEAR(m[1], m[0], 4 * std::sqrt(var_mean[0] + var_mean[1]));
+  }
+}
+
 TEST(RenderFrame, SameSeedSameImage) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);

@@ -164,6 +164,47 @@ TEST(SamplePoints, StratifiedMisIsUnbiasedWithLessVarianceUnderASun) {
   }
 }
 
+// The frame's shared map draws (render/env_sample_pool.h) under the same sun: each carries its
+// tables' density and its texel's radiance, and MIS taking a random block of them is unbiased
+// and as stratified as with its own points (a new pool every 100 estimates, as frames have).
+// Variance ratio asserted < 0.25x with the CDFs, as for a point's own set. A pool whose
+// densities were 1.3x its draws' failed this test and RenderFrame.SharedMapDrawsGive... (checked
+// by hand).
+TEST(SamplePoints, SharedMapDrawsAreUnbiasedAndStratified) {
+  const SunCap cap = MakeSunCap();
+  const ImageF& map = cap.map;
+  for (EnvSamplerKind kind : kEnvSamplerKinds) {
+    SCOPED_TRACE(EnvSamplerName(kind));
+    const EnvTables tables = TablesOf(map, kind);
+    EnvSamplePool pool;
+    pool.Build(tables.sampling(), 3);
+    for (std::size_t i = 0; i < std::size_t(EnvSamplePool::kSize); i += 7) {
+      const PooledEnvSample& d = pool[i];
+      ASSERT_NEAR(d.pdf, tables.sampling().PdfAtTexel(d.texel, d.direction), 1e-5f * d.pdf);
+      const EnvTexel t = tables.sampling().Texel(d.texel);
+      ASSERT_EQ(d.radiance.x, t.r);
+      ASSERT_GT(d.pdf, 0.0f);
+    }
+    Stats s[2];
+    for (int p = 0; p < 2; ++p) {
+      MisCounts counts{8, 8};
+      if (p == 1) counts.points = SamplePoints::kIndependent;
+      Uniform u(23 + p);
+      s[p] = Repeat(2000, [&](int i) {
+        if (p == 0 && i % 100 == 0) pool.Build(tables.sampling(), 100 + std::uint64_t(i));
+        counts.pool = p == 0 ? &pool : nullptr;
+        return EstimateDirectMis(cap.sp, map.view(), tables.sampling(), counts, kAlwaysVisible, u).y;
+      });
+      EXPECT_NEAR(s[p].mean, cap.ref, 4 * s[p].sd_mean + 1e-4 * cap.ref) << SamplePointsName(counts.points);
+    }
+    const double ratio = std::pow(s[0].sd_mean / s[1].sd_mean, 2);
+    RecordProperty(std::string("shared_variance_ratio_") + EnvSamplerName(kind), std::to_string(ratio));
+    if (kind == EnvSamplerKind::kCdf) {
+      EXPECT_LT(ratio, 0.25) << "variance ratio shared stratified / independent";
+    }
+  }
+}
+
 // The same for BIS with candidates from the mixture (half BSDF, half map, each a stratified
 // set): unbiased both ways, and less variance stratified (the number of candidates on the sun,
 // which sets Z, varies by at most one; independent draws leave even the split between the two
