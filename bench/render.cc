@@ -503,7 +503,7 @@ int main(int argc, char** argv) {
                {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
                 {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s}});
     std::map<std::string, bench::Series> series, object_series;
-    double mis_paper_s = 0;
+    double mis_paper_s = 0, every_ray_mrays = 0;
     for (const Budget& b : Budgets(base, methods)) {
       const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
       const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), b.options,
@@ -513,11 +513,23 @@ int main(int argc, char** argv) {
       nlohmann::json bp = params;
       bp["budget"] = b.label;
       bp["env_sampler"] = EnvSamplerName(b.sampler);
-      report.Add(MethodName(b), false, bp, m.seconds,
-                 {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
-                  {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
-                  {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
-                  {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}});
+      nlohmann::json metrics = {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
+                                {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
+                                {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
+                                {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}};
+      // The estimator loop's rays against raw Embree's (issue 7's goal): the paper's MIS once more
+      // with every shadow ray traced, none answered by the objects' bounds (the same image).
+      if (IsPaperMis(b) && !alias_tables) {
+        RenderOptions every = b.options;
+        every.skip_unblockable_rays = false;
+        const Measured t = Run(scene, rt, map, EnvSampling(&sampler), every, repeats, smc_frames);
+        metrics["seconds_per_frame_every_ray_traced"] = t.seconds;
+        metrics["mrays_per_s_every_ray_traced"] = (t.layers.shadow_rays + t.layers.camera_rays) / t.seconds * 1e-6;
+        metrics["shadow_rays_skipped_per_pixel"] =
+            double(t.layers.shadow_rays - m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels);
+        every_ray_mrays = metrics["mrays_per_s_every_ray_traced"].get<double>();
+      }
+      report.Add(MethodName(b), false, bp, m.seconds, metrics);
       const std::string key = SeriesName(b);
       bench::Series& s = series[key];
       s.name = key;
@@ -531,6 +543,9 @@ int main(int argc, char** argv) {
     }
     const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
     report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
+    if (every_ray_mrays > 0)
+      fmt::print("rays: MIS 15+15 with every shadow ray traced {:.1f} Mrays/s, {:.0f}% of raw Embree's single rays ({:.1f})\n",
+                 every_ray_mrays, 100 * every_ray_mrays / raw1, raw1);
     PrintEqualTime(series, mis_paper_s);
     std::vector<bench::Series> plot;
     for (auto& [name, s] : series) plot.push_back(s);

@@ -43,36 +43,51 @@ struct ShadingPoint {
 // the order they were queued (so a target's sum is, to the bit, what tracing it alone gives).
 // A shading point's 15 + 15 samples left ~12 rays over after its one full packet, traced one by
 // one; pooled with the next points' they fill packets too. Targets must live until Flush.
+// A ray that nothing can block (`visible.MayBlock(origin, direction)` false, where the test
+// has it: most of a shadow catcher's) is not traced and Add returns false; its value waits in
+// the queue all the same, so that every target's values are still added in their order.
 template <class Visible>
 class PooledShadowRays {
  public:
   VBL_HD explicit PooledShadowRays(Visible& visible) : visible_(visible) {}
   VBL_HD ~PooledShadowRays() { Flush(); }
-  VBL_HD void Add(Vec3 origin, Vec3 direction, Vec3 value, Vec3* target) {
-    origins_[n_] = origin;
-    dirs_[n_] = direction;
+  VBL_HD bool Add(Vec3 origin, Vec3 direction, Vec3 value, Vec3* target) {
+    bool trace = true;
+    if constexpr (requires { visible_.MayBlock(origin, direction); }) trace = visible_.MayBlock(origin, direction);
     values_[n_] = value;
     targets_[n_] = target;
-    if (++n_ == kEnvBatch) Flush();
+    ray_of_[n_] = trace ? m_ : -1;
+    if (trace) {
+      origins_[m_] = origin;
+      dirs_[m_] = direction;
+      ++m_;
+    }
+    if (++n_ == kQueued || m_ == kEnvBatch) Flush();
+    return trace;
   }
   VBL_HD void Flush() {
     if (n_ == 0) return;
     bool unblocked[kEnvBatch];
-    if constexpr (requires { visible_.BatchFrom(origins_, dirs_, n_, unblocked); }) {
-      visible_.BatchFrom(origins_, dirs_, n_, unblocked);
+    if constexpr (requires { visible_.BatchFrom(origins_, dirs_, m_, unblocked); }) {
+      if (m_ > 0) visible_.BatchFrom(origins_, dirs_, m_, unblocked);
     } else {
-      for (int k = 0; k < n_; ++k) unblocked[k] = visible_(origins_[k], dirs_[k]);
+      for (int k = 0; k < m_; ++k) unblocked[k] = visible_(origins_[k], dirs_[k]);
     }
     for (int k = 0; k < n_; ++k)
-      if (unblocked[k]) *targets_[k] = *targets_[k] + values_[k];
-    n_ = 0;
+      if (ray_of_[k] < 0 || unblocked[ray_of_[k]]) *targets_[k] = *targets_[k] + values_[k];
+    n_ = m_ = 0;
   }
 
  private:
+  // Values queued: enough that the rays of the points whose rays mostly go untraced (a shadow
+  // catcher's) still fill a packet before the queue is full.
+  static constexpr int kQueued = 16 * kEnvBatch;
   Visible& visible_;
-  Vec3 origins_[kEnvBatch], dirs_[kEnvBatch], values_[kEnvBatch];
-  Vec3* targets_[kEnvBatch];
-  int n_ = 0;
+  Vec3 origins_[kEnvBatch], dirs_[kEnvBatch];  // the rays to trace
+  Vec3 values_[kQueued];
+  Vec3* targets_[kQueued];
+  int ray_of_[kQueued];  // the value's ray in origins_ / dirs_, or -1: nothing can block it
+  int n_ = 0, m_ = 0;    // values queued, rays to trace
 };
 
 // Shadow rays from one point, traced like the pool's: each carries the value that is added to
@@ -83,8 +98,7 @@ class ShadowRayQueue {
   VBL_HD ShadowRayQueue(Visible& visible, Vec3 origin, Vec3* sum, int* traced)
       : pool_(visible), origin_(origin), sum_(sum), traced_(traced) {}
   VBL_HD void Add(Vec3 direction, Vec3 value) {
-    pool_.Add(origin_, direction, value, sum_);
-    if (traced_) ++*traced_;
+    if (pool_.Add(origin_, direction, value, sum_) && traced_) ++*traced_;
   }
   VBL_HD void Flush() { pool_.Flush(); }
 
@@ -289,10 +303,7 @@ Vec3 EstimateDirectMisPooled(const ShadingPoint& sp, ImageView<const float> map,
   int rays = 0;
   const Vec3 unoccluded = MisSamples(
       sp, map, sampler, counts,
-      [&](Vec3 wi, Vec3 value) {
-        pool.Add(sp.position, wi, value, visible);
-        ++rays;
-      },
+      [&](Vec3 wi, Vec3 value) { rays += pool.Add(sp.position, wi, value, visible); },
       rng, want_unoccluded);
   if (shadow_rays) *shadow_rays += rays;
   return unoccluded;

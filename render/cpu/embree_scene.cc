@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <limits>
 
@@ -38,7 +39,25 @@ EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
     rtcReleaseGeometry(g);
   };
   for (std::size_t i = 0; i < scene.meshes.size(); ++i) add(scene.meshes[i].positions, scene.meshes[i].indices, unsigned(i));
+  // The meshes' bounding sphere (around their box's centre), widened by a margin far above
+  // float rounding, for MayBlock.
+  Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+  for (const Mesh& m : scene.meshes)
+    for (const Vec3& p : m.positions) {
+      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+    }
+  if (lo.x <= hi.x) {
+    bound_center_ = (lo + hi) * 0.5f;
+    float r2 = 0;
+    for (const Mesh& m : scene.meshes)
+      for (const Vec3& p : m.positions) r2 = std::max(r2, Dot(p - bound_center_, p - bound_center_));
+    const float r = std::sqrt(r2) * 1.001f + 1e-3f;
+    bound_radius2_ = r * r;
+  }
   if (scene.ground) {
+    has_ground_ = true;
+    ground_y_ = scene.ground->height_m;
     const float y = scene.ground->height_m, s = 1e4f;
     add({{-s, y, -s}, {s, y, -s}, {s, y, s}, {-s, y, s}}, {0, 2, 1, 0, 3, 2}, unsigned(scene.meshes.size()));
   }

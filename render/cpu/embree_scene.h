@@ -36,6 +36,19 @@ class EmbreeScene {
   // the rest one at a time (a part-filled packet costs about a full one). The estimators' shadow
   // rays, pooled across neighbouring shading points (render/direct_light.h PooledShadowRays).
   void VisibleBatch(const Vec3* origins, const Vec3* directions, int n, bool* visible, float epsilon = 1e-4f) const;
+  // False when nothing in the scene can block the ray: it misses the sphere bounding every mesh
+  // and does not head for the ground's plane (a ground point's rays toward the sky away from
+  // the objects). Conservative: true whenever Embree could find a hit, so the estimators may
+  // take false as visible without tracing the ray (the same answer).
+  bool MayBlock(Vec3 origin, Vec3 direction) const {
+    if (has_ground_ && (origin.y - ground_y_) * direction.y < 0) return true;
+    if (!(bound_radius2_ >= 0)) return false;  // no meshes
+    const Vec3 oc = bound_center_ - origin;
+    const float dd = Dot(direction, direction), along = Dot(oc, direction);
+    const float t = along > 0 ? along / dd : 0.0f;  // the ray's point nearest the centre
+    const Vec3 gap = oc - direction * t;
+    return Dot(gap, gap) <= bound_radius2_;
+  }
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }
   RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput
@@ -45,6 +58,10 @@ class EmbreeScene {
   Hit MakeHit(Vec3 origin, Vec3 direction, unsigned geometry, unsigned prim, float t, float u, float v, Vec3 ng) const;
 
   const Scene& scene_;
+  Vec3 bound_center_;
+  float bound_radius2_ = -1;  // squared, with a margin; < 0: no meshes
+  bool has_ground_ = false;
+  float ground_y_ = 0;
   RTCDevice device_ = nullptr;
   RTCScene rtc_ = nullptr;
   double build_seconds_ = 0;

@@ -50,6 +50,8 @@ struct ShadedSample {
 // The estimators' visibility test: one ray, or a batch (an origin per ray) as an Embree packet.
 struct EmbreeShadowRays {
   const EmbreeScene& rt;
+  bool skip_unblockable;  // rays that miss every object's bounds (and the ground) are not traced
+  bool MayBlock(Vec3 p, Vec3 d) const { return !skip_unblockable || rt.MayBlock(p, d); }
   bool operator()(Vec3 p, Vec3 d) const { return rt.Visible(p, d); }
   void BatchFrom(const Vec3* p, const Vec3* d, int n, bool* out) const { rt.VisibleBatch(p, d, n, out); }
 };
@@ -126,7 +128,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
 
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
   tbb::combinable<SmcStats> smc_stats;
-  const EmbreeShadowRays visible{rt};
+  const EmbreeShadowRays visible{rt, o.skip_unblockable_rays};
   const ImageView<const float> map = env.map;
   const EnvSampling sampler = env.sampler;
 

@@ -45,13 +45,17 @@ struct RenderOptions {
   // where the points are stratified and N_L <= EnvSamplePool::kMaxBlock; false: each point
   // draws its own (as the reference always does).
   bool share_map_draws = true;
+  // Shadow rays that miss the sphere bounding every object and do not head for the ground (most
+  // of a shadow catcher's rays) are visible without tracing (EmbreeScene::MayBlock: the same
+  // answer); false traces every ray. FrameLayers::shadow_rays counts the traced ones.
+  bool skip_unblockable_rays = true;
 };
 
 struct FrameLayers {
   ImageF object;      // RGBA: the objects' radiance and coverage
   ImageF shadow;      // RGB: L_ground_with - L_ground_without (<= 0 in shadows)
   ImageF composite;   // RGB over the plate (empty without a plate)
-  std::int64_t shaded_pixels = 0, shadow_rays = 0, camera_rays = 0, rounds = 0;
+  std::int64_t shaded_pixels = 0, shadow_rays = 0, camera_rays = 0, rounds = 0;  // shadow rays traced
   SmcStats smc;
 };
 

@@ -293,6 +293,48 @@ TEST(RenderFrame, SharedMapDrawsGiveTheSameImageInExpectation) {
   }
 }
 
+// EmbreeScene::MayBlock is conservative: a ray it calls unblockable is visible to Embree, for
+// rays from the ground, from the sphere and from around it; and it does call most of a shadow
+// catcher's upward rays unblockable (else it saves nothing). Skipping them gives the same image
+// to the bit, with fewer rays traced.
+TEST(RenderFrame, RaysNothingCanBlockAreVisibleAndSkipped) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  Pcg32 rng(5, 9);
+  int skipped = 0, ground_up = 0;
+  for (int i = 0; i < 40000; ++i) {
+    const int kind = i % 3;  // a ground point, a point on the sphere, a point in the air
+    Vec3 o;
+    if (kind == 0) o = {8 * rng() - 4, 1e-4f, -8 * rng()};
+    if (kind == 1) o = Vec3{0, 1, -4} + Normalize(Vec3{rng() - 0.5f, rng() - 0.5f, rng() - 0.5f}) * 0.8001f;
+    if (kind == 2) o = {6 * rng() - 3, 3 * rng(), -8 * rng()};
+    Vec3 d = Normalize(Vec3{2 * rng() - 1, 2 * rng() - 1, 2 * rng() - 1});
+    if (kind == 0) d.y = std::fabs(d.y), ++ground_up;
+    if (!rt.MayBlock(o, d)) {
+      ++skipped;
+      ASSERT_TRUE(rt.Visible(o, d)) << "kind " << kind << " o " << o.x << " " << o.y << " " << o.z;
+    }
+  }
+  EXPECT_GT(skipped, ground_up / 2) << "most upward rays from the ground miss the sphere";
+
+  ImageF env(64, 32, 3, 0.5f);
+  for (int c = 0; c < 3; ++c) env(20, 6, c) = 4000.0f;
+  const EnvCdfSampler sampler(env.view());
+  const EnvFrame frame{env.view(), EnvSampling(&sampler), {}};
+  for (const Estimator e : {Estimator::kMis, Estimator::kBis, Estimator::kSmc}) {
+    SCOPED_TRACE(EstimatorName(e));
+    RenderOptions o;
+    o.estimator = e;
+    SmcField smc_a, smc_b;
+    const FrameLayers with_skips = RenderFrame(scene, rt, frame, {}, o, 0, &smc_a);
+    o.skip_unblockable_rays = false;
+    const FrameLayers traced = RenderFrame(scene, rt, frame, {}, o, 0, &smc_b);
+    EXPECT_EQ(with_skips.object.pixels(), traced.object.pixels());
+    EXPECT_EQ(with_skips.shadow.pixels(), traced.shadow.pixels());
+    EXPECT_LT(with_skips.shadow_rays, traced.shadow_rays * 3 / 4);
+  }
+}
+
 TEST(RenderFrame, SameSeedSameImage) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);
