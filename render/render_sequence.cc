@@ -176,7 +176,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   if (o.previews && plate && !plan.frames.empty()) WritePreviewMovie(o.out, plan.frames.front().frame);
   if (tables_built > 0) {
     const std::string later = tables_built > 1 ? fmt::format(", then {:.1f} ms each", table_ms / (tables_built - 1)) : "";
-    spdlog::info("map tables built {} time(s): the first in {:.1f} ms (allocating them){}; {:.1f} M shadow rays",
+    spdlog::info("map tables built {} time(s): the first in {:.1f} ms (allocating them){}; {:.1f} M shadow rays traced",
                  tables_built, first_table_ms, later, rays * 1e-6);
   }
   return summary;
