@@ -194,12 +194,9 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   // The map's points: a block of the frame's shared draws, or the point's own set.
-  const int light_block = EnvSamplePool::BlockFor(counts.light);
-  const EnvSamplePool* pool = sobol && counts.pool && !counts.pool->empty() && counts.light > 0 &&
-                                      light_block <= EnvSamplePool::kMaxBlock
-                                  ? counts.pool
-                                  : nullptr;
-  const PooledEnvSample* shared = pool ? pool->RandomBlock(light_block, rng) : nullptr;
+  const bool use_pool = counts.pool && !counts.pool->empty() && EnvSamplePool::Serves(counts.points, counts.light);
+  const PooledEnvSample* shared =
+      use_pool ? counts.pool->RandomBlock(EnvSamplePool::BlockFor(counts.light), rng) : nullptr;
   if (shared)
     for (int k = 0; k < counts.light; k += 2) VBL_PREFETCH(shared + k);  // two draws a line
   const OwenSobol2D light_set = sobol && !shared ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);

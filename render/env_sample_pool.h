@@ -21,6 +21,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cstdint>
 #include <vector>
 
@@ -36,7 +37,7 @@ struct PooledEnvSample {
   Vec3 direction;
   float pdf = 0;  // solid angle
   Vec3 radiance;  // the drawn texel's
-  std::uint32_t texel = 0;
+  std::uint32_t texel = 0;  // y * width + x (MIS needs only the above; it pads the record to 32 bytes)
 };
 
 class EnvSamplePool {
@@ -70,11 +71,12 @@ class EnvSamplePool {
   }
   bool empty() const { return samples_.empty(); }
 
-  // The block size for n draws: the smallest power of two >= n.
-  static int BlockFor(int n) {
-    int b = 1;
-    while (b < n) b <<= 1;
-    return b;
+  // The block size for n >= 1 draws: the smallest power of two >= n.
+  static int BlockFor(int n) { return int(std::bit_ceil(unsigned(std::max(n, 1)))); }
+  // Whether a point with n_light map samples on stratified points takes them from a pool (its
+  // own set's first n_light points are then a block's).
+  static bool Serves(SamplePoints points, int n_light) {
+    return points == SamplePoints::kOwenSobol && n_light > 0 && BlockFor(n_light) <= kMaxBlock;
   }
   // A random aligned block of `block` (a power of two <= kMaxBlock) draws, by one uniform of rng.
   template <class Rng>

@@ -119,8 +119,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   // The frame's shared map draws, a new scramble each frame.
   EnvSamplePool map_draws;
   if (o.share_map_draws && (o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv) &&
-      mis.points == SamplePoints::kOwenSobol && mis.light > 0 &&
-      EnvSamplePool::BlockFor(mis.light) <= EnvSamplePool::kMaxBlock) {
+      EnvSamplePool::Serves(mis.points, mis.light)) {
     map_draws.Build(env.sampler, o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame)));
     mis.pool = &map_draws;
   }
