@@ -4,6 +4,7 @@
 #include <assimp/scene.h>
 #include <assimp/Importer.hpp>
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <filesystem>
@@ -30,7 +31,11 @@ void DropDegenerate(Mesh& m) {
   std::vector<unsigned> kept;
   for (std::size_t i = 0; i + 2 < m.indices.size(); i += 3) {
     const Vec3 a = m.positions[m.indices[i]], b = m.positions[m.indices[i + 1]], c = m.positions[m.indices[i + 2]];
-    if (Length(Cross(b - a, c - a)) > 1e-12f) {
+    // A non-finite vertex (a NaN or Inf in the file, or a scale that overflowed) makes the
+    // triangle unusable too: dropped and counted with the degenerate ones (said outright: its
+    // cross product is mostly NaN, but 0 x Inf need not be the only way).
+    const bool finite = std::isfinite(Dot(a, a) + Dot(b, b) + Dot(c, c));
+    if (finite && Length(Cross(b - a, c - a)) > 1e-12f) {
       kept.insert(kept.end(), {m.indices[i], m.indices[i + 1], m.indices[i + 2]});
     } else {
       ++m.dropped_degenerate;
@@ -88,6 +93,8 @@ Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate
   }
   DropDegenerate(m);
   if (m.indices.empty()) Fail("{}: the mesh has no usable triangles", path);
+  if (m.dropped_degenerate > 0)
+    spdlog::warn("{}: {} triangle(s) of zero area or with a non-finite vertex dropped", path, m.dropped_degenerate);
   return m;
 }
 

@@ -27,7 +27,7 @@ struct Mesh {
   std::vector<unsigned> indices;         // 3 per triangle
   Material material;
   std::string name;
-  int dropped_degenerate = 0;
+  int dropped_degenerate = 0;  // triangles of zero area or with a non-finite vertex
 };
 
 struct Ground {

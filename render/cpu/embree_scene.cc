@@ -39,22 +39,7 @@ EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
     rtcReleaseGeometry(g);
   };
   for (std::size_t i = 0; i < scene.meshes.size(); ++i) add(scene.meshes[i].positions, scene.meshes[i].indices, unsigned(i));
-  // The meshes' bounding sphere (around their box's centre), widened by a margin far above
-  // float rounding, for MayBlock.
-  Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
-  for (const Mesh& m : scene.meshes)
-    for (const Vec3& p : m.positions) {
-      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-    }
-  if (lo.x <= hi.x) {
-    bound_center_ = (lo + hi) * 0.5f;
-    float r2 = 0;
-    for (const Mesh& m : scene.meshes)
-      for (const Vec3& p : m.positions) r2 = std::max(r2, Dot(p - bound_center_, p - bound_center_));
-    const float r = std::sqrt(r2) * 1.001f + 1e-3f;
-    bound_radius2_ = r * r;
-  }
+  BoundMeshes(scene.meshes);
   if (scene.ground) {
     has_ground_ = true;
     ground_y_ = scene.ground->height_m;
@@ -63,6 +48,33 @@ EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
   }
   rtcCommitScene(rtc_);
   build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The sphere around the box of the triangles' vertices (vertices no triangle uses do not count),
+// widened by a margin far above float rounding. A non-finite vertex leaves no finite bound: every
+// ray may then be blocked (MayBlock stays conservative whatever the meshes hold).
+void EmbreeScene::BoundMeshes(const std::vector<Mesh>& meshes) {
+  Vec3 lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
+  bool finite = true, any = false;
+  for (const Mesh& m : meshes)
+    for (unsigned i : m.indices) {
+      const Vec3 p = m.positions[i];
+      finite = finite && std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+      any = true;
+    }
+  if (!any) return;  // no triangles: only the ground can block
+  if (!finite) {
+    bound_radius2_ = INFINITY;
+    return;
+  }
+  bound_center_ = (lo + hi) * 0.5f;
+  float r2 = 0;
+  for (const Mesh& m : meshes)
+    for (unsigned i : m.indices) r2 = std::max(r2, Dot(m.positions[i] - bound_center_, m.positions[i] - bound_center_));
+  const float r = std::sqrt(r2) * 1.001f + 1e-3f;
+  bound_radius2_ = std::isfinite(r * r) ? r * r : INFINITY;
 }
 
 EmbreeScene::~EmbreeScene() {

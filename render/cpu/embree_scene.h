@@ -54,12 +54,13 @@ class EmbreeScene {
   RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput
 
  private:
+  void BoundMeshes(const std::vector<Mesh>& meshes);  // bound_center_, bound_radius2_
   // The hit of a ray that struck primitive `prim` of `geometry` at distance t, barycentrics (u, v).
   Hit MakeHit(Vec3 origin, Vec3 direction, unsigned geometry, unsigned prim, float t, float u, float v, Vec3 ng) const;
 
   const Scene& scene_;
   Vec3 bound_center_;
-  float bound_radius2_ = -1;  // squared, with a margin; < 0: no meshes
+  float bound_radius2_ = -1;  // squared, with a margin; < 0: no triangles; infinite: no finite bound
   bool has_ground_ = false;
   float ground_y_ = 0;
   RTCDevice device_ = nullptr;

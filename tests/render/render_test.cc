@@ -452,6 +452,28 @@ TEST(SceneFile, LoadsAndRejectsBadInput) {
   EXPECT_NE(ErrorOf([&] { LoadScene(dir / "unknown.json"); }).find("/objects/0/colour: unknown field"), std::string::npos);
 }
 
+// A mesh file whose vertex is not a number: its triangles are dropped and counted with the
+// degenerate ones; an EmbreeScene given such a vertex anyway (a mesh built in code) has no
+// finite bound, so MayBlock says every ray may be blocked (with the box's NaN or infinite
+// centre it had said none could).
+TEST(SceneFile, NonFiniteVerticesAreDroppedAndBoundNothing) {
+  test::ScratchDir dir;
+  std::ofstream(dir / "bad.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 2 0\nv 3 inf 0\n"
+                                    "f 1 2 3\nf 1 2 4\nf 1 3 5\n";
+  const Mesh m = LoadMesh(dir / "bad.obj", {0, 0, 0}, 1.0f, 0.0f);
+  EXPECT_EQ(m.indices.size(), 3u) << "only the finite triangle is kept";
+  EXPECT_EQ(m.dropped_degenerate, 2);
+
+  Scene s;
+  s.camera = Camera();
+  Mesh bad = MakeSphere({0, 1, -4}, 0.8f, 16);
+  bad.positions[bad.indices[0]].x = INFINITY;
+  s.meshes.push_back(bad);
+  const EmbreeScene rt(s);
+  EXPECT_TRUE(rt.MayBlock({50, 50, 50}, Normalize(Vec3{1, 1, 1})));
+  EXPECT_TRUE(rt.MayBlock({0, 0.5f, 0}, Vec3{0, 1, 0}));
+}
+
 TEST(SceneFile, LoadsTheBunny) {
   VBL_REQUIRE_SHARED(path, "models/bun_zipper_res4.ply");
   const Mesh m = LoadMesh(path, {0, 0, 0}, 1.0f, 0.0f);
