@@ -184,13 +184,26 @@ std::vector<Budget> Budgets(const RenderOptions& base, const std::vector<std::st
       o.smc.particles = n;
       o.smc.source = CandidateSource::kMix;
     });
-  // The alias tables beside the CDFs where map draws dominate: the same estimates, other draws.
+  // The map's own tables (radiance alone) beside the draws per normal bin, for MIS and env:
+  // what the cosine's bound buys.
   const std::size_t cdf_budgets = b.size();
+  for (std::size_t i = 0; i < cdf_budgets; ++i) {
+    const std::string& l = b[i].label;
+    if (l == "N_L=8" || l == "N_L=16" || l == "N_L=64" || l == "N_rho=N_L=4" || l == "N_rho=N_L=15") {
+      Budget p = b[i];
+      p.label += " plain";
+      p.options.cosine_map_draws = false;
+      b.push_back(p);
+    }
+  }
+  // The alias tables beside the CDFs where map draws dominate: the same estimates, other draws
+  // (the map's own tables for MIS and env too: the draws per normal bin are the same either way).
   for (std::size_t i = 0; i < cdf_budgets; ++i) {
     const std::string& l = b[i].label;
     if (l == "N_L=16" || l == "N_rho=N_L=4" || l == "N_rho=N_L=15" || l == "M=100 N=8 mix" || l == "N=8 K=3 mix") {
       Budget a = b[i];
       a.sampler = EnvSamplerKind::kAlias;
+      a.options.cosine_map_draws = false;
       b.push_back(a);
     }
   }
@@ -205,6 +218,7 @@ std::string MethodName(const Budget& b) {
   std::string m = EstimatorName(b.estimator);
   if (b.label.find("mix") != std::string::npos) m += "-mix";
   if (b.label.find("random") != std::string::npos) m += "-random";
+  if (b.label.find("plain") != std::string::npos) m += "-plain";
   return m;
 }
 
@@ -221,9 +235,9 @@ struct Measured {
 // One estimator on a static map. SMC is timed on the frames after the first (its steady state:
 // propagation, not initialisation), averaged over `smc_frames`.
 Measured Run(const Scene& scene, const EmbreeScene& rt, const ImageF& map, EnvSampling sampler,
-             const RenderOptions& o, int repeats, int smc_frames) {
+             const EnvCosineTables* cosine, const RenderOptions& o, int repeats, int smc_frames) {
   Measured m;
-  const EnvFrame env{map.view(), sampler, {}};
+  const EnvFrame env{map.view(), sampler, {}, cosine};
   if (o.estimator == Estimator::kSmc) {
     SmcField smc;
     RenderFrame(scene, rt, env, {}, o, 0, &smc);
@@ -338,6 +352,11 @@ void PrintEqualTime(const std::map<std::string, bench::Series>& series, double m
 }
 
 // True for the budget whose time the equal-time comparison is taken at.
+// Whether a budget's map draws are the per-normal ones (EnvCosineTables).
+bool UsesCosineTables(const Budget& b) {
+  return b.options.cosine_map_draws && (b.estimator == Estimator::kMis || b.estimator == Estimator::kEnv);
+}
+
 bool IsPaperMis(const Budget& b) {
   return b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && b.sampler == EnvSamplerKind::kCdf &&
          b.options.mis.points == MisCounts{}.points;
@@ -490,24 +509,30 @@ int main(int argc, char** argv) {
     const double table_s = bench::BestSeconds(5, [&] { sampler.Build(map.view()); });
     EnvAliasSampler alias;
     const double alias_s = bench::BestSeconds(5, [&] { alias.Build(map.view()); });
+    EnvCosineTables cosine;  // the first build also computes the bounds (once per map size)
+    const double cosine_s = bench::BestSeconds(5, [&] { cosine.Build(map.view()); });
+    fmt::print("tables: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", 1e3 * table_s, 1e3 * alias_s,
+               1e3 * cosine_s);
     const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
                                    {"resolution", fmt::format("{}x{}", c.w, c.h)}};
     RenderOptions ref_o = base;
     ref_o.estimator = Estimator::kReference;
     ref_o.reference_samples = reference_samples;
     ref_o.seed = 99;
-    const Measured ref = Run(scene, rt, map, &sampler, ref_o, 1, 1);
+    const Measured ref = Run(scene, rt, map, &sampler, nullptr, ref_o, 1, 1);
     nlohmann::json p = params;
     p["budget"] = fmt::format("N_rho=N_L={}", reference_samples);
     report.Add("reference", false, p, ref.seconds,
                {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
-                {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s}});
+                {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s},
+                {"cosine_table_build_ms", 1e3 * cosine_s}});
     std::map<std::string, bench::Series> series, object_series;
     double mis_paper_s = 0, every_ray_mrays = 0;
     for (const Budget& b : Budgets(base, methods)) {
       const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
-      const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), b.options,
-                             repeats, smc_frames);
+      const bool per_normal = UsesCosineTables(b);
+      const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), &cosine,
+                             b.options, repeats, smc_frames);
       const Error e = Compare(m.layers, ref.layers, mask);
       const double mrays = (m.layers.shadow_rays + m.layers.camera_rays) / m.seconds * 1e-6;
       nlohmann::json bp = params;
@@ -516,13 +541,13 @@ int main(int argc, char** argv) {
       nlohmann::json metrics = {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
                                 {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
                                 {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
-                                {"table_build_ms", 1e3 * (alias_tables ? alias_s : table_s)}};
+                                {"table_build_ms", 1e3 * ((alias_tables ? alias_s : table_s) + (per_normal ? cosine_s : 0))}};
       // The estimator loop's rays against raw Embree's (issue 7's goal): the paper's MIS once more
       // with every shadow ray traced, none answered by the objects' bounds (the same image).
       if (IsPaperMis(b) && !alias_tables) {
         RenderOptions every = b.options;
         every.skip_unblockable_rays = false;
-        const Measured t = Run(scene, rt, map, EnvSampling(&sampler), every, repeats, smc_frames);
+        const Measured t = Run(scene, rt, map, EnvSampling(&sampler), &cosine, every, repeats, smc_frames);
         metrics["seconds_per_frame_every_ray_traced"] = t.seconds;
         metrics["mrays_per_s_every_ray_traced"] = (t.layers.shadow_rays + t.layers.camera_rays) / t.seconds * 1e-6;
         metrics["shadow_rays_skipped_per_pixel"] =
@@ -665,18 +690,25 @@ int main(int argc, char** argv) {
     // (its memory reused; the first frame's allocation is not timed).
     std::vector<EnvCdfSampler> samplers(frames.size());
     std::vector<EnvAliasSampler> aliases(frames.size());
-    double build = 0, alias_build = 0;
+    std::vector<EnvCosineTables> cosines(frames.size());
+    double build = 0, alias_build = 0, cosine_build = 0;
     {
       EnvCdfSampler cdf_tables(frames.back().view());
       EnvAliasSampler alias_tables(frames.back().view());
+      EnvCosineTables cosine_tables(frames.back().view());
       for (std::size_t t = 0; t < frames.size(); ++t) {
         build += bench::BestSeconds(1, [&] { cdf_tables.Build(frames[t].view()); });
         alias_build += bench::BestSeconds(1, [&] { alias_tables.Build(frames[t].view()); });
+        cosine_build += bench::BestSeconds(1, [&] { cosine_tables.Build(frames[t].view()); });
         samplers[t].Build(frames[t].view());
         aliases[t].Build(frames[t].view());
+        cosines[t].Build(frames[t].view());
       }
     }
-    const double table_ms = 1e3 * build / seq_frames, alias_ms = 1e3 * alias_build / seq_frames;
+    const double table_ms = 1e3 * build / seq_frames, alias_ms = 1e3 * alias_build / seq_frames,
+                 cosine_ms = 1e3 * cosine_build / seq_frames;
+    fmt::print("tables of a new frame: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", table_ms, alias_ms,
+               cosine_ms);
     RenderOptions ref_o = base;
     ref_o.estimator = Estimator::kReference;
     ref_o.reference_samples = reference_samples;
@@ -694,7 +726,8 @@ int main(int argc, char** argv) {
       for (int t = 0; t < seq_frames; ++t) {
         const EnvSampling tables = b.sampler == EnvSamplerKind::kAlias ? EnvSampling(&aliases[std::size_t(t)])
                                                                          : EnvSampling(&samplers[std::size_t(t)]);
-        const EnvFrame env{frames[t].view(), tables, t ? frames[t - 1].view() : ImageView<const float>()};
+        const EnvFrame env{frames[t].view(), tables, t ? frames[t - 1].view() : ImageView<const float>(),
+                           &cosines[std::size_t(t)]};
         const auto t0 = std::chrono::steady_clock::now();
         last = RenderFrame(scene, rt, env, {}, b.options, t, &smc);
         if (t > 0) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -707,7 +740,8 @@ int main(int argc, char** argv) {
       report.Add(MethodName(b), false, bp, seconds,
                  {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
                   {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
-                  {"table_build_ms", b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms},
+                  {"table_build_ms", (b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms) +
+                                         (UsesCosineTables(b) ? cosine_ms : 0)},
                   {"smc_initialised_last_frame", last.smc.initialised}});
       const std::string key = SeriesName(b);
       series[key].name = key;

@@ -14,6 +14,8 @@
 
 #include "core/envmap.h"
 #include "render/bsdf.h"
+#include "render/env_bin_pools.h"
+#include "render/env_cosine_tables.h"
 #include "render/env_sample_pool.h"
 #include "render/envmap_sampling.h"
 #include "render/sample_points.h"
@@ -30,6 +32,12 @@ struct MisCounts {
   // EnvSamplePool::kMaxBlock each point takes a random block of them; null: each point draws
   // its own from the tables.
   const EnvSamplePool* pool = nullptr;
+  // The map's draws for the point's normal (render/env_cosine_tables.h: radiance x a bound of
+  // the cosine), in place of the tables' own and of the pool; null: the tables' (or the pool's).
+  const EnvCosineTables* cosine = nullptr;
+  // With `cosine`: the frame's shared draws of each normal bin (render/env_bin_pools.h), taken
+  // like the pool's; null: each point draws its own from its bin's tables.
+  const EnvBinPools* bin_pools = nullptr;
 };
 
 struct ShadingPoint {
@@ -157,6 +165,9 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   Vec3 unoccluded{};
   const float nb = float(counts.bsdf), nl = float(counts.light);
   const int w = map.width();
+  // The map's draws and densities for this point's normal bin, where there are such tables.
+  const EnvCosineTables* cosine = counts.cosine;
+  const int bin = cosine ? cosine->Bin(sp.normal) : 0;
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
   // record holds both the radiance and the density; bsdf: the material's value and density at
   // wi; light_pdf < 0: a BSDF sample, its map density read from the record; shared: a pooled
@@ -167,14 +178,20 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
     if (cos <= 0) return;
     const Vec3 f = bsdf.f;
     if (f.x + f.y + f.z <= 0) return;
+    const bool bsdf_sample = light_pdf < 0;
     Vec3 radiance;
     if (shared) {
       radiance = shared->radiance;
     } else {
       const EnvTexel& t = sampler.Texel(texel);
       radiance = TexelRadiance(t);
-      if (light_pdf < 0) light_pdf = nl > 0 ? EnvDirectionPdf(t.probability, w, map.height(), wi) : 0.0f;
+      if (bsdf_sample) {
+        light_pdf = !(nl > 0) ? 0.0f
+                    : cosine  ? cosine->PdfAtTexel(bin, texel, t.probability, wi)
+                              : EnvDirectionPdf(t.probability, w, map.height(), wi);
+      }
     }
+    if (!bsdf_sample && !(light_pdf > 0)) return;  // a map draw of density 0 (an empty normal bin's) is no draw
     if (radiance.x + radiance.y + radiance.z <= 0) return;
     const float denom = nb * bsdf.pdf + nl * light_pdf;
     if (!(denom > 0)) return;
@@ -194,9 +211,13 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   const bool sobol = counts.points == SamplePoints::kOwenSobol;
   const OwenSobol2D bsdf_set = sobol ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
   // The map's points: a block of the frame's shared draws, or the point's own set.
-  const bool use_pool = counts.pool && !counts.pool->empty() && EnvSamplePool::Serves(counts.points, counts.light);
-  const PooledEnvSample* shared =
-      use_pool ? counts.pool->RandomBlock(EnvSamplePool::BlockFor(counts.light), rng) : nullptr;
+  const int block = EnvSamplePool::BlockFor(counts.light);
+  const PooledEnvSample* shared = nullptr;
+  if (cosine && counts.bin_pools && EnvBinPools::Serves(counts.points, counts.light)) {
+    shared = counts.bin_pools->RandomBlock(bin, block, rng);
+  } else if (!cosine && counts.pool && !counts.pool->empty() && EnvSamplePool::Serves(counts.points, counts.light)) {
+    shared = counts.pool->RandomBlock(block, rng);
+  }
   if (shared)
     for (int k = 0; k < counts.light; k += 2) VBL_PREFETCH(shared + k);  // two draws a line
   const OwenSobol2D light_set = sobol && !shared ? OwenSobol2D::FromRng(rng) : OwenSobol2D(0, 0);
@@ -223,11 +244,19 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
     for (int k = 0; k < m; ++k) {
       if (!(Dot(sp.normal, dirs[k]) > 0)) texels[k] = 0;  // below the horizon: contributes 0
       VBL_PREFETCH(&sampler.Texel(texels[k]));
+      if (cosine) VBL_PREFETCH(cosine->BoundAddress(bin, texels[k]));
     }
   };
   auto draw_light = [&](int i0, int m) {
     if (shared) return;  // drawn already
-    if (sobol) {
+    if (cosine) {
+      if (sobol) {
+        light_set.Points(std::uint32_t(i0), m, points);
+      } else {
+        for (int k = 0; k < m; ++k) points[k] = {rng(), rng(), 0};
+      }
+      cosine->DrawPoints(bin, sampler, points, m, drawn);  // reads the texels' records (their radiance next)
+    } else if (sobol) {
       light_set.Points(std::uint32_t(i0), m, points);
       sampler.DrawPoints(points, m, drawn, rng);
     } else {

@@ -90,8 +90,13 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       {"target_error", r.target_error},
       {"max_rounds", r.max_rounds},
       {"samples_per_pixel", r.samples_per_axis * r.samples_per_axis},
-      {"seed", r.seed}};
+      {"seed", r.seed},
+      {"cosine_map_draws", r.cosine_map_draws}};
   EnvTables tables(o.env_sampler);
+  // MIS and env draw from the map per normal bin: those tables too, rebuilt with the others.
+  const bool per_normal =
+      r.cosine_map_draws && (r.estimator == Estimator::kMis || r.estimator == Estimator::kEnv) && r.mis.light > 0;
+  EnvCosineTables cosine;
   std::string sampler_hash;
   // SMC: the particles and the previous frame's map.
   SmcField smc;
@@ -128,6 +133,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
       tables.Build(map.pixels.view());
+      if (per_normal) cosine.Build(map.pixels.view());
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       (tables_built == 0 ? first_table_ms : table_ms) += ms;
       ++tables_built;
@@ -142,7 +148,8 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       }
     }
     EnvFrame env_frame{map.pixels.view(), tables.sampling(),
-                       prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>()};
+                       prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>(),
+                       per_normal ? &cosine : nullptr};
     const FrameLayers layers = RenderFrame(o.scene, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
                                            o.render, f.frame, &smc);
     rays += layers.shadow_rays;

@@ -4,6 +4,7 @@
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
+#include <optional>
 #include <vector>
 
 #include "core/error.h"
@@ -116,11 +117,23 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
   if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
-  // The frame's shared map draws, a new scramble each frame.
+  if (env.cosine && (env.cosine->width() != env.map.width() || env.cosine->height() != env.map.height())) {
+    Fail("RenderFrame: the per-normal tables are {}x{} but the map is {}x{}", env.cosine->width(),
+         env.cosine->height(), env.map.width(), env.map.height());
+  }
+  // The map's draws for each point's normal, where the frame has them; else the frame's shared
+  // map draws, a new scramble each frame.
+  const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
+  if (o.cosine_map_draws && env.cosine && draws_map && mis.light > 0) mis.cosine = env.cosine;
+  const std::uint64_t draws_seed = o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame));
+  std::optional<EnvBinPools> bin_draws;
+  if (mis.cosine && o.share_map_draws && EnvBinPools::Serves(mis.points, mis.light)) {
+    bin_draws.emplace(*env.cosine, env.sampler, draws_seed);
+    mis.bin_pools = &*bin_draws;
+  }
   EnvSamplePool map_draws;
-  if (o.share_map_draws && (o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv) &&
-      EnvSamplePool::Serves(mis.points, mis.light)) {
-    map_draws.Build(env.sampler, o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame)));
+  if (!mis.cosine && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis.points, mis.light)) {
+    map_draws.Build(env.sampler, draws_seed);
     mis.pool = &map_draws;
   }
   const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;

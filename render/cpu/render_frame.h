@@ -17,6 +17,7 @@
 #include "core/image.h"
 #include "render/cpu/embree_scene.h"
 #include "render/direct_light.h"
+#include "render/env_cosine_tables.h"
 #include "render/envmap_sampling.h"
 #include "render/smc.h"
 
@@ -49,6 +50,10 @@ struct RenderOptions {
   // of a shadow catcher's rays) are visible without tracing (EmbreeScene::MayBlock: the same
   // answer); false traces every ray. FrameLayers::shadow_rays counts the traced ones.
   bool skip_unblockable_rays = true;
+  // MIS and env draw from the map for the point's normal (EnvFrame::cosine: radiance x a bound
+  // of the cosine) where the frame has those tables; false: the map's own tables (or the pool),
+  // as the reference always does.
+  bool cosine_map_draws = true;
 };
 
 struct FrameLayers {
@@ -67,6 +72,7 @@ struct EnvFrame {
   ImageView<const float> map;
   EnvSampling sampler;  // CDF or alias tables of `map`
   ImageView<const float> prev;
+  const EnvCosineTables* cosine = nullptr;  // `map`'s draws per normal bin, where built
 };
 
 // `smc` carries the particles from frame to frame (needed for Estimator::kSmc; it is reset when

@@ -293,6 +293,54 @@ TEST(RenderFrame, SharedMapDrawsGiveTheSameImageInExpectation) {
   }
 }
 
+// The map's draws per normal bin (EnvFrame::cosine), the point's own and the bins' pools, against
+// the map's own tables: the same image in expectation (the sphere's and the ground's mean over
+// pixels from 24 frames each way, within 4 sigma), for mis and env; and the tables of another
+// map's size are refused.
+TEST(RenderFrame, PerNormalMapDrawsGiveTheSameImageInExpectation) {
+  const Scene scene = SphereScene(true);
+  const EmbreeScene rt(scene);
+  ImageF env(64, 32, 3, 0.5f);
+  for (int c = 0; c < 3; ++c) env(20, 6, c) = env(21, 6, c) = 2000.0f;
+  const EnvCdfSampler sampler(env.view());
+  const EnvCosineTables cosine(env.view());
+  const EnvFrame frame{env.view(), EnvSampling(&sampler), {}, &cosine};
+  for (const Estimator e : {Estimator::kMis, Estimator::kEnv}) {
+    SCOPED_TRACE(EstimatorName(e));
+    const int frames = 24;
+    double m[3], var_mean[3];
+    for (int variant = 0; variant < 3; ++variant) {
+      RenderOptions o;
+      o.estimator = e;
+      o.mis = {4, 4};
+      o.cosine_map_draws = variant > 0;  // 0: the map's own tables
+      o.share_map_draws = variant == 2;  // 2: the bins' pools
+      double sum = 0, sum2 = 0;
+      for (int f = 0; f < frames; ++f) {
+        const FrameLayers l = RenderFrame(scene, rt, frame, {}, o, f);
+        double mean = 0;
+        for (int y = 0; y < l.object.height(); ++y)
+          for (int x = 0; x < l.object.width(); ++x) mean += l.object(x, y, 1) + l.shadow(x, y, 1);
+        mean /= double(l.object.width()) * l.object.height();
+        sum += mean;
+        sum2 += mean * mean;
+      }
+      m[variant] = sum / frames;
+      var_mean[variant] = std::max(0.0, (sum2 - sum * m[variant]) / (frames - 1)) / frames;
+    }
+    for (int variant = 1; variant < 3; ++variant) {
+      SCOPED_TRACE(variant);
+      EXPECT_GT(var_mean[variant], 0.0);
+      EXPECT_NEAR(m[variant], m[0], 4 * std::sqrt(var_mean[0] + var_mean[variant]));
+    }
+  }
+  const ImageF other(32, 16, 3, 1.0f);
+  const EnvCosineTables small(other.view());
+  EXPECT_NE(ErrorOf([&] { RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}, &small}, {}, {}, 1); })
+                .find("per-normal tables are 32x16"),
+            std::string::npos);
+}
+
 // EmbreeScene::MayBlock is conservative: a ray it calls unblockable is visible to Embree, for
 // rays from the ground, from the sphere and from around it; and it does call most of a shadow
 // catcher's upward rays unblockable (else it saves nothing). Skipping them gives the same image

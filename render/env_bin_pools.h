@@ -1,0 +1,90 @@
+// The frame's shared map draws of render/env_sample_pool.h, one pool per normal bin of the
+// per-normal tables (render/env_cosine_tables.h): a point takes a random aligned block of its
+// bin's pool instead of drawing its own.
+//
+// Why: a point's own per-normal draws cost a search of its bin's CDF, its block's texel CDF and
+// the texel's record, each a cache miss; on the sunlit sphere that made env 16 a frame 85%
+// slower than the shared draws of the map's own tables (bench/render). A pool's block is 8
+// adjacent lines.
+// Why it stays unbiased and stratified: as for EnvSamplePool (an aligned block of a scrambled
+// Sobol set is a (0, k, 2)-net, every point of it uniform), with each bin's pool drawn from that
+// bin's tables, so a point's draws follow its own bin's density.
+// Only the bins a frame's points need are drawn, each when a point first asks for it (a camera
+// sees about half the normals; the ground one bin); the draws of bin k depend only on the seed
+// and k, so the image is the same whichever thread draws them.
+// Host code (std::call_once); a GPU back end would draw the bins its points name in a pass first.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "render/env_cosine_tables.h"
+#include "render/env_sample_pool.h"
+#include "render/random.h"
+#include "render/sample_points.h"
+
+namespace vbl::render {
+
+class EnvBinPools {
+ public:
+  static constexpr int kLog2Size = 11;
+  static constexpr int kSize = 1 << kLog2Size;  // draws per bin: 128 blocks of 16
+  static constexpr int kMaxBlock = 256;
+
+  EnvBinPools(const EnvCosineTables& tables, EnvSampling sampler, std::uint64_t seed)
+      : tables_(tables), sampler_(sampler), seed_(seed), count_(tables.bins().count()),
+        once_(std::make_unique<std::once_flag[]>(std::size_t(count_))),
+        samples_(std::size_t(count_)) {}
+
+  // Whether a point with n_light draws on stratified points takes them from its bin's pool.
+  static bool Serves(SamplePoints points, int n_light) {
+    return points == SamplePoints::kOwenSobol && n_light > 0 && EnvSamplePool::BlockFor(n_light) <= kMaxBlock;
+  }
+  // A random aligned block of `block` (a power of two <= kMaxBlock) draws of bin k, by one
+  // uniform of rng; the bin's pool is drawn first if no point has asked for it yet.
+  template <class Rng>
+  const PooledEnvSample* RandomBlock(int k, int block, Rng& rng) const {
+    std::call_once(once_[std::size_t(k)], [&] { Draw(k); });
+    const std::uint32_t blocks = std::uint32_t(kSize / block);
+    const std::uint32_t i = std::min(blocks - 1, std::uint32_t(rng() * float(blocks)));
+    return samples_[std::size_t(k)].data() + std::size_t(i) * std::size_t(block);
+  }
+  // How many bins were drawn (for the benchmarks).
+  int drawn() const {
+    int n = 0;
+    for (const auto& s : samples_) n += !s.empty();
+    return n;
+  }
+
+ private:
+  void Draw(int k) const {
+    std::vector<PooledEnvSample>& out = samples_[std::size_t(k)];
+    out.resize(std::size_t(kSize));
+    Pcg32 seeder(seed_, std::uint64_t(k) + 1);
+    const OwenSobol2D set = OwenSobol2D::FromRng(seeder);
+    Point2 points[kEnvBatch];
+    EnvSample drawn[kEnvBatch];
+    const std::size_t w = std::size_t(tables_.width());
+    for (int first = 0; first < kSize; first += kEnvBatch) {
+      set.Points(std::uint32_t(first), kEnvBatch, points);
+      tables_.DrawPoints(k, sampler_, points, kEnvBatch, drawn);
+      for (int i = 0; i < kEnvBatch; ++i) {
+        const std::size_t texel = std::size_t(drawn[i].y) * w + std::size_t(drawn[i].x);
+        const EnvTexel& t = sampler_.Texel(texel);
+        out[std::size_t(first + i)] = {drawn[i].direction, drawn[i].pdf, {t.r, t.g, t.b}, std::uint32_t(texel)};
+      }
+    }
+  }
+
+  const EnvCosineTables& tables_;
+  EnvSampling sampler_;  // the map's tables: each draw's radiance from its texel record
+  std::uint64_t seed_;
+  int count_;
+  std::unique_ptr<std::once_flag[]> once_;
+  mutable std::vector<std::vector<PooledEnvSample>> samples_;  // bin k's draws, once drawn
+};
+
+}  // namespace vbl::render

@@ -1,0 +1,313 @@
+// Map draws for a shading point's normal: radiance x a bound of the cosine (ALGORITHMS.md §2's
+// tables, made aware of the horizon).
+//
+// Why: the map's own tables draw in proportion to radiance alone, so a point that faces away from
+// the sun still spends its draws on it: they fall below its horizon and count 0. On the sunlit
+// sphere (bench/render, pedestrian_overpass) 58% of the map draws were such, and the pixels on
+// the shadowed side (a sixth of the sphere's) made three quarters of its relative error. Here
+// the normals are binned (a cube map of kBinsPerFace^2 cells a face), the map into 8 x 8 texel
+// blocks, and bin k draws block B in proportion to
+//   W_B U_k(B),   W_B = the block's share of the map's weights (luminance x solid angle),
+//   U_k(B) = cos(max(0, angle(axis_k, centre_B) - radius_k - radius_B)), 0 past 90 degrees,
+// then a texel of the block in proportion to its weight, then a point inside it, uniformly.
+// U_k(B) bounds n . w for every normal n of the bin and direction w of the block (the triangle
+// inequality on the sphere: angle(n, w) >= angle(axis, centre) - angle(n, axis) - angle(w,
+// centre)), so the density is > 0 wherever a normal of the bin sees light: the estimates stay
+// unbiased for any normal, and the draws' weights, cos / U <= 1, stay bounded. A bin whose
+// bound sees no light at all (U W = 0 for every block) has no draws: its normals see no light.
+// A texel's density is its probability in the map's own tables times U_k(B) / sum_B' P(B') U_k(B')
+// (P: the blocks' probabilities there), for a draw and for a direction drawn otherwise alike
+// (MIS's BSDF samples): one read of the bin's bounds beside the texel record the estimators read
+// anyway.
+// Sizes: 150 bins x 8192 blocks for a 1024 x 512 map (5 MB of CDFs, 2 MB of in-block CDFs); the
+// bounds (5 MB) depend only on the map's size and are computed once for it.
+// Header-only, no exceptions or allocation in the draws, so a GPU back end can share them.
+#pragma once
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "core/envmap.h"
+#include "core/image.h"
+#include "core/math.h"
+#include "render/batch_math.h"
+#include "render/cdf_search.h"
+#include "render/envmap_sampling.h"
+#include "render/sample_points.h"
+
+namespace vbl::render {
+
+// Unit directions binned by a cube map: face f (+x, -x, +y, -y, +z, -z), then an F x F grid of
+// the face's gnomonic coordinates (s, t) in [-1, 1]. A cell's edges are great-circle arcs, so it
+// is a convex spherical quadrilateral: its farthest point from its axis is a corner.
+class NormalBins {
+ public:
+  explicit NormalBins(int per_face) : f_(std::max(per_face, 1)) {}
+  int per_face() const { return f_; }
+  int count() const { return 6 * f_ * f_; }
+
+  // The bin of n (any length; a zero or non-finite n gets bin 0, whose bound it does not need:
+  // its cosines are 0 or NaN either way).
+  VBL_HD int Bin(Vec3 n) const {
+    const float ax = std::fabs(n.x), ay = std::fabs(n.y), az = std::fabs(n.z);
+    int face;
+    float major, s, t;
+    if (ax >= ay && ax >= az) {
+      face = n.x >= 0 ? 0 : 1;
+      major = ax, s = n.y, t = n.z;
+    } else if (ay >= az) {
+      face = n.y >= 0 ? 2 : 3;
+      major = ay, s = n.z, t = n.x;
+    } else {
+      face = n.z >= 0 ? 4 : 5;
+      major = az, s = n.x, t = n.y;
+    }
+    if (!(major > 0) || !(major < INFINITY)) return 0;
+    return (face * f_ + Cell(t / major)) * f_ + Cell(s / major);
+  }
+
+  // A point of face `face` at gnomonic (s, t), not normalised (Bin's inverse).
+  static Vec3 FacePoint(int face, double s, double t) {
+    const float sign = face % 2 == 0 ? 1.0f : -1.0f;
+    switch (face / 2) {
+      case 0: return {sign, float(s), float(t)};
+      case 1: return {float(t), sign, float(s)};
+      default: return {float(s), float(t), sign};
+    }
+  }
+  // Bin k's centre direction and the largest angle (radians) from it to a point of the cell.
+  Vec3 Axis(int k) const {
+    const int face = k / (f_ * f_), j = (k / f_) % f_, i = k % f_;
+    return Normalize(FacePoint(face, Edge(i) + 1.0 / f_, Edge(j) + 1.0 / f_));
+  }
+  double Radius(int k) const {
+    const int face = k / (f_ * f_), j = (k / f_) % f_, i = k % f_;
+    const Vec3 a = Axis(k);
+    double r = 0;
+    for (int c = 0; c < 4; ++c) {
+      const Vec3 corner = Normalize(FacePoint(face, Edge(i + c % 2), Edge(j + c / 2)));
+      r = std::max(r, std::acos(std::clamp(double(Dot(a, corner)), -1.0, 1.0)));
+    }
+    return r;
+  }
+
+ private:
+  VBL_HD int Cell(float s) const {
+    const float c = (s + 1.0f) * 0.5f * float(f_);  // a NaN s gives cell 0
+    return c >= 0 ? std::min(int(c), f_ - 1) : 0;
+  }
+  double Edge(int i) const { return -1.0 + 2.0 * i / f_; }
+  int f_;
+};
+
+class EnvCosineTables {
+ public:
+  static constexpr int kBlock = 8;                    // a block is kBlock x kBlock texels
+  static constexpr int kBlockTexels = kBlock * kBlock;  // one in-block CDF: 64 floats, 4 lines
+  static constexpr int kBinsPerFace = 5;  // odd: a face's centre (the ground's normal, +y) is a cell's axis
+  // Added to every radius (radians): the float rounding of normals and directions is far below it.
+  static constexpr double kRadiusMargin = 1e-3;
+
+  EnvCosineTables() : bins_(kBinsPerFace) {}
+  explicit EnvCosineTables(ImageView<const float> map) : EnvCosineTables() { Build(map); }
+
+  // The tables of `map` (w x h); the bounds are computed again only when the size changes.
+  void Build(ImageView<const float> map) {
+    if (map.width() != w_ || map.height() != h_) Resize(map.width(), map.height());
+    EnvTexelWeights(map, &weights_);
+    double total = 0;
+    for (double v : weights_) total += v;
+    // An all-black map: draws uniform over the sphere's solid angle (nothing they find is lit).
+    if (!(total > 0)) {
+      for (int y = 0; y < h_; ++y)
+        for (int x = 0; x < w_; ++x) weights_[std::size_t(y) * w_ + x] = LatLongTexelSolidAngle(y, w_, h_);
+      total = 4 * kPi;
+    }
+    // Each block's weight and its in-block CDF (texels row by row; a block past the map's edge
+    // has its missing texels at zero width, a block without weight a uniform CDF).
+    ForEachRow(bh_, [&](int by) {
+      for (int bx = 0; bx < bw_; ++bx) {
+        const int b = by * bw_ + bx;
+        const int x0 = bx * kBlock, y0 = by * kBlock;
+        const int nx = std::min(kBlock, w_ - x0), ny = std::min(kBlock, h_ - y0);
+        double sum = 0;
+        for (int y = y0; y < y0 + ny; ++y)
+          for (int x = x0; x < x0 + nx; ++x) sum += weights_[std::size_t(y) * w_ + x];
+        block_weight_[std::size_t(b)] = sum;
+        float* ends = InBlock(b);
+        double acc = 0;
+        for (int l = 0; l < kBlockTexels; ++l) {
+          const int lx = l % kBlock, ly = l / kBlock;
+          if (lx < nx && ly < ny) acc += sum > 0 ? weights_[std::size_t(y0 + ly) * w_ + x0 + lx] / sum : 1.0 / (nx * ny);
+          ends[l] = float(acc);
+        }
+        // The last existing texel ends the CDF at 1 (and so does everything after it).
+        for (int l = (ny - 1) * kBlock + nx - 1; l < kBlockTexels; ++l) ends[l] = 1.0f;
+      }
+    });
+    // Each bin's CDF over the blocks: weight x bound, normalised; an empty bin gets a uniform
+    // CDF (valid for the search) and is marked: it has no draws.
+    tbb::parallel_for(tbb::blocked_range<int>(0, bins_.count(), 4), [&](const tbb::blocked_range<int>& r) {
+      for (int k = r.begin(); k < r.end(); ++k) {
+        const float* u = &bound_[std::size_t(k) * nb_];
+        double z = 0;
+        for (int b = 0; b < nb_; ++b) z += block_weight_[std::size_t(b)] * u[b];
+        empty_[std::size_t(k)] = !(z > 0);
+        // The map's tables' block probabilities are block_weight / total, so a texel's density
+        // here is its probability there x U / (z / total).
+        inv_z_[std::size_t(k)] = z > 0 ? total / z : 0.0;
+        float* e = cdf_.Entries(k);
+        e[0] = 0.0f;
+        double acc = 0;
+        for (int b = 0; b < nb_; ++b) {
+          acc += z > 0 ? block_weight_[std::size_t(b)] * u[b] / z : 1.0 / nb_;
+          e[b + 1] = float(acc);
+        }
+        e[nb_] = 1.0f;
+      }
+    });
+    cdf_.Index();
+  }
+
+  int width() const { return w_; }
+  int height() const { return h_; }
+  const NormalBins& bins() const { return bins_; }
+  VBL_HD int Bin(Vec3 normal) const { return bins_.Bin(normal); }
+  // Whether bin k has draws (some block's light within its normals' reach).
+  bool HasDraws(int k) const { return !empty_[std::size_t(k)]; }
+  // The bound U_k(B) of block B's cosines for bin k's normals.
+  float Bound(int k, int block) const { return bound_[std::size_t(k) * nb_ + std::size_t(block)]; }
+  int BlockOf(int x, int y) const { return (y / kBlock) * bw_ + x / kBlock; }
+  int blocks() const { return nb_; }
+
+  // n <= kEnvBatch draws for bin k's normals from the points (u1 picks the block, u2 the texel in
+  // it, their remainders the point in the texel): a stratified set stays stratified along the
+  // blocks' order. `sampler` is the map's own tables (EnvCdfSampler, EnvAliasSampler or
+  // EnvSampling: the texels' probabilities; their records are read here, so a caller reading the
+  // radiance next finds them in cache). An empty bin's draws have density 0 (not draws of
+  // anything: skip them).
+  template <class Sampler>
+  void DrawPoints(int k, const Sampler& sampler, const Point2* points, int n, EnvSample* out) const {
+    int which[kEnvBatch] = {}, block[kEnvBatch];  // zeroed: GCC cannot see that n >= 1
+    float u1[kEnvBatch] = {}, u2[kEnvBatch] = {}, r1[kEnvBatch], r2[kEnvBatch];
+    for (int i = 0; i < n; ++i) {
+      which[i] = k;
+      u1[i] = points[i].u1;
+      u2[i] = points[i].u2;
+    }
+    cdf_.Find(which, u1, n, block, r1);
+    for (int i = 0; i < n; ++i) VBL_PREFETCH(InBlock(block[i]));
+    float u[kEnvBatch] = {}, v[kEnvBatch] = {};  // zeroed: GCC cannot see that n >= 1
+    std::size_t texel[kEnvBatch];
+    for (int i = 0; i < n; ++i) {
+      const float* ends = InBlock(block[i]);
+      // The texel: the first whose end is past u2 (the last one's end is 1 > u2).
+      int l = 0;
+      for (int j = 0; j < kBlockTexels - 1; ++j) l += ends[j] <= u2[i];
+      const float lo = l > 0 ? ends[l - 1] : 0.0f, width = ends[l] - lo;
+      r2[i] = width > 0 ? std::clamp((u2[i] - lo) / width, 0.0f, 0.99999994f) : 0.5f;
+      const int b = block[i];
+      out[i].x = (b % bw_) * kBlock + l % kBlock;
+      out[i].y = (b / bw_) * kBlock + l / kBlock;
+      texel[i] = std::size_t(out[i].y) * std::size_t(w_) + std::size_t(out[i].x);
+      VBL_PREFETCH(&sampler.Texel(texel[i]));
+      u[i] = (out[i].x + r1[i]) / w_;
+      v[i] = (out[i].y + r2[i]) / h_;
+    }
+    Vec3 dirs[kEnvBatch];
+    LatLongToDirections(u, v, n, dirs);
+    for (int i = 0; i < n; ++i) {
+      out[i].direction = dirs[i];
+      out[i].pdf = PdfAtTexel(k, texel[i], sampler.Texel(texel[i]).probability, dirs[i]);
+    }
+  }
+
+  // Bin k's density (solid angle) toward the unit direction d in texel (x, y) = texel % w,
+  // texel / w, whose probability in the map's own tables is texel_probability; 0 for an empty bin.
+  float PdfAtTexel(int k, std::size_t texel, float texel_probability, Vec3 unit_d) const {
+    return EnvDirectionPdf(TexelProbability(k, texel, texel_probability), w_, h_, unit_d);
+  }
+  // Bin k's probability of drawing the texel, from its probability in the map's own tables.
+  double TexelProbability(int k, std::size_t texel, float texel_probability) const {
+    return double(texel_probability) * double(*BoundAddress(k, texel)) * inv_z_[std::size_t(k)];
+  }
+  template <class Sampler>
+  float Pdf(int k, const Sampler& sampler, Vec3 d) const {
+    const std::size_t texel = EnvTexelIndex(d, w_, h_);
+    return PdfAtTexel(k, texel, sampler.Texel(texel).probability, Normalize(d));
+  }
+  // Where PdfAtTexel reads bin k's bound for the texel's block (to prefetch it).
+  const float* BoundAddress(int k, std::size_t texel) const {
+    const int x = int(texel % std::size_t(w_)), y = int(texel / std::size_t(w_));
+    return &bound_[std::size_t(k) * nb_ + std::size_t(BlockOf(x, y))];
+  }
+
+ private:
+  struct alignas(64) Ends {
+    float at[kBlockTexels];
+  };
+  float* InBlock(int b) { return in_block_[std::size_t(b)].at; }
+  const float* InBlock(int b) const { return in_block_[std::size_t(b)].at; }
+
+  // A block's centre direction and its radius: the largest angle to its corners (its edges are
+  // meridians and parallels; along either the angle from the centre grows toward the ends, so
+  // the corners are the farthest points).
+  void BlockCone(int bx, int by, Vec3* centre, double* radius) const {
+    const double u0 = double(bx * kBlock) / w_, u1 = double(std::min(w_, (bx + 1) * kBlock)) / w_;
+    const double v0 = double(by * kBlock) / h_, v1 = double(std::min(h_, (by + 1) * kBlock)) / h_;
+    *centre = LatLongToDirection(float(0.5 * (u0 + u1)), float(0.5 * (v0 + v1)));
+    double r = 0;
+    for (int c = 0; c < 4; ++c) {
+      const Vec3 corner = LatLongToDirection(float(c % 2 ? u1 : u0), float(c / 2 ? v1 : v0));
+      r = std::max(r, std::acos(std::clamp(double(Dot(*centre, corner)), -1.0, 1.0)));
+    }
+    *radius = r;
+  }
+
+  void Resize(int w, int h) {
+    w_ = std::max(w, 1);
+    h_ = std::max(h, 1);
+    bw_ = (w_ + kBlock - 1) / kBlock;
+    bh_ = (h_ + kBlock - 1) / kBlock;
+    nb_ = bw_ * bh_;
+    const int k_count = bins_.count();
+    block_weight_.assign(std::size_t(nb_), 0.0);
+    in_block_.assign(std::size_t(nb_), Ends{});
+    empty_.assign(std::size_t(k_count), 1);
+    inv_z_.assign(std::size_t(k_count), 0.0);
+    cdf_.Resize(nb_, k_count);
+    std::vector<Vec3> centre(static_cast<std::size_t>(nb_));
+    std::vector<double> radius(static_cast<std::size_t>(nb_));
+    for (int b = 0; b < nb_; ++b) BlockCone(b % bw_, b / bw_, &centre[std::size_t(b)], &radius[std::size_t(b)]);
+    bound_.resize(std::size_t(k_count) * nb_);
+    tbb::parallel_for(tbb::blocked_range<int>(0, k_count, 2), [&](const tbb::blocked_range<int>& r) {
+      for (int k = r.begin(); k < r.end(); ++k) {
+        const Vec3 axis = bins_.Axis(k);
+        const double bin_radius = bins_.Radius(k) + kRadiusMargin;
+        for (int b = 0; b < nb_; ++b) {
+          const double between = std::acos(std::clamp(double(Dot(axis, centre[std::size_t(b)])), -1.0, 1.0));
+          const double closest = between - bin_radius - radius[std::size_t(b)] - kRadiusMargin;
+          bound_[std::size_t(k) * nb_ + std::size_t(b)] =
+              closest <= 0 ? 1.0f : closest >= kPi / 2 ? 0.0f : float(std::cos(closest));
+        }
+      }
+    });
+  }
+
+  NormalBins bins_;
+  int w_ = 0, h_ = 0, bw_ = 0, bh_ = 0, nb_ = 0;
+  std::vector<float> bound_;          // U_k(B) at k * blocks + B
+  CdfTable cdf_;                      // bin k's CDF over the blocks
+  std::vector<Ends> in_block_;        // block B's CDF over its texels (the ends of its 64 steps)
+  std::vector<std::uint8_t> empty_;   // bin k has no draws
+  std::vector<double> inv_z_;         // bin k: the map tables' total over its bounded total (0: empty)
+  // Scratch of Build, kept for the next frame.
+  std::vector<double> weights_, block_weight_;
+};
+
+}  // namespace vbl::render
