@@ -33,7 +33,8 @@ struct MisCounts {
   // its own from the tables.
   const EnvSamplePool* pool = nullptr;
   // The map's draws for the point's normal (render/env_cosine_tables.h: radiance x a bound of
-  // the cosine), in place of the tables' own and of the pool; null: the tables' (or the pool's).
+  // the cosine), in place of the tables' own and of the pool, for the materials they pay for
+  // (DrawsPerNormal); null: the tables' (or the pool's).
   const EnvCosineTables* cosine = nullptr;
   // With `cosine`: the frame's shared draws of each normal bin (render/env_bin_pools.h), taken
   // like the pool's; null: each point draws its own from its bin's tables.
@@ -44,6 +45,14 @@ struct ShadingPoint {
   Vec3 position, normal, wo;
   Material material;
 };
+
+// Whether a material's map samples come from the per-normal tables where there are some. For a
+// Lambert surface the cosine is the integrand's whole shape besides the light, and the bound
+// spares the draws below the horizon: at equal time MIS 15 + 15 had 11-16% less relMSE on the
+// sun and soft spheres (42% on the sphere alone under the sun). A Phong or GGX lobe is narrower
+// than any bin: its map samples gained little and cost the extra rays, 7-10% more relMSE at
+// equal time (bench/render, docs/findings.md).
+VBL_HD inline bool DrawsPerNormal(const Material& m) { return m.kind == MaterialKind::kLambert; }
 
 // Shadow rays of many shading points (a tile's pixels), traced kEnvBatch at a time: a full packet
 // with an origin per ray (`visible.BatchFrom(origins, dirs, n, out)`, else one at a time). Each
@@ -166,7 +175,7 @@ Vec3 MisSamples(const ShadingPoint& sp, ImageView<const float> map, const Sample
   const float nb = float(counts.bsdf), nl = float(counts.light);
   const int w = map.width();
   // The map's draws and densities for this point's normal bin, where there are such tables.
-  const EnvCosineTables* cosine = counts.cosine;
+  const EnvCosineTables* cosine = DrawsPerNormal(sp.material) ? counts.cosine : nullptr;
   const int bin = cosine ? cosine->Bin(sp.normal) : 0;
   // texel: the sample's texel (drawn by the map sampler, or looked up for a BSDF sample), whose
   // record holds both the radiance and the density; bsdf: the material's value and density at

@@ -4,6 +4,7 @@
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <optional>
 #include <vector>
 
@@ -125,18 +126,25 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   // map draws, a new scramble each frame.
   const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
   if (o.cosine_map_draws && env.cosine && draws_map && mis.light > 0) mis.cosine = env.cosine;
+  const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
   const std::uint64_t draws_seed = o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame));
+  // A bin's pool is 128 blocks of 16 shared by all the bin's points: enough for one estimate per
+  // pixel, but a pixel's many camera samples or rounds would pick the same blocks again (their
+  // errors correlated, the rounds' spread no longer the error): those draw their own.
   std::optional<EnvBinPools> bin_draws;
-  if (mis.cosine && o.share_map_draws && EnvBinPools::Serves(mis.points, mis.light)) {
+  if (mis.cosine && o.share_map_draws && n == 1 && max_rounds == 1 && EnvBinPools::Serves(mis.points, mis.light)) {
     bin_draws.emplace(*env.cosine, env.sampler, draws_seed);
     mis.bin_pools = &*bin_draws;
   }
+  // The map's own shared draws, for the points that do not draw per normal.
+  const bool all_per_normal = mis.cosine && std::all_of(scene.meshes.begin(), scene.meshes.end(), [](const Mesh& m) {
+                                return DrawsPerNormal(m.material);
+                              });  // the ground is Lambert
   EnvSamplePool map_draws;
-  if (!mis.cosine && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis.points, mis.light)) {
+  if (!all_per_normal && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis.points, mis.light)) {
     map_draws.Build(env.sampler, draws_seed);
     mis.pool = &map_draws;
   }
-  const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
 
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
   tbb::combinable<SmcStats> smc_stats;

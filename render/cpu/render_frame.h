@@ -52,7 +52,8 @@ struct RenderOptions {
   bool skip_unblockable_rays = true;
   // MIS and env draw from the map for the point's normal (EnvFrame::cosine: radiance x a bound
   // of the cosine) where the frame has those tables; false: the map's own tables (or the pool),
-  // as the reference always does.
+  // as the reference always does. With share_map_draws, one camera sample a pixel and one round,
+  // they come from the bins' shared draws (render/env_bin_pools.h), else each point's own.
   bool cosine_map_draws = true;
 };
 

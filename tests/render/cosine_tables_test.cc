@@ -156,8 +156,8 @@ TEST(EnvCosineTables, ChiSquaredOfTexelCounts) {
 }
 
 // Env and MIS with the per-normal draws (the point's own and the bins' pools) are unbiased over
-// seeds for normals toward the sun, across the terminator and away from it, Lambert and
-// Blinn-Phong; and for a normal facing away from the sun, env's variance is far below the plain
+// seeds for Lambert normals toward the sun, across the terminator and away from it; a Phong lobe
+// keeps the map's own draws; and for a normal facing away from the sun, env's variance is far below the plain
 // tables' (whose draws mostly fall below its horizon).
 TEST(EnvCosineTables, EstimatesAreUnbiasedAndFacingAwayFromTheSunLessNoisy) {
   const Vec3 sun = Normalize(Vec3{0.4f, 0.6f, -0.5f});
@@ -177,7 +177,7 @@ TEST(EnvCosineTables, EstimatesAreUnbiasedAndFacingAwayFromTheSunLessNoisy) {
     if (Dot(n, sun) > 0.03f && Dot(n, sun) < 0.25f) normals.push_back(n);
   }
   for (const Vec3 n : normals) {
-    for (const MaterialKind kind : {MaterialKind::kLambert, MaterialKind::kBlinnPhong}) {
+    for (const MaterialKind kind : {MaterialKind::kLambert}) {
       ShadingPoint sp;
       sp.normal = n;
       sp.wo = Normalize(n + Vec3{0.1f, 0.2f, 0});
@@ -198,6 +198,19 @@ TEST(EnvCosineTables, EstimatesAreUnbiasedAndFacingAwayFromTheSunLessNoisy) {
         }
       }
     }
+  }
+  // A Phong lobe draws from the map's own tables (DrawsPerNormal): the same estimate to the bit.
+  ShadingPoint glossy;
+  glossy.normal = across;
+  glossy.wo = Normalize(across + sun);
+  glossy.material.kind = MaterialKind::kBlinnPhong;
+  for (int i = 0; i < 20; ++i) {
+    MisCounts c{4, 4};
+    Pcg32 a(3, std::uint64_t(i)), b(3, std::uint64_t(i));
+    const Vec3 plain = EstimateDirectMis(glossy, map.view(), cdf, c, kAlwaysVisible, a);
+    c.cosine = &tables;
+    const Vec3 with_tables = EstimateDirectMis(glossy, map.view(), cdf, c, kAlwaysVisible, b);
+    ASSERT_EQ(plain.y, with_tables.y);
   }
   ShadingPoint away;
   away.normal = Normalize(-sun + Vec3{0, 0.3f, 0});

@@ -214,15 +214,17 @@ TEST(Oracles, FurnaceMicrofacetBlinnPhong) {
 // Oracle 3: sky L0 max(0, cos theta), Lambert surface tilted by gamma:
 // E = (2/3) L0 [(pi - gamma) cos gamma + sin gamma], L_r = a E / pi. The map discretises the sky,
 // so the estimate is checked against the map's own quadrature (4 sigma) and that against the
-// analytic value (discretisation, 1%).
+// analytic value (discretisation, 1%). With either table, and with the per-normal draws.
 TEST(Oracles, CosineSkyTiltedSurface) {
   const ImageF map = MapOf(512, 256, [](Vec3 d) {
     const float v = std::max(0.0f, d.y);
     return Vec3{v, v, v};
   });
+  const EnvCosineTables per_normal(map.view());
   for (EnvSamplerKind kind : kEnvSamplerKinds)
+  for (const EnvCosineTables* cosine : {static_cast<const EnvCosineTables*>(nullptr), &per_normal})
   for (double gamma : {0.0, 0.5, 1.2}) {
-    SCOPED_TRACE(fmt::format("{} gamma {}", EnvSamplerName(kind), gamma));
+    SCOPED_TRACE(fmt::format("{} per normal {} gamma {}", EnvSamplerName(kind), cosine != nullptr, gamma));
     const EnvTables tables = TablesOf(map, kind);
     const EnvSampling sampler = tables.sampling();
     ShadingPoint sp;
@@ -233,7 +235,9 @@ TEST(Oracles, CosineSkyTiltedSurface) {
     const double quad = Quadrature(map, sp, 2);
     EXPECT_NEAR(quad, analytic, 0.01 * analytic);
     Uniform u(4);
-    const Stats s = Repeat(300, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {8, 8}, kAlwaysVisible, u).y; });
+    MisCounts counts{8, 8};
+    counts.cosine = cosine;
+    const Stats s = Repeat(300, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, counts, kAlwaysVisible, u).y; });
     EXPECT_NEAR(s.mean, quad, 4 * s.sd_mean);
   }
 }
@@ -251,12 +255,16 @@ TEST(Oracles, SunCap) {
   sp.wo = sp.normal;
   sp.material.kd = {1, 1, 1};
   const double analytic = kPi * std::pow(std::sin(delta), 2) * 1000 * std::cos(theta_s) / kPi;
-  for (EnvSamplerKind kind : kEnvSamplerKinds) {
-    SCOPED_TRACE(EnvSamplerName(kind));
+  const EnvCosineTables per_normal(map.view());
+  for (EnvSamplerKind kind : kEnvSamplerKinds)
+  for (const EnvCosineTables* cosine : {static_cast<const EnvCosineTables*>(nullptr), &per_normal}) {
+    SCOPED_TRACE(fmt::format("{} per normal {}", EnvSamplerName(kind), cosine != nullptr));
     const EnvTables tables = TablesOf(map, kind);
     Uniform u(5);
+    MisCounts counts{1, 8};
+    counts.cosine = cosine;
     const Stats s =
-        Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), tables.sampling(), {1, 8}, kAlwaysVisible, u).y; });
+        Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), tables.sampling(), counts, kAlwaysVisible, u).y; });
     // The map's cap is made of whole texels: 3% discretisation at this resolution.
     EXPECT_NEAR(s.mean, analytic, 0.03 * analytic + 4 * s.sd_mean);
   }
@@ -278,6 +286,13 @@ TEST(Oracles, SingleTexelMap) {
   ASSERT_GT(quad, 0);
   Uniform u(6);
   const Stats env = Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, {0, 4}, kAlwaysVisible, u).y; });
+  const EnvCosineTables per_normal(map.view());
+  MisCounts env_per_normal{0, 4};
+  env_per_normal.cosine = &per_normal;
+  const Stats env_binned =
+      Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), sampler, env_per_normal, kAlwaysVisible, u).y; });
+  EXPECT_NEAR(env_binned.mean, quad, 0.02 * quad);
+  EXPECT_LT(env_binned.sd_mean, 0.01 * quad);
   const EnvAliasSampler alias(map.view());
   const Stats env_alias =
       Repeat(200, [&](int) { return EstimateDirectMis(sp, map.view(), alias, {0, 4}, kAlwaysVisible, u).y; });
