@@ -510,7 +510,7 @@ int main(int argc, char** argv) {
     EnvAliasSampler alias;
     const double alias_s = bench::BestSeconds(5, [&] { alias.Build(map.view()); });
     EnvCosineTables cosine;  // the first build also computes the bounds (once per map size)
-    const double cosine_s = bench::BestSeconds(5, [&] { cosine.Build(map.view()); });
+    const double cosine_s = bench::BestSeconds(5, [&] { cosine.Build(map.view(), &sampler.texel_weights()); });
     fmt::print("tables: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", 1e3 * table_s, 1e3 * alias_s,
                1e3 * cosine_s);
     const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
@@ -699,7 +699,7 @@ int main(int argc, char** argv) {
       for (std::size_t t = 0; t < frames.size(); ++t) {
         build += bench::BestSeconds(1, [&] { cdf_tables.Build(frames[t].view()); });
         alias_build += bench::BestSeconds(1, [&] { alias_tables.Build(frames[t].view()); });
-        cosine_build += bench::BestSeconds(1, [&] { cosine_tables.Build(frames[t].view()); });
+        cosine_build += bench::BestSeconds(1, [&] { cosine_tables.Build(frames[t].view(), &cdf_tables.texel_weights()); });
         samplers[t].Build(frames[t].view());
         aliases[t].Build(frames[t].view());
         cosines[t].Build(frames[t].view());

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <algorithm>
+#include <bit>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -30,12 +31,17 @@ namespace vbl::render {
 
 class EnvBinPools {
  public:
-  static constexpr int kLog2Size = 11;
-  static constexpr int kSize = 1 << kLog2Size;  // draws per bin: 128 blocks of 16
+  // Draws per bin: 2^11 (128 blocks of 16) for one estimate a pixel, up to 2^14 for more camera
+  // samples (ForSamplesPerPixel), so that a pixel's samples rarely pick the same block.
+  static constexpr int kMinLog2Size = 11, kMaxLog2Size = 14;
   static constexpr int kMaxBlock = 256;
+  static int ForSamplesPerPixel(int samples) {
+    return std::clamp(kMinLog2Size + int(std::bit_width(unsigned(std::max(samples, 1)) - 1)), kMinLog2Size, kMaxLog2Size);
+  }
 
-  EnvBinPools(const EnvCosineTables& tables, EnvSampling sampler, std::uint64_t seed)
-      : tables_(tables), sampler_(sampler), seed_(seed), count_(tables.bins().count()),
+  EnvBinPools(const EnvCosineTables& tables, EnvSampling sampler, std::uint64_t seed, int log2_size = kMinLog2Size)
+      : tables_(tables), sampler_(sampler), seed_(seed),
+        size_(1 << std::clamp(log2_size, kMinLog2Size, kMaxLog2Size)), count_(tables.bins().count()),
         once_(std::make_unique<std::once_flag[]>(std::size_t(count_))),
         samples_(std::size_t(count_)) {}
 
@@ -48,7 +54,7 @@ class EnvBinPools {
   template <class Rng>
   const PooledEnvSample* RandomBlock(int k, int block, Rng& rng) const {
     std::call_once(once_[std::size_t(k)], [&] { Draw(k); });
-    const std::uint32_t blocks = std::uint32_t(kSize / block);
+    const std::uint32_t blocks = std::uint32_t(size_ / block);
     const std::uint32_t i = std::min(blocks - 1, std::uint32_t(rng() * float(blocks)));
     return samples_[std::size_t(k)].data() + std::size_t(i) * std::size_t(block);
   }
@@ -62,13 +68,13 @@ class EnvBinPools {
  private:
   void Draw(int k) const {
     std::vector<PooledEnvSample>& out = samples_[std::size_t(k)];
-    out.resize(std::size_t(kSize));
+    out.resize(std::size_t(size_));
     Pcg32 seeder(seed_, std::uint64_t(k) + 1);
     const OwenSobol2D set = OwenSobol2D::FromRng(seeder);
     Point2 points[kEnvBatch];
     EnvSample drawn[kEnvBatch];
     const std::size_t w = std::size_t(tables_.width());
-    for (int first = 0; first < kSize; first += kEnvBatch) {
+    for (int first = 0; first < size_; first += kEnvBatch) {
       set.Points(std::uint32_t(first), kEnvBatch, points);
       tables_.DrawPoints(k, sampler_, points, kEnvBatch, drawn);
       for (int i = 0; i < kEnvBatch; ++i) {
@@ -82,7 +88,7 @@ class EnvBinPools {
   const EnvCosineTables& tables_;
   EnvSampling sampler_;  // the map's tables: each draw's radiance from its texel record
   std::uint64_t seed_;
-  int count_;
+  int size_, count_;
   std::unique_ptr<std::once_flag[]> once_;
   mutable std::vector<std::vector<PooledEnvSample>> samples_;  // bin k's draws, once drawn
 };

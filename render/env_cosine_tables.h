@@ -5,11 +5,13 @@
 // the sun still spends its draws on it: they fall below its horizon and count 0. On the sunlit
 // sphere (bench/render, pedestrian_overpass) 58% of the map draws were such, and the pixels on
 // the shadowed side (a sixth of the sphere's) made three quarters of its relative error. Here
-// the normals are binned (a cube map of kBinsPerFace^2 cells a face), the map into 8 x 8 texel
-// blocks, and bin k draws block B in proportion to
+// the normals are binned (a cube map of kBinsPerFace^2 cells a face), the map into blocks of
+// B x B texels (B = 8 up to 1024 texels wide, more for wider maps: ~128 x 64 blocks of ~2.8
+// degrees), and bin k draws block B in proportion to
 //   W_B U_k(B),   W_B = the block's share of the map's weights (luminance x solid angle),
 //   U_k(B) = cos(max(0, angle(axis_k, centre_B) - radius_k - radius_B)), 0 past 90 degrees,
-// then a texel of the block in proportion to its weight, then a point inside it, uniformly.
+// then a row of the block and a texel of the row in proportion to their weights, then a point
+// inside the texel, uniformly.
 // U_k(B) bounds n . w for every normal n of the bin and direction w of the block (the triangle
 // inequality on the sphere: angle(n, w) >= angle(axis, centre) - angle(n, axis) - angle(w,
 // centre)), so the density is > 0 wherever a normal of the bin sees light: the estimates stay
@@ -19,8 +21,8 @@
 // (P: the blocks' probabilities there), for a draw and for a direction drawn otherwise alike
 // (MIS's BSDF samples): one read of the bin's bounds beside the texel record the estimators read
 // anyway.
-// Sizes: 150 bins x 8192 blocks for a 1024 x 512 map (5 MB of CDFs, 2 MB of in-block CDFs); the
-// bounds (5 MB) depend only on the map's size and are computed once for it.
+// Sizes: 150 bins x ~8192 blocks (5 MB of CDFs; the blocks' row and texel CDFs a float a texel);
+// the bounds (5 MB) depend only on the map's size and are computed once for it.
 // Header-only, no exceptions or allocation in the draws, so a GPU back end can share them.
 #pragma once
 
@@ -28,6 +30,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -107,66 +110,64 @@ class NormalBins {
 
 class EnvCosineTables {
  public:
-  static constexpr int kBlock = 8;                    // a block is kBlock x kBlock texels
-  static constexpr int kBlockTexels = kBlock * kBlock;  // one in-block CDF: 64 floats, 4 lines
+  // A block is B x B texels, B a power of two from 8 to kMaxBlockSide chosen by the map's width
+  // (BlockSideFor): about 128 x 64 blocks, ~2.8 degrees each, whatever the map's size, so that
+  // the bins' tables (and their build) stay ~1.2 M entries.
+  static constexpr int kMaxBlockSide = 64;
+  static int BlockSideFor(int width) {
+    return int(std::clamp(std::bit_ceil(unsigned(std::max(1, (width + 127) / 128))), 8u, unsigned(kMaxBlockSide)));
+  }
   static constexpr int kBinsPerFace = 5;  // odd: a face's centre (the ground's normal, +y) is a cell's axis
   // Added to every radius (radians): the float rounding of normals and directions is far below it.
   static constexpr double kRadiusMargin = 1e-3;
 
   EnvCosineTables() : bins_(kBinsPerFace) {}
-  explicit EnvCosineTables(ImageView<const float> map) : EnvCosineTables() { Build(map); }
+  explicit EnvCosineTables(ImageView<const float> map, const std::vector<double>* weights = nullptr)
+      : EnvCosineTables() {
+    Build(map, weights);
+  }
 
   // The tables of `map` (w x h); the bounds are computed again only when the size changes.
-  void Build(ImageView<const float> map) {
+  // `weights`, where given, are the map's texel weights as its own tables computed them
+  // (EnvCdfSampler::texel_weights(): luminance x sin theta, or anything proportional), saving
+  // that pass; else they are computed here.
+  void Build(ImageView<const float> map, const std::vector<double>* weights = nullptr) {
     if (map.width() != w_ || map.height() != h_) Resize(map.width(), map.height());
-    EnvTexelWeights(map, &weights_);
-    double total = 0;
-    for (double v : weights_) total += v;
+    if (!weights || weights->size() != std::size_t(w_) * h_) {
+      EnvTexelWeights(map, &weights_);
+      weights = &weights_;
+    }
+    double total = BuildBlocks(*weights);
     // An all-black map: draws uniform over the sphere's solid angle (nothing they find is lit).
     if (!(total > 0)) {
+      weights_.resize(std::size_t(w_) * h_);
       for (int y = 0; y < h_; ++y)
         for (int x = 0; x < w_; ++x) weights_[std::size_t(y) * w_ + x] = LatLongTexelSolidAngle(y, w_, h_);
-      total = 4 * kPi;
+      total = BuildBlocks(weights_);
     }
-    // Each block's weight and its in-block CDF (texels row by row; a block past the map's edge
-    // has its missing texels at zero width, a block without weight a uniform CDF).
-    ForEachRow(bh_, [&](int by) {
-      for (int bx = 0; bx < bw_; ++bx) {
-        const int b = by * bw_ + bx;
-        const int x0 = bx * kBlock, y0 = by * kBlock;
-        const int nx = std::min(kBlock, w_ - x0), ny = std::min(kBlock, h_ - y0);
-        double sum = 0;
-        for (int y = y0; y < y0 + ny; ++y)
-          for (int x = x0; x < x0 + nx; ++x) sum += weights_[std::size_t(y) * w_ + x];
-        block_weight_[std::size_t(b)] = sum;
-        float* ends = InBlock(b);
-        double acc = 0;
-        for (int l = 0; l < kBlockTexels; ++l) {
-          const int lx = l % kBlock, ly = l / kBlock;
-          if (lx < nx && ly < ny) acc += sum > 0 ? weights_[std::size_t(y0 + ly) * w_ + x0 + lx] / sum : 1.0 / (nx * ny);
-          ends[l] = float(acc);
-        }
-        // The last existing texel ends the CDF at 1 (and so does everything after it).
-        for (int l = (ny - 1) * kBlock + nx - 1; l < kBlockTexels; ++l) ends[l] = 1.0f;
-      }
-    });
     // Each bin's CDF over the blocks: weight x bound, normalised; an empty bin gets a uniform
-    // CDF (valid for the search) and is marked: it has no draws.
+    // CDF (valid for the search) and is marked: it has no draws. The prefix sum runs in double
+    // and is scaled to 1 after (a division per block was half of this loop's time).
     tbb::parallel_for(tbb::blocked_range<int>(0, bins_.count(), 4), [&](const tbb::blocked_range<int>& r) {
       for (int k = r.begin(); k < r.end(); ++k) {
         const float* u = &bound_[std::size_t(k) * nb_];
-        double z = 0;
-        for (int b = 0; b < nb_; ++b) z += block_weight_[std::size_t(b)] * u[b];
-        empty_[std::size_t(k)] = !(z > 0);
-        // The map's tables' block probabilities are block_weight / total, so a texel's density
-        // here is its probability there x U / (z / total).
-        inv_z_[std::size_t(k)] = z > 0 ? total / z : 0.0;
         float* e = cdf_.Entries(k);
         e[0] = 0.0f;
         double acc = 0;
         for (int b = 0; b < nb_; ++b) {
-          acc += z > 0 ? block_weight_[std::size_t(b)] * u[b] / z : 1.0 / nb_;
+          acc += block_weight_[std::size_t(b)] * u[b];
           e[b + 1] = float(acc);
+        }
+        const double z = acc;
+        empty_[std::size_t(k)] = !(z > 0);
+        // The map's tables' block probabilities are block_weight / total, so a texel's density
+        // here is its probability there x U / (z / total).
+        inv_z_[std::size_t(k)] = z > 0 ? total / z : 0.0;
+        if (z > 0) {
+          const float scale = float(1.0 / z);
+          for (int b = 1; b < nb_; ++b) e[b] *= scale;
+        } else {
+          for (int b = 1; b < nb_; ++b) e[b] = float(double(b) / nb_);
         }
         e[nb_] = 1.0f;
       }
@@ -182,12 +183,13 @@ class EnvCosineTables {
   bool HasDraws(int k) const { return !empty_[std::size_t(k)]; }
   // The bound U_k(B) of block B's cosines for bin k's normals.
   float Bound(int k, int block) const { return bound_[std::size_t(k) * nb_ + std::size_t(block)]; }
-  int BlockOf(int x, int y) const { return (y / kBlock) * bw_ + x / kBlock; }
+  int BlockOf(int x, int y) const { return (y / bs_) * bw_ + x / bs_; }
+  int block_side() const { return bs_; }
   int blocks() const { return nb_; }
 
-  // n <= kEnvBatch draws for bin k's normals from the points (u1 picks the block, u2 the texel in
-  // it, their remainders the point in the texel): a stratified set stays stratified along the
-  // blocks' order. `sampler` is the map's own tables (EnvCdfSampler, EnvAliasSampler or
+  // n <= kEnvBatch draws for bin k's normals from the points (u1 picks the block, u2 the row in
+  // it and its remainder the texel in the row; the last remainders place the point in the
+  // texel): a stratified set stays stratified along the blocks' order and down their rows. `sampler` is the map's own tables (EnvCdfSampler, EnvAliasSampler or
   // EnvSampling: the texels' probabilities; their records are read here, so a caller reading the
   // radiance next finds them in cache). An empty bin's draws have density 0 (not draws of
   // anything: skip them).
@@ -201,23 +203,24 @@ class EnvCosineTables {
       u2[i] = points[i].u2;
     }
     cdf_.Find(which, u1, n, block, r1);
-    for (int i = 0; i < n; ++i) VBL_PREFETCH(InBlock(block[i]));
+    for (int i = 0; i < n; ++i) VBL_PREFETCH(RowEnds(block[i]));
     float u[kEnvBatch] = {}, v[kEnvBatch] = {};  // zeroed: GCC cannot see that n >= 1
     std::size_t texel[kEnvBatch];
+    int row[kEnvBatch];
+    // The row in the block (its ends: the last existing row's is 1 > u2), then its texel.
     for (int i = 0; i < n; ++i) {
-      const float* ends = InBlock(block[i]);
-      // The texel: the first whose end is past u2 (the last one's end is 1 > u2).
-      int l = 0;
-      for (int j = 0; j < kBlockTexels - 1; ++j) l += ends[j] <= u2[i];
-      const float lo = l > 0 ? ends[l - 1] : 0.0f, width = ends[l] - lo;
-      r2[i] = width > 0 ? std::clamp((u2[i] - lo) / width, 0.0f, 0.99999994f) : 0.5f;
-      const int b = block[i];
-      out[i].x = (b % bw_) * kBlock + l % kBlock;
-      out[i].y = (b / bw_) * kBlock + l / kBlock;
+      row[i] = (block[i] / bw_) * bs_ + FindStep(RowEnds(block[i]), u2[i], &r2[i]);
+      VBL_PREFETCH(ColumnEnds(row[i], block[i] % bw_));
+    }
+    for (int i = 0; i < n; ++i) {
+      float r3;
+      const int bx = block[i] % bw_;
+      out[i].x = bx * bs_ + FindStep(ColumnEnds(row[i], bx), r2[i], &r3);
+      out[i].y = row[i];
       texel[i] = std::size_t(out[i].y) * std::size_t(w_) + std::size_t(out[i].x);
       VBL_PREFETCH(&sampler.Texel(texel[i]));
       u[i] = (out[i].x + r1[i]) / w_;
-      v[i] = (out[i].y + r2[i]) / h_;
+      v[i] = (out[i].y + r3) / h_;
     }
     Vec3 dirs[kEnvBatch];
     LatLongToDirections(u, v, n, dirs);
@@ -248,18 +251,30 @@ class EnvCosineTables {
   }
 
  private:
-  struct alignas(64) Ends {
-    float at[kBlockTexels];
-  };
-  float* InBlock(int b) { return in_block_[std::size_t(b)].at; }
-  const float* InBlock(int b) const { return in_block_[std::size_t(b)].at; }
+  // Block b's CDF over its rows, and row y's over its texels in block column bx: bs_ ends each
+  // (the step after the last existing one is 1: never at or below a u < 1).
+  float* RowEnds(int b) { return &row_ends_[std::size_t(b) * bs_]; }
+  const float* RowEnds(int b) const { return &row_ends_[std::size_t(b) * bs_]; }
+  float* ColumnEnds(int y, int bx) { return &column_ends_[(std::size_t(y) * bw_ + std::size_t(bx)) * bs_]; }
+  const float* ColumnEnds(int y, int bx) const {
+    return &column_ends_[(std::size_t(y) * bw_ + std::size_t(bx)) * bs_];
+  }
+  // The step of ends[0 .. bs) holding u in [0, 1) (the first end past u: ends are
+  // non-decreasing and the last is 1) and u's place inside it in *remainder.
+  int FindStep(const float* ends, float u, float* remainder) const {
+    int l = 0;
+    for (int j = 0; j < bs_ - 1; ++j) l += ends[j] <= u;
+    const float lo = l > 0 ? ends[l - 1] : 0.0f, width = ends[l] - lo;
+    *remainder = width > 0 ? std::clamp((u - lo) / width, 0.0f, 0.99999994f) : 0.5f;
+    return l;
+  }
 
   // A block's centre direction and its radius: the largest angle to its corners (its edges are
   // meridians and parallels; along either the angle from the centre grows toward the ends, so
   // the corners are the farthest points).
   void BlockCone(int bx, int by, Vec3* centre, double* radius) const {
-    const double u0 = double(bx * kBlock) / w_, u1 = double(std::min(w_, (bx + 1) * kBlock)) / w_;
-    const double v0 = double(by * kBlock) / h_, v1 = double(std::min(h_, (by + 1) * kBlock)) / h_;
+    const double u0 = double(bx * bs_) / w_, u1 = double(std::min(w_, (bx + 1) * bs_)) / w_;
+    const double v0 = double(by * bs_) / h_, v1 = double(std::min(h_, (by + 1) * bs_)) / h_;
     *centre = LatLongToDirection(float(0.5 * (u0 + u1)), float(0.5 * (v0 + v1)));
     double r = 0;
     for (int c = 0; c < 4; ++c) {
@@ -269,15 +284,60 @@ class EnvCosineTables {
     *radius = r;
   }
 
+  // Each block's weight, its CDF over its rows and each row's over its texels, from the texel
+  // weights (a block past the map's edge has its missing rows and texels at zero width, a block
+  // or row without weight a uniform CDF); returns the weights' total.
+  double BuildBlocks(const std::vector<double>& weights) {
+    ForEachRow(bh_, [&](int by) {
+      const int y0 = by * bs_, ny = std::min(bs_, h_ - y0);
+      for (int bx = 0; bx < bw_; ++bx) {
+        const int x0 = bx * bs_, nx = std::min(bs_, w_ - x0);
+        double row_sum[kMaxBlockSide];
+        double sum = 0;
+        for (int ly = 0; ly < ny; ++ly) {
+          const double* wr = &weights[std::size_t(y0 + ly) * w_ + x0];
+          double rs = 0;
+          for (int lx = 0; lx < nx; ++lx) rs += wr[lx];
+          row_sum[ly] = rs;
+          sum += rs;
+          // The row's texels.
+          float* ce = ColumnEnds(y0 + ly, bx);
+          const double inv = rs > 0 ? 1.0 / rs : 0.0, uniform = rs > 0 ? 0.0 : 1.0 / nx;
+          double acc = 0;
+          for (int lx = 0; lx < nx; ++lx) {
+            acc += wr[lx] * inv + uniform;
+            ce[lx] = float(acc);
+          }
+          for (int lx = nx - 1; lx < bs_; ++lx) ce[lx] = 1.0f;
+        }
+        const int b = by * bw_ + bx;
+        block_weight_[std::size_t(b)] = sum;
+        float* re = RowEnds(b);
+        const double inv = sum > 0 ? 1.0 / sum : 0.0, uniform = sum > 0 ? 0.0 : 1.0 / ny;
+        double acc = 0;
+        for (int ly = 0; ly < ny; ++ly) {
+          acc += row_sum[ly] * inv + uniform;
+          re[ly] = float(acc);
+        }
+        for (int ly = ny - 1; ly < bs_; ++ly) re[ly] = 1.0f;
+      }
+    });
+    double total = 0;
+    for (double v : block_weight_) total += v;
+    return total;
+  }
+
   void Resize(int w, int h) {
     w_ = std::max(w, 1);
     h_ = std::max(h, 1);
-    bw_ = (w_ + kBlock - 1) / kBlock;
-    bh_ = (h_ + kBlock - 1) / kBlock;
+    bs_ = BlockSideFor(w_);
+    bw_ = (w_ + bs_ - 1) / bs_;
+    bh_ = (h_ + bs_ - 1) / bs_;
     nb_ = bw_ * bh_;
     const int k_count = bins_.count();
     block_weight_.assign(std::size_t(nb_), 0.0);
-    in_block_.assign(std::size_t(nb_), Ends{});
+    row_ends_.assign(std::size_t(nb_) * bs_, 1.0f);
+    column_ends_.assign(std::size_t(h_) * bw_ * bs_, 1.0f);
     empty_.assign(std::size_t(k_count), 1);
     inv_z_.assign(std::size_t(k_count), 0.0);
     cdf_.Resize(nb_, k_count);
@@ -300,10 +360,11 @@ class EnvCosineTables {
   }
 
   NormalBins bins_;
-  int w_ = 0, h_ = 0, bw_ = 0, bh_ = 0, nb_ = 0;
+  int w_ = 0, h_ = 0, bs_ = 8, bw_ = 0, bh_ = 0, nb_ = 0;
   std::vector<float> bound_;          // U_k(B) at k * blocks + B
   CdfTable cdf_;                      // bin k's CDF over the blocks
-  std::vector<Ends> in_block_;        // block B's CDF over its texels (the ends of its 64 steps)
+  std::vector<float> row_ends_;       // RowEnds
+  std::vector<float> column_ends_;    // ColumnEnds
   std::vector<std::uint8_t> empty_;   // bin k has no draws
   std::vector<double> inv_z_;         // bin k: the map tables' total over its bounded total (0: empty)
   // Scratch of Build, kept for the next frame.

@@ -267,6 +267,8 @@ class EnvCdfSampler {
 
   double TexelProbability(int x, int y) const { return texels_[std::size_t(y) * w_ + x].probability; }
   const EnvTexel& Texel(std::size_t texel) const { return texels_[texel]; }
+  // The texel weights of the last Build (EnvTexelWeights), for tables built beside these.
+  const std::vector<double>& texel_weights() const { return weights_; }
 
  private:
   int w_ = 0, h_ = 0;
@@ -380,6 +382,9 @@ class EnvAliasSampler {
   const EnvTexel& Texel(std::size_t texel) const { return texels_[texel]; }
   int width() const { return w_; }
   int height() const { return h_; }
+  // The texels' probabilities of the last Build (proportional to EnvTexelWeights), for tables
+  // built beside these.
+  const std::vector<double>& texel_weights() const { return weights_; }
 
  private:
   struct Slot {
@@ -449,6 +454,10 @@ class EnvTables {
   }
   EnvSamplerKind kind() const { return kind_; }
   EnvSampling sampling() const { return kind_ == EnvSamplerKind::kCdf ? EnvSampling(&cdf_) : EnvSampling(&alias_); }
+  // The map's texel weights as the last Build made them (or proportional to them).
+  const std::vector<double>& texel_weights() const {
+    return kind_ == EnvSamplerKind::kCdf ? cdf_.texel_weights() : alias_.texel_weights();
+  }
 
  private:
   EnvSamplerKind kind_;

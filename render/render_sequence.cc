@@ -133,7 +133,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
       tables.Build(map.pixels.view());
-      if (per_normal) cosine.Build(map.pixels.view());
+      if (per_normal) cosine.Build(map.pixels.view(), &tables.texel_weights());
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       (tables_built == 0 ? first_table_ms : table_ms) += ms;
       ++tables_built;

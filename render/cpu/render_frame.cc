@@ -128,12 +128,13 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   if (o.cosine_map_draws && env.cosine && draws_map && mis.light > 0) mis.cosine = env.cosine;
   const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
   const std::uint64_t draws_seed = o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame));
-  // A bin's pool is 128 blocks of 16 shared by all the bin's points: enough for one estimate per
-  // pixel, but a pixel's many camera samples or rounds would pick the same blocks again (their
-  // errors correlated, the rounds' spread no longer the error): those draw their own.
+  // A bin's pool is shared by all the bin's points: 2^11 draws for one camera sample a pixel,
+  // more for more (up to 2^14), so that a pixel's samples rarely pick the same block. Rounds
+  // (--target-error) draw their own: up to 64 rounds of a pixel would pick the same blocks
+  // again, and their spread would no longer be the error.
   std::optional<EnvBinPools> bin_draws;
-  if (mis.cosine && o.share_map_draws && n == 1 && max_rounds == 1 && EnvBinPools::Serves(mis.points, mis.light)) {
-    bin_draws.emplace(*env.cosine, env.sampler, draws_seed);
+  if (mis.cosine && o.share_map_draws && max_rounds == 1 && EnvBinPools::Serves(mis.points, mis.light)) {
+    bin_draws.emplace(*env.cosine, env.sampler, draws_seed, EnvBinPools::ForSamplesPerPixel(n * n));
     mis.bin_pools = &*bin_draws;
   }
   // The map's own shared draws, for the points that do not draw per normal.

@@ -3,6 +3,7 @@
 // them stay unbiased, with less variance where the plain draws go below the horizon.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/envmap.h"
@@ -152,6 +153,74 @@ TEST(EnvCosineTables, ChiSquaredOfTexelCounts) {
     }
     const double z = 3.09, kd = dof;
     EXPECT_LT(chi2, kd * std::pow(1 - 2 / (9 * kd) + z * std::sqrt(2 / (9 * kd)), 3)) << "bin " << k << " dof " << dof;
+  }
+}
+
+// A map wider than 1024 texels gets larger blocks (16 x 16 here, the last column of blocks
+// partial: 1100 = 68 x 16 + 12): each bin's density still integrates to 1, and the draws that
+// land in a block follow its texels' weights (conditional chi-squared over the texels of the
+// blocks holding the sun, the most drawn of them the partial one).
+TEST(EnvCosineTables, WideMapsTakeLargerBlocks) {
+  const int w = 1100, h = 550;
+  const Vec3 sun = LatLongToDirection(0.995f, 0.42f);
+  const ImageF map = MapOf(w, h, [&](Vec3 d) {
+    const float v = 0.2f + std::max(0.0f, d.y) + (Dot(d, sun) > 0.9995f ? 2e5f * (1.5f + std::sin(300 * d.y)) : 0.0f);
+    return Vec3{v, v, v};
+  });
+  const EnvCdfSampler cdf(map.view());
+  const EnvCosineTables tables(map.view(), &cdf.texel_weights());
+  ASSERT_EQ(tables.block_side(), 16);
+  const int k = tables.Bin(sun);
+  double integral = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) integral += tables.Pdf(k, cdf, LatLongPixelDirection(x, y, w, h)) * LatLongTexelSolidAngle(y, w, h);
+  EXPECT_NEAR(integral, 1.0, 3e-3);
+  std::vector<int> counts(std::size_t(w) * h, 0), per_block(std::size_t(tables.blocks()), 0);
+  Uniform u(13);
+  const int draws = 400000;
+  for (int i = 0; i < draws; i += kEnvBatch) {
+    Point2 p[kEnvBatch];
+    EnvSample s[kEnvBatch];
+    for (Point2& q : p) q = {u(), u(), 0};
+    tables.DrawPoints(k, cdf, p, kEnvBatch, s);
+    for (const EnvSample& e : s) {
+      ASSERT_LT(e.x, w);
+      ASSERT_LT(e.y, h);
+      ++counts[std::size_t(e.y) * w + e.x];
+      ++per_block[std::size_t(tables.BlockOf(e.x, e.y))];
+    }
+  }
+  std::vector<int> order(per_block.size());
+  for (std::size_t b = 0; b < order.size(); ++b) order[b] = int(b);
+  std::partial_sort(order.begin(), order.begin() + 3, order.end(), [&](int a, int b) { return per_block[a] > per_block[b]; });
+  const int bw = (w + 15) / 16;
+  EXPECT_EQ(order[0] % bw, bw - 1) << "the sun's block is the partial last column";
+  for (int r = 0; r < 3; ++r) {
+    const int b = order[r], x0 = (b % bw) * 16, y0 = (b / bw) * 16;
+    if (r > 0 && per_block[b] < 2000) break;  // the sun covers one or two blocks
+    double block_weight = 0;
+    for (int y = y0; y < std::min(h, y0 + 16); ++y)
+      for (int x = x0; x < std::min(w, x0 + 16); ++x) block_weight += cdf.TexelProbability(x, y);
+    double chi2 = 0, pooled_e = 0, pooled_o = 0;
+    int dof = -1;
+    for (int y = y0; y < std::min(h, y0 + 16); ++y)
+      for (int x = x0; x < std::min(w, x0 + 16); ++x) {
+        const double e = per_block[b] * cdf.TexelProbability(x, y) / block_weight, o = counts[std::size_t(y) * w + x];
+        if (e < 5) {
+          pooled_e += e;
+          pooled_o += o;
+          continue;
+        }
+        chi2 += (o - e) * (o - e) / e;
+        ++dof;
+      }
+    if (pooled_e > 0) {
+      chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
+      ++dof;
+    }
+    ASSERT_GT(dof, 10) << "block " << b;
+    const double z = 3.09, kd = dof;
+    EXPECT_LT(chi2, kd * std::pow(1 - 2 / (9 * kd) + z * std::sqrt(2 / (9 * kd)), 3)) << "block " << b << " dof " << dof;
   }
 }
 

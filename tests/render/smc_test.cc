@@ -270,6 +270,10 @@ TEST(Stability, ExtremeMapsAndExponents) {
   });
   const ImageF black(64, 32, 3, 0.0f);
   const EnvCdfSampler hdr_sampler(hdr.view()), black_sampler(black.view());
+  const EnvCosineTables hdr_bins(hdr.view()), black_bins(black.view());  // MIS's per-normal draws
+  MisCounts hdr_per_normal{4, 4}, black_per_normal{4, 4};
+  hdr_per_normal.cosine = &hdr_bins;
+  black_per_normal.cosine = &black_bins;
   for (MaterialKind kind : {MaterialKind::kLambert, MaterialKind::kModifiedPhong, MaterialKind::kBlinnPhong,
                             MaterialKind::kGgx}) {
     for (float e : {1.0f, 10.0f, 100.0f, 1000.0f, 1e4f}) {
@@ -283,7 +287,10 @@ TEST(Stability, ExtremeMapsAndExponents) {
         const Vec3 b = EstimateDirectBis(sp, hdr.view(), {64, 4}, kAlwaysVisible, u);
         const SmcResult s = EstimateDirectSmc(sp, hdr.view(), i ? hdr.view() : ImageView<const float>(), state.get(),
                                               SmcParams{}, false, kAlwaysVisible, u);
+        const Vec3 mb = EstimateDirectMis(sp, hdr.view(), hdr_sampler, hdr_per_normal, kAlwaysVisible, u);
         ASSERT_TRUE(std::isfinite(m.x + m.y + m.z) && m.y >= 0);
+        ASSERT_TRUE(std::isfinite(mb.x + mb.y + mb.z) && mb.y >= 0);
+        EXPECT_EQ(EstimateDirectMis(sp, black.view(), black_sampler, black_per_normal, kAlwaysVisible, u).y, 0.0f);
         ASSERT_TRUE(std::isfinite(b.x + b.y + b.z) && b.y >= 0);
         ASSERT_TRUE(std::isfinite(s.visible.y) && s.visible.y >= 0 && std::isfinite(s.unoccluded.y));
         EXPECT_EQ(EstimateDirectMis(sp, black.view(), black_sampler, {4, 4}, kAlwaysVisible, u).y, 0.0f);
@@ -303,6 +310,9 @@ TEST(Stability, ExtremeMapsAndExponents) {
   Uniform u(6);
   const Stats s = Repeat(300, [&](int) { return EstimateDirectMis(sp, hdr.view(), hdr_sampler, {4, 4}, kAlwaysVisible, u).y; });
   EXPECT_NEAR(s.mean, ref, 4 * s.sd_mean);
+  const Stats b =
+      Repeat(300, [&](int) { return EstimateDirectMis(sp, hdr.view(), hdr_sampler, hdr_per_normal, kAlwaysVisible, u).y; });
+  EXPECT_NEAR(b.mean, ref, 4 * b.sd_mean);
 }
 
 // 2000 frames of SMC under abrupt light changes (a sun jumping, switching off and on, the sky
