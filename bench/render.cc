@@ -357,9 +357,10 @@ bool UsesCosineTables(const Budget& b) {
   return b.options.cosine_map_draws && (b.estimator == Estimator::kMis || b.estimator == Estimator::kEnv);
 }
 
+// The paper's MIS with vbl-render's defaults (not the plain, alias or random variants).
 bool IsPaperMis(const Budget& b) {
   return b.estimator == Estimator::kMis && b.options.mis.bsdf == 15 && b.sampler == EnvSamplerKind::kCdf &&
-         b.options.mis.points == MisCounts{}.points;
+         b.options.mis.points == MisCounts{}.points && b.options.cosine_map_draws == RenderOptions{}.cosine_map_draws;
 }
 
 // ---- Cycles (Blender) on the sphere scene ----
