@@ -293,38 +293,32 @@ class EnvCosineTables {
       for (int bx = 0; bx < bw_; ++bx) {
         const int x0 = bx * bs_, nx = std::min(bs_, w_ - x0);
         double row_sum[kMaxBlockSide];
-        double sum = 0;
         for (int ly = 0; ly < ny; ++ly) {
           const double* wr = &weights[std::size_t(y0 + ly) * w_ + x0];
-          double rs = 0;
-          for (int lx = 0; lx < nx; ++lx) rs += wr[lx];
-          row_sum[ly] = rs;
-          sum += rs;
-          // The row's texels.
-          float* ce = ColumnEnds(y0 + ly, bx);
-          const double inv = rs > 0 ? 1.0 / rs : 0.0, uniform = rs > 0 ? 0.0 : 1.0 / nx;
-          double acc = 0;
-          for (int lx = 0; lx < nx; ++lx) {
-            acc += wr[lx] * inv + uniform;
-            ce[lx] = float(acc);
-          }
-          for (int lx = nx - 1; lx < bs_; ++lx) ce[lx] = 1.0f;
+          row_sum[ly] = WriteEnds(wr, nx, ColumnEnds(y0 + ly, bx));  // the row's texels
         }
         const int b = by * bw_ + bx;
-        block_weight_[std::size_t(b)] = sum;
-        float* re = RowEnds(b);
-        const double inv = sum > 0 ? 1.0 / sum : 0.0, uniform = sum > 0 ? 0.0 : 1.0 / ny;
-        double acc = 0;
-        for (int ly = 0; ly < ny; ++ly) {
-          acc += row_sum[ly] * inv + uniform;
-          re[ly] = float(acc);
-        }
-        for (int ly = ny - 1; ly < bs_; ++ly) re[ly] = 1.0f;
+        block_weight_[std::size_t(b)] = WriteEnds(row_sum, ny, RowEnds(b));  // the block's rows
       }
     });
     double total = 0;
     for (double v : block_weight_) total += v;
     return total;
+  }
+
+  // The normalised CDF of n weights as bs_ ends (uniform where they sum to 0; ends past the n-th
+  // are 1); returns their sum.
+  double WriteEnds(const double* w, int n, float* ends) const {
+    double sum = 0;
+    for (int i = 0; i < n; ++i) sum += w[i];
+    const double inv = sum > 0 ? 1.0 / sum : 0.0, uniform = sum > 0 ? 0.0 : 1.0 / n;
+    double acc = 0;
+    for (int i = 0; i < n; ++i) {
+      acc += w[i] * inv + uniform;
+      ends[i] = float(acc);
+    }
+    for (int i = n - 1; i < bs_; ++i) ends[i] = 1.0f;
+    return sum;
   }
 
   void Resize(int w, int h) {

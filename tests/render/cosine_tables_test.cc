@@ -132,27 +132,15 @@ TEST(EnvCosineTables, ChiSquaredOfTexelCounts) {
       tables.DrawPoints(k, cdf, p, kEnvBatch, s);
       for (const EnvSample& e : s) ++counts[std::size_t(e.y) * 32 + e.x];
     }
-    double chi2 = 0, pooled_e = 0, pooled_o = 0, total = 0;
-    int dof = -1;
-    for (std::size_t t = 0; t < counts.size(); ++t) {
-      const double p = tables.TexelProbability(k, t, float(cdf.TexelProbability(int(t % 32), int(t / 32))));
-      total += p;
-      const double e = draws * p, o = counts[t];
-      if (e < 5) {
-        pooled_e += e;
-        pooled_o += o;
-        continue;
-      }
-      chi2 += (o - e) * (o - e) / e;
-      ++dof;
-    }
+    auto probability = [&](int t) {
+      return tables.TexelProbability(k, std::size_t(t), float(cdf.TexelProbability(t % 32, t / 32)));
+    };
+    double total = 0;
+    for (int t = 0; t < 32 * 16; ++t) total += probability(t);
     EXPECT_NEAR(total, 1.0, 1e-5);
-    if (pooled_e > 0) {
-      chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
-      ++dof;
-    }
-    const double z = 3.09, kd = dof;
-    EXPECT_LT(chi2, kd * std::pow(1 - 2 / (9 * kd) + z * std::sqrt(2 / (9 * kd)), 3)) << "bin " << k << " dof " << dof;
+    const ChiSquared c = PearsonChiSquared(
+        32 * 16, [&](int t) { return draws * probability(t); }, [&](int t) { return counts[std::size_t(t)]; });
+    EXPECT_TRUE(c.passes()) << "bin " << k << " chi2 " << c.chi2 << " dof " << c.dof;
   }
 }
 
@@ -201,26 +189,14 @@ TEST(EnvCosineTables, WideMapsTakeLargerBlocks) {
     double block_weight = 0;
     for (int y = y0; y < std::min(h, y0 + 16); ++y)
       for (int x = x0; x < std::min(w, x0 + 16); ++x) block_weight += cdf.TexelProbability(x, y);
-    double chi2 = 0, pooled_e = 0, pooled_o = 0;
-    int dof = -1;
-    for (int y = y0; y < std::min(h, y0 + 16); ++y)
-      for (int x = x0; x < std::min(w, x0 + 16); ++x) {
-        const double e = per_block[b] * cdf.TexelProbability(x, y) / block_weight, o = counts[std::size_t(y) * w + x];
-        if (e < 5) {
-          pooled_e += e;
-          pooled_o += o;
-          continue;
-        }
-        chi2 += (o - e) * (o - e) / e;
-        ++dof;
-      }
-    if (pooled_e > 0) {
-      chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
-      ++dof;
-    }
-    ASSERT_GT(dof, 10) << "block " << b;
-    const double z = 3.09, kd = dof;
-    EXPECT_LT(chi2, kd * std::pow(1 - 2 / (9 * kd) + z * std::sqrt(2 / (9 * kd)), 3)) << "block " << b << " dof " << dof;
+    // The block's texels, row by row (a partial block's missing ones left out).
+    const int nx = std::min(w, x0 + 16) - x0, ny = std::min(h, y0 + 16) - y0;
+    const ChiSquared c = PearsonChiSquared(
+        nx * ny,
+        [&](int i) { return per_block[b] * cdf.TexelProbability(x0 + i % nx, y0 + i / nx) / block_weight; },
+        [&](int i) { return counts[std::size_t(y0 + i / nx) * w + std::size_t(x0 + i % nx)]; });
+    ASSERT_GT(c.dof, 10) << "block " << b;
+    EXPECT_TRUE(c.passes()) << "block " << b << " chi2 " << c.chi2 << " dof " << c.dof;
   }
 }
 

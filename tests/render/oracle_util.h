@@ -72,6 +72,37 @@ Stats Repeat(int k, F&& estimate) {
   return st;
 }
 
+// Pearson's chi-squared of observed against expected counts, the cells expected below 5 pooled
+// into one; `passes` when it is below the 0.999 quantile of chi^2(dof) (Wilson-Hilferty).
+struct ChiSquared {
+  double chi2 = 0;
+  int dof = -1;
+  bool passes() const {
+    const double z = 3.09, k = dof;
+    return dof > 0 && chi2 < k * std::pow(1 - 2 / (9 * k) + z * std::sqrt(2 / (9 * k)), 3);
+  }
+};
+template <class Expected, class Observed>
+ChiSquared PearsonChiSquared(int cells, Expected&& expected, Observed&& observed) {
+  ChiSquared c;
+  double pooled_e = 0, pooled_o = 0;
+  for (int i = 0; i < cells; ++i) {
+    const double e = expected(i), o = observed(i);
+    if (e < 5) {
+      pooled_e += e;
+      pooled_o += o;
+      continue;
+    }
+    c.chi2 += (o - e) * (o - e) / e;
+    ++c.dof;
+  }
+  if (pooled_e > 0) {
+    c.chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
+    ++c.dof;
+  }
+  return c;
+}
+
 inline const auto kAlwaysVisible = [](Vec3, Vec3) { return true; };
 
 // The oracles hold for either sampling table.

@@ -253,51 +253,36 @@ TEST(RenderFrame, PooledShadowRaysGiveTheSameImage) {
   }
 }
 
-// The frame's shared map draws against each point's own: the same image in expectation. Per
-// frame, the sphere's and the ground's mean over pixels (each pixel the sum of its layers) from
-// 24 frames each way agree within 4 sigma of the frames' spread; and a frame with shared draws
-// differs from its own-draws twin (they are other samples) but not by more than the noise.
-TEST(RenderFrame, SharedMapDrawsGiveTheSameImageInExpectation) {
-  const Scene scene = SphereScene(true);
-  const EmbreeScene rt(scene);
-  ImageF env(64, 32, 3, 0.5f);
-  for (int c = 0; c < 3; ++c) env(20, 6, c) = env(21, 6, c) = 2000.0f;
-  const EnvCdfSampler sampler(env.view());
-  const EnvFrame frame{env.view(), EnvSampling(&sampler), {}};
-  for (const Estimator e : {Estimator::kMis, Estimator::kEnv}) {
-    SCOPED_TRACE(EstimatorName(e));
-    double sum[2] = {}, sum2[2] = {};
-    const int frames = 24;
-    for (int shared = 0; shared < 2; ++shared) {
-      RenderOptions o;
-      o.estimator = e;
-      o.mis = {4, 4};
-      o.share_map_draws = shared == 1;
-      for (int f = 0; f < frames; ++f) {
-        const FrameLayers l = RenderFrame(scene, rt, frame, {}, o, f);
-        double mean = 0;
-        for (int y = 0; y < l.object.height(); ++y)
-          for (int x = 0; x < l.object.width(); ++x) mean += l.object(x, y, 1) + l.shadow(x, y, 1);
-        mean /= double(l.object.width()) * l.object.height();
-        sum[shared] += mean;
-        sum2[shared] += mean * mean;
-      }
-    }
-    double m[2], var_mean[2];
-    for (int k = 0; k < 2; ++k) {
-      m[k] = sum[k] / frames;
-      var_mean[k] = std::max(0.0, (sum2[k] - sum[k] * m[k]) / (frames - 1)) / frames;
-    }
-    EXPECT_GT(var_mean[1], 0.0) << "the shared draws' frames differ";
-    EXPECT_NEAR(m[1], m[0], 4 * std::sqrt(var_mean[0] + var_mean[1]));
+// The mean over a frame's pixels of each pixel's objects + shadow layers (green), and the mean and
+// variance of that mean over `frames` frames of `o` (frame f seeded by f).
+struct FrameMeans {
+  double mean = 0, var_mean = 0;
+};
+FrameMeans MeanOverFrames(const Scene& scene, const EmbreeScene& rt, const EnvFrame& frame, const RenderOptions& o,
+                          int frames) {
+  double sum = 0, sum2 = 0;
+  for (int f = 0; f < frames; ++f) {
+    const FrameLayers l = RenderFrame(scene, rt, frame, {}, o, f);
+    double mean = 0;
+    for (int y = 0; y < l.object.height(); ++y)
+      for (int x = 0; x < l.object.width(); ++x) mean += l.object(x, y, 1) + l.shadow(x, y, 1);
+    mean /= double(l.object.width()) * l.object.height();
+    sum += mean;
+    sum2 += mean * mean;
   }
+  FrameMeans m;
+  m.mean = sum / frames;
+  m.var_mean = std::max(0.0, (sum2 - sum * m.mean) / (frames - 1)) / frames;
+  return m;
 }
 
-// The map's draws per normal bin (EnvFrame::cosine), the point's own and the bins' pools, against
-// the map's own tables: the same image in expectation (the sphere's and the ground's mean over
-// pixels from 24 frames each way, within 4 sigma), for mis and env; and the tables of another
-// map's size are refused.
-TEST(RenderFrame, PerNormalMapDrawsGiveTheSameImageInExpectation) {
+// The ways a frame draws from the map against each point's own draws from the map's tables: the
+// frame's shared draws, the per-normal tables' own draws and the bins' pools (EnvFrame::cosine)
+// give the same image in expectation. Per frame, the sphere's and the ground's mean over pixels
+// (each pixel the sum of its layers) from 24 frames each way agree within 4 sigma of the frames'
+// spread, for mis and env; each variant's frames differ (they are other samples). And per-normal
+// tables of another map's size are refused.
+TEST(RenderFrame, MapDrawVariantsGiveTheSameImageInExpectation) {
   const Scene scene = SphereScene(true);
   const EmbreeScene rt(scene);
   ImageF env(64, 32, 3, 0.5f);
@@ -307,31 +292,19 @@ TEST(RenderFrame, PerNormalMapDrawsGiveTheSameImageInExpectation) {
   const EnvFrame frame{env.view(), EnvSampling(&sampler), {}, &cosine};
   for (const Estimator e : {Estimator::kMis, Estimator::kEnv}) {
     SCOPED_TRACE(EstimatorName(e));
-    const int frames = 24;
-    double m[3], var_mean[3];
-    for (int variant = 0; variant < 3; ++variant) {
+    FrameMeans m[4];
+    for (int variant = 0; variant < 4; ++variant) {
       RenderOptions o;
       o.estimator = e;
       o.mis = {4, 4};
-      o.cosine_map_draws = variant > 0;  // 0: the map's own tables
-      o.share_map_draws = variant == 2;  // 2: the bins' pools
-      double sum = 0, sum2 = 0;
-      for (int f = 0; f < frames; ++f) {
-        const FrameLayers l = RenderFrame(scene, rt, frame, {}, o, f);
-        double mean = 0;
-        for (int y = 0; y < l.object.height(); ++y)
-          for (int x = 0; x < l.object.width(); ++x) mean += l.object(x, y, 1) + l.shadow(x, y, 1);
-        mean /= double(l.object.width()) * l.object.height();
-        sum += mean;
-        sum2 += mean * mean;
-      }
-      m[variant] = sum / frames;
-      var_mean[variant] = std::max(0.0, (sum2 - sum * m[variant]) / (frames - 1)) / frames;
+      o.cosine_map_draws = variant >= 2;              // 0, 1: the map's own tables
+      o.share_map_draws = variant == 1 || variant == 3;  // 1: the frame's pool, 3: the bins' pools
+      m[variant] = MeanOverFrames(scene, rt, frame, o, 24);
     }
-    for (int variant = 1; variant < 3; ++variant) {
+    for (int variant = 1; variant < 4; ++variant) {
       SCOPED_TRACE(variant);
-      EXPECT_GT(var_mean[variant], 0.0);
-      EXPECT_NEAR(m[variant], m[0], 4 * std::sqrt(var_mean[0] + var_mean[variant]));
+      EXPECT_GT(m[variant].var_mean, 0.0);
+      EXPECT_NEAR(m[variant].mean, m[0].mean, 4 * std::sqrt(m[0].var_mean + m[variant].var_mean));
     }
   }
   const ImageF other(32, 16, 3, 1.0f);

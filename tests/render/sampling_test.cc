@@ -60,28 +60,9 @@ TEST(EnvSampling, ChiSquaredOfTexelCounts) {
       const EnvSample s = which == 0 ? cdf.Sample(u(), u()) : alias.Sample(u(), u(), u());
       ++counts[std::size_t(s.y) * 32 + s.x];
     }
-    double chi2 = 0;
-    int dof = -1;
-    double pooled_e = 0, pooled_o = 0;
-    for (int y = 0; y < 16; ++y)
-      for (int x = 0; x < 32; ++x) {
-        const double e = n * cdf.TexelProbability(x, y), o = counts[std::size_t(y) * 32 + x];
-        if (e < 5) {
-          pooled_e += e;
-          pooled_o += o;
-          continue;
-        }
-        chi2 += (o - e) * (o - e) / e;
-        ++dof;
-      }
-    if (pooled_e > 0) {
-      chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
-      ++dof;
-    }
-    // 0.999 quantile of chi^2(dof) by the Wilson-Hilferty approximation.
-    const double z = 3.09, k = dof;
-    const double q = k * std::pow(1 - 2 / (9 * k) + z * std::sqrt(2 / (9 * k)), 3);
-    EXPECT_LT(chi2, q) << (which == 0 ? "cdf" : "alias") << " dof " << dof;
+    const ChiSquared c = PearsonChiSquared(
+        32 * 16, [&](int t) { return n * cdf.TexelProbability(t % 32, t / 32); }, [&](int t) { return counts[std::size_t(t)]; });
+    EXPECT_TRUE(c.passes()) << (which == 0 ? "cdf" : "alias") << " chi2 " << c.chi2 << " dof " << c.dof;
   }
 }
 
