@@ -48,8 +48,9 @@ struct ShadingPoint {
 
 // Whether a material's map samples come from the per-normal tables where there are some. For a
 // Lambert surface the cosine is the integrand's whole shape besides the light, and the bound
-// spares the draws below the horizon: at equal time MIS 15 + 15 had 11-16% less relMSE on the
-// sun and soft spheres (42% on the sphere alone under the sun). A Phong or GGX lobe is narrower
+// spares the draws below the horizon: MIS 15 + 15's object relMSE fell 1.8-2.2x at the same
+// budget for 3-16% more time (the whole frame's at equal time: +5% on the sun sphere to -20% on
+// the bunny and the moving lights; the ground gains little). A Phong or GGX lobe is narrower
 // than any bin: its map samples gained little and cost the extra rays, 7-10% more relMSE at
 // equal time (bench/render, docs/findings.md).
 VBL_HD inline bool DrawsPerNormal(const Material& m) { return m.kind == MaterialKind::kLambert; }

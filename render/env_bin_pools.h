@@ -58,13 +58,6 @@ class EnvBinPools {
     const std::uint32_t i = std::min(blocks - 1, std::uint32_t(rng() * float(blocks)));
     return samples_[std::size_t(k)].data() + std::size_t(i) * std::size_t(block);
   }
-  // How many bins were drawn (for the benchmarks).
-  int drawn() const {
-    int n = 0;
-    for (const auto& s : samples_) n += !s.empty();
-    return n;
-  }
-
  private:
   void Draw(int k) const {
     std::vector<PooledEnvSample>& out = samples_[std::size_t(k)];
@@ -73,15 +66,10 @@ class EnvBinPools {
     const OwenSobol2D set = OwenSobol2D::FromRng(seeder);
     Point2 points[kEnvBatch];
     EnvSample drawn[kEnvBatch];
-    const std::size_t w = std::size_t(tables_.width());
     for (int first = 0; first < size_; first += kEnvBatch) {
       set.Points(std::uint32_t(first), kEnvBatch, points);
       tables_.DrawPoints(k, sampler_, points, kEnvBatch, drawn);
-      for (int i = 0; i < kEnvBatch; ++i) {
-        const std::size_t texel = std::size_t(drawn[i].y) * w + std::size_t(drawn[i].x);
-        const EnvTexel& t = sampler_.Texel(texel);
-        out[std::size_t(first + i)] = {drawn[i].direction, drawn[i].pdf, {t.r, t.g, t.b}, std::uint32_t(texel)};
-      }
+      for (int i = 0; i < kEnvBatch; ++i) out[std::size_t(first + i)] = PooledFrom(drawn[i], sampler_);
     }
   }
 

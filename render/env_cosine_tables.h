@@ -51,7 +51,6 @@ namespace vbl::render {
 class NormalBins {
  public:
   explicit NormalBins(int per_face) : f_(std::max(per_face, 1)) {}
-  int per_face() const { return f_; }
   int count() const { return 6 * f_ * f_; }
 
   // The bin of n (any length; a zero or non-finite n gets bin 0, whose bound it does not need:
@@ -159,9 +158,8 @@ class EnvCosineTables {
           e[b + 1] = float(acc);
         }
         const double z = acc;
-        empty_[std::size_t(k)] = !(z > 0);
         // The map's tables' block probabilities are block_weight / total, so a texel's density
-        // here is its probability there x U / (z / total).
+        // here is its probability there x U / (z / total); 0 marks a bin with no draws.
         inv_z_[std::size_t(k)] = z > 0 ? total / z : 0.0;
         if (z > 0) {
           const float scale = float(1.0 / z);
@@ -180,7 +178,7 @@ class EnvCosineTables {
   const NormalBins& bins() const { return bins_; }
   VBL_HD int Bin(Vec3 normal) const { return bins_.Bin(normal); }
   // Whether bin k has draws (some block's light within its normals' reach).
-  bool HasDraws(int k) const { return !empty_[std::size_t(k)]; }
+  bool HasDraws(int k) const { return inv_z_[std::size_t(k)] > 0; }
   // The bound U_k(B) of block B's cosines for bin k's normals.
   float Bound(int k, int block) const { return bound_[std::size_t(k) * nb_ + std::size_t(block)]; }
   int BlockOf(int x, int y) const { return (y / bs_) * bw_ + x / bs_; }
@@ -189,10 +187,10 @@ class EnvCosineTables {
 
   // n <= kEnvBatch draws for bin k's normals from the points (u1 picks the block, u2 the row in
   // it and its remainder the texel in the row; the last remainders place the point in the
-  // texel): a stratified set stays stratified along the blocks' order and down their rows. `sampler` is the map's own tables (EnvCdfSampler, EnvAliasSampler or
-  // EnvSampling: the texels' probabilities; their records are read here, so a caller reading the
-  // radiance next finds them in cache). An empty bin's draws have density 0 (not draws of
-  // anything: skip them).
+  // texel): a stratified set stays stratified along the blocks' order and down their rows.
+  // `sampler` is the map's own tables (EnvCdfSampler, EnvAliasSampler or EnvSampling: the
+  // texels' probabilities; their records are read here, so a caller reading the radiance next
+  // finds them in cache). An empty bin's draws have density 0 (not draws of anything: skip them).
   template <class Sampler>
   void DrawPoints(int k, const Sampler& sampler, const Point2* points, int n, EnvSample* out) const {
     int which[kEnvBatch] = {}, block[kEnvBatch];  // zeroed: GCC cannot see that n >= 1
@@ -332,7 +330,6 @@ class EnvCosineTables {
     block_weight_.assign(std::size_t(nb_), 0.0);
     row_ends_.assign(std::size_t(nb_) * bs_, 1.0f);
     column_ends_.assign(std::size_t(h_) * bw_ * bs_, 1.0f);
-    empty_.assign(std::size_t(k_count), 1);
     inv_z_.assign(std::size_t(k_count), 0.0);
     cdf_.Resize(nb_, k_count);
     std::vector<Vec3> centre(static_cast<std::size_t>(nb_));
@@ -359,7 +356,6 @@ class EnvCosineTables {
   CdfTable cdf_;                      // bin k's CDF over the blocks
   std::vector<float> row_ends_;       // RowEnds
   std::vector<float> column_ends_;    // ColumnEnds
-  std::vector<std::uint8_t> empty_;   // bin k has no draws
   std::vector<double> inv_z_;         // bin k: the map tables' total over its bounded total (0: empty)
   // Scratch of Build, kept for the next frame.
   std::vector<double> weights_, block_weight_;

@@ -40,6 +40,13 @@ struct PooledEnvSample {
   std::uint32_t texel = 0;  // y * width + x (MIS needs only the above; it pads the record to 32 bytes)
 };
 
+// A draw with its texel's radiance from the map's tables' record (EnvSampling), for a pool.
+inline PooledEnvSample PooledFrom(const EnvSample& drawn, EnvSampling sampler) {
+  const std::size_t texel = std::size_t(drawn.y) * std::size_t(sampler.width()) + std::size_t(drawn.x);
+  const EnvTexel& t = sampler.Texel(texel);
+  return {drawn.direction, drawn.pdf, {t.r, t.g, t.b}, std::uint32_t(texel)};
+}
+
 class EnvSamplePool {
  public:
   static constexpr int kLog2Size = 16;
@@ -61,11 +68,7 @@ class EnvSamplePool {
         Pcg32 rng(seed, std::uint64_t(first) + 1);  // the alias table's extra bits, per batch
         set.Points(std::uint32_t(first), kEnvBatch, points);
         sampler.DrawPoints(points, kEnvBatch, drawn, rng);
-        for (int k = 0; k < kEnvBatch; ++k) {
-          const std::size_t texel = std::size_t(drawn[k].y) * std::size_t(sampler.width()) + std::size_t(drawn[k].x);
-          const EnvTexel& t = sampler.Texel(texel);
-          samples_[std::size_t(first + k)] = {drawn[k].direction, drawn[k].pdf, {t.r, t.g, t.b}, std::uint32_t(texel)};
-        }
+        for (int k = 0; k < kEnvBatch; ++k) samples_[std::size_t(first + k)] = PooledFrom(drawn[k], sampler);
       }
     });
   }

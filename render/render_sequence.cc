@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 
@@ -93,9 +94,12 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       {"seed", r.seed},
       {"cosine_map_draws", r.cosine_map_draws}};
   EnvTables tables(o.env_sampler);
-  // MIS and env draw from the map per normal bin: those tables too, rebuilt with the others.
-  const bool per_normal =
-      r.cosine_map_draws && (r.estimator == Estimator::kMis || r.estimator == Estimator::kEnv) && r.mis.light > 0;
+  // MIS and env draw from the map per normal bin on Lambert surfaces (the ground is one): those
+  // tables too, rebuilt with the others, where some surface will use them.
+  const bool some_lambert = o.scene.ground || std::any_of(o.scene.meshes.begin(), o.scene.meshes.end(),
+                                                          [](const Mesh& m) { return DrawsPerNormal(m.material); });
+  const bool per_normal = r.cosine_map_draws && some_lambert &&
+                          (r.estimator == Estimator::kMis || r.estimator == Estimator::kEnv) && r.mis.light > 0;
   EnvCosineTables cosine;
   std::string sampler_hash;
   // SMC: the particles and the previous frame's map.

@@ -73,7 +73,9 @@ struct EnvFrame {
   ImageView<const float> map;
   EnvSampling sampler;  // CDF or alias tables of `map`
   ImageView<const float> prev;
-  const EnvCosineTables* cosine = nullptr;  // `map`'s draws per normal bin, where built
+  // `map`'s draws per normal bin, where built: from the same map as `sampler` (their densities
+  // combine the two; only the sizes are checked here).
+  const EnvCosineTables* cosine = nullptr;
 };
 
 // `smc` carries the particles from frame to frame (needed for Estimator::kSmc; it is reset when

@@ -222,16 +222,16 @@ TEST(EnvCosineTables, EstimatesAreUnbiasedAndFacingAwayFromTheSunLessNoisy) {
     if (Dot(n, sun) > 0.03f && Dot(n, sun) < 0.25f) normals.push_back(n);
   }
   for (const Vec3 n : normals) {
-    for (const MaterialKind kind : {MaterialKind::kLambert}) {
+    {  // a Lambert surface (the materials that draw per normal)
       ShadingPoint sp;
       sp.normal = n;
       sp.wo = Normalize(n + Vec3{0.1f, 0.2f, 0});
-      sp.material.kind = kind;
+      sp.material.kind = MaterialKind::kLambert;
       sp.material.exponent = 50;
       const double ref = Quadrature(map, sp, 2);
       for (const int pooled : {0, 1}) {
         for (const MisCounts counts : {MisCounts{0, 8}, MisCounts{4, 4}}) {
-          SCOPED_TRACE(::testing::Message() << "n " << n.x << " " << n.y << " " << n.z << " kind " << int(kind)
+          SCOPED_TRACE(::testing::Message() << "n " << n.x << " " << n.y << " " << n.z
                                             << " pooled " << pooled << " counts " << counts.bsdf << "+" << counts.light);
           MisCounts c = counts;
           c.cosine = &tables;
