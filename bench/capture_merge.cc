@@ -1,11 +1,12 @@
 // bench/capture_merge: the multi-sensor HDR merge — frames/s beside its error against the
 // fixture's true radiance, at the camera preset's 2336x1752 x 4 sensors — side by side with what a
 // user would otherwise run: OpenCV's
-// MergeDebevec and MergeRobertson, fed each sensor demosaiced (cv::cvtColor), registered to the
-// reference sensor (cv::warpPerspective with the true homographies) and quantised to 8 bits (the
-// only depth they accept), with the linear response they should find and the true exposure times.
-// OpenCV's output is in arbitrary units: it is scaled to the truth by least squares first (the
-// most favourable reading); vbl's is compared as it is, in reference electrons. Also: the peak
+// MergeDebevec and MergeRobertson, fed each sensor demosaiced (cv::cvtColor with the code for the
+// rig's CFA), registered to the reference sensor (cv::warpPerspective with the true homographies)
+// and quantised to 8 bits (the only depth they accept), with the true exposure times, and either
+// the linear response they should find or the one their own Calibrate* recovers. OpenCV's output
+// is in arbitrary units: each channel is scaled to the truth by least squares first (the most
+// favourable reading); vbl's is compared as it is, in reference electrons. Also: the peak
 // memory of the process, and `vbl-record`: the recorder's throughput (replay -> lossless EXR) in
 // MB/s of raw pixels against the rig's raw rate.
 #include <fmt/format.h>
@@ -24,6 +25,7 @@
 #include <filesystem>
 
 #include "bench/common/bench_report.h"
+#include "bench/common/opencv_bayer.h"
 #include "capture/hdr_merge.h"
 #include "capture/merge_efficiency.h"
 #include "capture/recorder.h"
@@ -37,16 +39,23 @@ using namespace vbl;
 
 namespace {
 
-struct Error {
-  double rel_rmse = 0, bias = 0, scale = 1;
+struct MergeError {
+  double rel_rmse = 0, bias = 0;
+  std::array<double, 3> scale{1, 1, 1};
   int pixels = 0;
 };
 
 // Over pixel-channels where the truth is smooth (no edge within 2 px), above the noise floor and
-// below the sun; `fit_scale` first scales the estimate to the truth by least squares.
-Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
+// below the sun; `fit_scale` first scales each channel of the estimate to the truth by least
+// squares (OpenCV's output is in units of its own: a white balance of the peer's choosing is
+// the fairest reading, as vbl's per-channel gains come from its calibration).
+MergeError Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
   const int w = truth.width(), h = truth.height();
-  std::vector<std::pair<double, double>> v;
+  struct Sample {
+    double est, truth;
+    int c;
+  };
+  std::vector<Sample> v;
   for (int y = 3; y < h - 3; y += 2)
     for (int x = 3; x < w - 3; x += 2)
       for (int c = 0; c < 3; ++c) {
@@ -58,15 +67,18 @@ Error Compare(const ImageF& est, const ImageF& truth, bool fit_scale) {
             hi = std::max(hi, double(truth(x + dx, y + dy, c)));
           }
         if (hi > 1.02 * lo || e < 50 || e > 1e6) continue;
-        v.push_back({est(x, y, c), e});
+        v.push_back({est(x, y, c), e, c});
       }
-  Error r;
-  double st = 0, ss = 0;
-  for (auto& [a, b] : v) st += a / b, ss += (a / b) * (a / b);
-  if (fit_scale && ss > 0) r.scale = st / ss;  // minimises sum (s a / b - 1)^2
+  MergeError r;
+  if (fit_scale) {
+    std::array<double, 3> st{}, ss{};
+    for (const Sample& p : v) st[p.c] += p.est / p.truth, ss[p.c] += (p.est / p.truth) * (p.est / p.truth);
+    for (int c = 0; c < 3; ++c)
+      if (ss[c] > 0) r.scale[c] = st[c] / ss[c];  // minimises sum (s a / b - 1)^2 over the channel
+  }
   double sq = 0, bias = 0;
-  for (auto& [a, b] : v) {
-    const double rel = r.scale * a / b - 1;
+  for (const Sample& p : v) {
+    const double rel = r.scale[p.c] * p.est / p.truth - 1;
     sq += rel * rel;
     bias += rel;
   }
@@ -184,7 +196,7 @@ int main(int argc, char** argv) {
     merger.Merge(ptrs, &hdr, &stats);  // warm: the output's pages
     // ml takes ~40 ms a frame: best of many, against the machine's noise.
     const double s = bench::BestSeconds(ml ? 5 * repeats : 1, [&] { merger.Merge(ptrs, &hdr, nullptr); });
-    const Error e = Compare(hdr, truth, false);
+    const MergeError e = Compare(hdr, truth, false);
     nlohmann::json row_params = params;
     if (ml) row_params["lanes"] = merger.lanes();
     report.Add(config.name, false, row_params, s,
@@ -204,9 +216,7 @@ int main(int argc, char** argv) {
   }
 
   // OpenCV: each sensor demosaiced, warped to the reference, quantised to 8 bits.
-  const int code = rig.cfa == "RGGB" ? cv::COLOR_BayerRG2RGB : rig.cfa == "BGGR" ? cv::COLOR_BayerBG2RGB
-                   : rig.cfa == "GRBG"                        ? cv::COLOR_BayerGR2RGB
-                                                              : cv::COLOR_BayerGB2RGB;
+  const int code = bench::OpenCvBayerToRgb(rig.cfa);
   std::vector<cv::Mat> images;
   std::vector<float> times;
   const double prep_s = bench::BestSeconds(1, [&] {
@@ -242,20 +252,39 @@ int main(int argc, char** argv) {
       }
     return out;
   };
-  for (const char* method : {"opencv-debevec", "opencv-robertson"}) {
-    cv::Mat out;
-    const double s = bench::BestSeconds(repeats, [&] {
-      if (std::string(method) == "opencv-debevec") {
-        cv::createMergeDebevec()->process(images, out, times, linear);
-      } else {
-        cv::createMergeRobertson()->process(images, out, times, linear);
+  // Each peer twice: with the linear response it should find given to it, and with the response
+  // it recovers itself from these exposures (cv::CalibrateDebevec / CalibrateRobertson, what a
+  // user of OpenCV would run; its time is counted once per take, not per frame).
+  for (const std::string method : {"debevec", "robertson"}) {
+    for (const bool own_response : {false, true}) {
+      cv::Mat response = linear;
+      double calibrate_s = 0;
+      if (own_response) {
+        calibrate_s = bench::BestSeconds(1, [&] {
+          if (method == "debevec") {
+            cv::createCalibrateDebevec()->process(images, response, times);
+          } else {
+            cv::createCalibrateRobertson()->process(images, response, times);
+          }
+        });
       }
-    });
-    const Error e = Compare(to_image(out), truth, true);
-    report.Add(method, true, params, s + prep_s,
-               {{"fps", 1 / (s + prep_s)}, {"ms_per_frame", 1e3 * (s + prep_s)}, {"merge_ms", 1e3 * s},
-                {"rel_rmse", e.rel_rmse}, {"rel_bias", e.bias}, {"fitted_scale", e.scale}, {"pixels", e.pixels},
-                {"input", "8-bit, demosaiced, registered"}});
+      cv::Mat out;
+      const double s = bench::BestSeconds(repeats, [&] {
+        if (method == "debevec") {
+          cv::createMergeDebevec()->process(images, out, times, response);
+        } else {
+          cv::createMergeRobertson()->process(images, out, times, response);
+        }
+      });
+      const MergeError e = Compare(to_image(out), truth, true);
+      const std::string name = "opencv-" + method + (own_response ? "-own-response" : "");
+      report.Add(name, true, params, s + prep_s,
+                 {{"fps", 1 / (s + prep_s)}, {"ms_per_frame", 1e3 * (s + prep_s)}, {"merge_ms", 1e3 * s},
+                  {"calibrate_response_s", calibrate_s}, {"rel_rmse", e.rel_rmse}, {"rel_bias", e.bias},
+                  {"fitted_scale", e.scale}, {"pixels", e.pixels},
+                  {"input", "8-bit, demosaiced, registered"},
+                  {"response", own_response ? "recovered by OpenCV" : "linear (given)"}});
+    }
   }
 
   // The recorder: these raw frames replayed (as fast as they read) into lossless EXR, with the

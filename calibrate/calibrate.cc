@@ -17,6 +17,7 @@
 #include "core/calibration_files.h"
 #include "core/error.h"
 #include "core/exr_read.h"
+#include "core/sanitize.h"
 #include "core/sequence.h"
 
 namespace fs = std::filesystem;
@@ -352,11 +353,26 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
   std::vector<Correspondence> all;
   for (const FrameSource& f : plan.frames) {
     const std::string env_path = env.PathFor(f.frame);
-    const ExrImage e = ReadExr(env_path);
-    const ExrImage p = ReadExr(f.path);
-    if (e.pixels.channels() < 3 || p.pixels.channels() < 3) {
-      Fail("frame {}: the map and the plate must be RGB ({} and {})", f.frame, env_path, f.path);
-    }
+    // RGB both, the map 2:1 and the plate the camera's size: checked before decoding.
+    auto rgb = [&](const std::string& path, const char* what, bool latlong, int width, int height) {
+      ExrReadOptions ro;
+      ro.check_header = [&](const ExrPartInfo& h) {
+        if (!h.HasChannel("R") || !h.HasChannel("G") || !h.HasChannel("B")) {
+          Fail("{}: frame {}: the {} must be RGB", path, f.frame, what);
+        }
+        if (!latlong && (h.width() != width || h.height() != height)) {
+          Fail("{}: frame {}: the {} is {}x{}, expected {}x{}", path, f.frame, what, h.width(), h.height(), width, height);
+        }
+        if (latlong && h.width() != 2 * h.height()) {
+          Fail("{}: frame {}: the {} is {}x{}, not a 2:1 lat-long map", path, f.frame, what, h.width(), h.height());
+        }
+      };
+      ExrImage img = ReadExr(path, ro);
+      CheckInputFrame(path, f.frame, {img.nan_count, img.inf_count}, std::int64_t(img.pixels.pixels().size()));
+      return img;
+    };
+    const ExrImage e = rgb(env_path, "map", true, 0, 0);
+    const ExrImage p = rgb(f.path, "plate", false, camera.width, camera.height);
     auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), camera, o.correspondences);
     all.insert(all.end(), c.begin(), c.end());
   }

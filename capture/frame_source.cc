@@ -38,8 +38,17 @@ class ReplaySource : public FrameSource {
       }
       std::this_thread::sleep_until(due);
     }
-    ExrImage img = ReadExr(pattern_.PathFor(f));
-    if (!img.is_uint) Fail("{}: frame {}: not a raw (UINT) frame", pattern_.PathFor(f), f);
+    // One UINT channel, the size of the first frame replayed: checked before decoding.
+    const std::string path = pattern_.PathFor(f);
+    ExrReadOptions ro;
+    ro.check_header = [&](const ExrPartInfo& p) {
+      if (p.channels.size() != 1 || p.channels[0].type != Imf::UINT) Fail("{}: frame {}: not a raw (one UINT channel) frame", path, f);
+      if (width_ == 0) width_ = p.width(), height_ = p.height();
+      if (p.width() != width_ || p.height() != height_) {
+        Fail("{}: frame {}: {}x{}, but the replay's first frame is {}x{}", path, f, p.width(), p.height(), width_, height_);
+      }
+    };
+    ExrImage img = ReadExr(path, ro);
     out->sensor = sensor_;
     out->frame_id = std::uint64_t(f);
     out->timestamp_ns = std::uint64_t(t * 1e9);
@@ -63,6 +72,7 @@ class ReplaySource : public FrameSource {
   bool real_time_;
   std::vector<int> frames_;
   std::size_t next_ = 0;
+  int width_ = 0, height_ = 0;
   std::chrono::steady_clock::time_point start_;
 };
 
@@ -255,9 +265,17 @@ class AravisSource : public FrameSource {
 class V4l2Source : public FrameSource {
  public:
   V4l2Source(const std::string& path, const SensorAcquisition& q, int sensor) : sensor_(sensor) {
+    // V4L2 has no standard trigger control: a software-triggered rig cannot be honoured.
+    if (q.trigger != "free") {
+      Fail("v4l2:{}: trigger '{}': V4L2 devices have no trigger control; set the sensor's trigger to free", path, q.trigger);
+    }
     V4l2Request r;
+    r.left = q.roi[0];
+    r.top = q.roi[1];
     r.width = q.roi[2];
     r.height = q.roi[3];
+    r.exposure_us = q.exposure_us;
+    r.gain = q.gain;
     if (q.pixel_format.size() == 4) {
       r.fourcc = std::uint32_t(q.pixel_format[0]) | (std::uint32_t(q.pixel_format[1]) << 8) |
                  (std::uint32_t(q.pixel_format[2]) << 16) | (std::uint32_t(q.pixel_format[3]) << 24);
@@ -277,6 +295,8 @@ class V4l2Source : public FrameSource {
     return true;
   }
   void Stop() override { camera_->Stop(); }
+  bool lost() const override { return camera_->gone(); }
+  std::string lost_reason() const override { return camera_->gone() ? "the device went away (ENODEV)" : ""; }
   std::string description() const override { return description_; }
 
  private:

@@ -70,8 +70,20 @@ RunSummary RunMerge(const MergeOptions& o) {
       continue;
     }
     std::vector<ImageU32> raws;
+    int width = 0, height = 0;  // the first sensor's; every other must match (checked before decoding)
     for (std::size_t k = 0; k < paths.size(); ++k) {
-      ExrImage img = ReadExr(paths[k]);
+      ExrReadOptions ro;
+      ro.check_header = [&](const ExrPartInfo& p) {
+        if (p.channels.size() != 1 || p.channels[0].type != Imf::UINT) {
+          Fail("{}: frame {}: sensor {}: expected one UINT channel of raw data", paths[k], f, rig.sensors[k].id);
+        }
+        if (k == 0) width = p.width(), height = p.height();
+        if (p.width() != width || p.height() != height) {
+          Fail("{}: frame {}: sensor {}: {}x{}, but sensor {} is {}x{}", paths[k], f, rig.sensors[k].id, p.width(),
+               p.height(), rig.sensors[0].id, width, height);
+        }
+      };
+      ExrImage img = ReadExr(paths[k], ro);
       if (!img.is_uint || img.uint_pixels.channels() != 1) {
         Fail("{}: frame {}: sensor {}: expected one UINT channel of raw data", paths[k], f, rig.sensors[k].id);
       }
@@ -106,7 +118,7 @@ RunSummary RunMerge(const MergeOptions& o) {
     // How the colour planes were filled in: preprocess's ball tracker models a bilinear
     // demosaic's blur of the edge (core/ball_edge_fit.h).
     m.extra["vbl:demosaic"] = o.method == "ml" ? "bilinear " + rig.cfa : "local polynomial (" + o.method + ")";
-    summary.sanitized += WriteExr(out_path, hdr.view(), m, exr).sanitized;
+    summary.output_sanitized += WriteExr(out_path, hdr.view(), m, exr).sanitized;
     ++summary.written;
     progress.Advance();
   }

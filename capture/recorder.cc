@@ -189,17 +189,35 @@ RecordResult RunRecord(const RecordOptions& o) {
           std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         SensorFrame f;
-        if (!src.Next(&f, 200)) {
-          if (src.lost()) {
+        // Any failure of one source (a damaged replay frame, a dequeue error, a camera gone) is
+        // that sensor's loss, not the take's: it is named, its frames so far are kept, and the
+        // other sensors record to the end.
+        std::string failure;
+        bool got = false;
+        try {
+          got = src.Next(&f, 200);
+        } catch (const std::exception& e) {
+          failure = e.what();
+        }
+        if (!got) {
+          const bool lost = src.lost() || !failure.empty();
+          if (lost) {
+            const std::string why = failure.empty() ? src.lost_reason() : failure;
             {
               const std::lock_guard<std::mutex> lock(result_mutex);
-              result.lost.push_back(fmt::format("{} ({}): {}", cal.id, src.description(), src.lost_reason()));
+              result.lost.push_back(fmt::format("{} ({}): {}", cal.id, src.description(), why));
             }
-            spdlog::error("sensor {} ({}) lost: {}; the other sensors keep recording", cal.id, src.description(), src.lost_reason());
+            spdlog::error("sensor {} ({}) lost: {}; the other sensors keep recording", cal.id, src.description(), why);
             const std::lock_guard<std::mutex> tl(teardown_mutex);
-            teardown.emplace_back([&src] { src.Stop(); });
+            teardown.emplace_back([&src] {
+              try {
+                src.Stop();
+              } catch (const std::exception& e) {
+                spdlog::warn("{}: stopping after the loss: {}", src.description(), e.what());
+              }
+            });
           }
-          if (src.lost() || src.ended()) {
+          if (lost || src.ended()) {
             const std::lock_guard<std::mutex> lock(sync_mutex);
             handle(sync.EndOfStream(k));
             return;

@@ -5,8 +5,9 @@
 // missing, a buffer with lost packets, timestamps apart) are counted and listed in record.json;
 // their good frames are still written (a damaged buffer never is), so the merge, finding a
 // sensor's frame missing, never merges them.
-// A sensor that dies (control lost) is torn down off its thread; the others keep streaming, every
-// frame already grouped is kept, and the run reports the lost sensor. A status line every few
+// A sensor that dies (control lost, a device gone, any error its source throws: a damaged replay
+// frame, a failed dequeue) is torn down off its thread; the others keep streaming, every frame
+// already grouped is kept, and the run reports the lost sensor (vbl-capture exits 1). A status line every few
 // seconds: fps per sensor, drops, queue depth, % clipped and % below the noise floor. At the end
 // <out>/record.json lists what was written, missing, dropped and lost.
 #pragma once

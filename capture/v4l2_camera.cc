@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 
 #include "core/error.h"
@@ -98,6 +99,7 @@ V4l2Camera::V4l2Camera(std::shared_ptr<V4l2Ops> ops, const std::string& path, co
     const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
     if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) Fail("v4l2:{}: not a video capture device", path);
     if (!(caps & V4L2_CAP_STREAMING)) Fail("v4l2:{}: does not stream (no mmap I/O)", path);
+    ApplyCrop(req);
     v4l2_format fmt{};
     fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (ops_->Ioctl(fd_, VIDIOC_G_FMT, &fmt) < 0) Fail("v4l2:{}: VIDIOC_G_FMT: {}", path, std::strerror(errno));
@@ -117,6 +119,7 @@ V4l2Camera::V4l2Camera(std::shared_ptr<V4l2Ops> ops, const std::string& path, co
       spdlog::warn("v4l2:{}: asked {}x{} {}, the device gives {}x{} {}", path, req.width, req.height, FourccName(req.fourcc),
                    width_, height_, FourccName(fourcc_));
     }
+    ApplyControls(req);
     convert_ = RawBytes(fourcc_) == 0;
     if (convert_) {
       converter_ = v4lconvert_create_with_dev_ops(fd_, ops_.get(), &kDevOps);
@@ -147,6 +150,62 @@ V4l2Camera::V4l2Camera(std::shared_ptr<V4l2Ops> ops, const std::string& path, co
   }
 }
 
+void V4l2Camera::ApplyCrop(const V4l2Request& req) {
+  if (req.left == 0 && req.top == 0) return;
+  if (req.left < 0 || req.top < 0) Fail("v4l2:{}: roi offset ({}, {}) is negative", path_, req.left, req.top);
+  if (req.width <= 0 || req.height <= 0) {
+    Fail("v4l2:{}: roi offset ({}, {}) needs the roi's width and height too", path_, req.left, req.top);
+  }
+  v4l2_selection sel{};
+  sel.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  sel.target = V4L2_SEL_TGT_CROP;
+  sel.r = {req.left, req.top, std::uint32_t(req.width), std::uint32_t(req.height)};
+  if (ops_->Ioctl(fd_, VIDIOC_S_SELECTION, &sel) < 0) {
+    Fail("v4l2:{}: roi offset ({}, {}): the device cannot crop (VIDIOC_S_SELECTION: {}); set roi to 0, 0, w, h", path_,
+         req.left, req.top, std::strerror(errno));
+  }
+  // The driver answers with the rectangle it took: anything else than asked is refused.
+  if (sel.r.left != req.left || sel.r.top != req.top || int(sel.r.width) != req.width || int(sel.r.height) != req.height) {
+    Fail("v4l2:{}: roi ({}, {}, {}, {}): the device crops ({}, {}, {}, {}) instead", path_, req.left, req.top, req.width,
+         req.height, sel.r.left, sel.r.top, sel.r.width, sel.r.height);
+  }
+}
+
+void V4l2Camera::SetControl(std::uint32_t id, std::int64_t value, const char* what) {
+  v4l2_queryctrl q{};
+  q.id = id;
+  if (ops_->Ioctl(fd_, VIDIOC_QUERYCTRL, &q) < 0 || (q.flags & V4L2_CTRL_FLAG_DISABLED)) {
+    Fail("v4l2:{}: the device has no control for {} (set it to the rig file's 'as the camera is' value)", path_, what);
+  }
+  if (value < q.minimum || value > q.maximum) {
+    Fail("v4l2:{}: {} {} is outside the device's range [{}, {}]", path_, what, value, q.minimum, q.maximum);
+  }
+  v4l2_control c{id, std::int32_t(value)};
+  if (ops_->Ioctl(fd_, VIDIOC_S_CTRL, &c) < 0) Fail("v4l2:{}: cannot set {} to {}: {}", path_, what, value, std::strerror(errno));
+  v4l2_control back{id, 0};
+  if (ops_->Ioctl(fd_, VIDIOC_G_CTRL, &back) < 0) Fail("v4l2:{}: cannot read {} back: {}", path_, what, std::strerror(errno));
+  if (back.value != c.value) Fail("v4l2:{}: {} set to {}, the device reports {}", path_, what, value, back.value);
+}
+
+void V4l2Camera::ApplyControls(const V4l2Request& req) {
+  if (req.exposure_us > 0) {
+    // EXPOSURE_ABSOLUTE counts 100 us; auto exposure off first, or the driver ignores it.
+    const std::int64_t units = std::llround(req.exposure_us / 100.0);
+    if (units < 1) Fail("v4l2:{}: exposure_us {} is below the V4L2 unit of 100 us", path_, req.exposure_us);
+    SetControl(V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL, "exposure_us (manual exposure mode)");
+    SetControl(V4L2_CID_EXPOSURE_ABSOLUTE, units, "exposure_us");
+    exposure_us_ = double(units) * 100.0;
+    if (std::abs(exposure_us_ - req.exposure_us) > 1e-6 * req.exposure_us) {
+      spdlog::warn("v4l2:{}: exposure_us {} rounded to the V4L2 step: {} us", path_, req.exposure_us, exposure_us_);
+    }
+  }
+  if (req.gain >= 0) {
+    const std::int64_t g = std::llround(req.gain);
+    if (std::abs(double(g) - req.gain) > 1e-9) Fail("v4l2:{}: gain {} is not an integer (V4L2_CID_GAIN is)", path_, req.gain);
+    SetControl(V4L2_CID_GAIN, g, "gain");
+  }
+}
+
 V4l2Camera::~V4l2Camera() {
   Stop();
   for (auto& b : buffers_) ops_->Munmap(b.start, b.length);
@@ -174,6 +233,11 @@ bool V4l2Camera::Next(V4l2Frame* out, int timeout_ms) {
   b.memory = V4L2_MEMORY_MMAP;
   if (ops_->Ioctl(fd_, VIDIOC_DQBUF, &b) < 0) {
     if (errno == EAGAIN) return false;
+    if (errno == ENODEV) {  // unplugged: a loss the recorder reports, not an error to throw
+      gone_ = true;
+      streaming_ = false;
+      return false;
+    }
     Fail("v4l2:{}: VIDIOC_DQBUF: {}", path_, std::strerror(errno));
   }
   if (b.index >= buffers_.size()) Fail("v4l2:{}: the device returned buffer {} of {}", path_, b.index, buffers_.size());
@@ -214,7 +278,11 @@ bool V4l2Camera::Next(V4l2Frame* out, int timeout_ms) {
         out->pixels(x, y, 0) = bpp == 1 ? p[0] : std::uint32_t(p[0]) | (std::uint32_t(p[1]) << 8);
       }
   }
-  if (ops_->Ioctl(fd_, VIDIOC_QBUF, &b) < 0) Fail("v4l2:{}: VIDIOC_QBUF: {}", path_, std::strerror(errno));
+  if (ops_->Ioctl(fd_, VIDIOC_QBUF, &b) < 0) {
+    if (errno != ENODEV) Fail("v4l2:{}: VIDIOC_QBUF: {}", path_, std::strerror(errno));
+    gone_ = true;  // this frame arrived whole; the next Next() reports nothing more
+    streaming_ = false;
+  }
   return true;
 }
 

@@ -32,10 +32,17 @@ class V4l2Ops {
 // The real system calls.
 std::shared_ptr<V4l2Ops> SystemV4l2Ops();
 
+// What the rig file asks of the device. Each setting is applied through the V4L2 API (the
+// selection API for the crop offset, controls for exposure and gain) and read back; a setting the
+// device lacks, or a value outside its range, is an error naming the setting — a take is never
+// recorded with a setting silently dropped.
 struct V4l2Request {
   int width = 0, height = 0;  // 0: the device's current size
   std::uint32_t fourcc = 0;   // 0: the device's current format
   int buffers = 4;
+  int left = 0, top = 0;      // crop offset on the sensor (VIDIOC_S_SELECTION, V4L2_SEL_TGT_CROP); 0, 0: not set
+  double exposure_us = 0;     // > 0: manual exposure (V4L2_CID_EXPOSURE_AUTO = manual, EXPOSURE_ABSOLUTE in 100 us)
+  double gain = -1;           // >= 0: V4L2_CID_GAIN, in the device's own units
 };
 
 struct V4l2Frame {
@@ -62,6 +69,10 @@ class V4l2Camera {
   std::uint32_t fourcc() const { return fourcc_; }
   bool converted() const { return convert_; }  // through libv4lconvert to RGB24
   int buffer_count() const { return int(buffers_.size()); }
+  // The exposure the device took, in microseconds (0 where none was asked).
+  double exposure_us() const { return exposure_us_; }
+  // True once the device went away (ENODEV: unplugged, driver unbound): no frame will come.
+  bool gone() const { return gone_; }
   static std::string FourccName(std::uint32_t fourcc);
 
  private:
@@ -70,7 +81,12 @@ class V4l2Camera {
   int fd_ = -1;
   int width_ = 0, height_ = 0;
   std::uint32_t fourcc_ = 0, bytes_per_line_ = 0, image_size_ = 0;
-  bool convert_ = false, streaming_ = false;
+  bool convert_ = false, streaming_ = false, gone_ = false;
+  double exposure_us_ = 0;
+  void ApplyCrop(const V4l2Request& request);
+  void ApplyControls(const V4l2Request& request);
+  // Sets an integer control within its range and reads it back; `what` names the rig field.
+  void SetControl(std::uint32_t id, std::int64_t value, const char* what);
   struct Buffer {
     void* start = nullptr;
     std::size_t length = 0;

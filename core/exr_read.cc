@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
@@ -20,6 +21,8 @@
 #include <memory>
 
 #include "core/error.h"
+#include "core/exr_checksum.h"
+#include "core/exr_chunks.h"
 #include "core/sanitize.h"
 
 namespace vbl {
@@ -83,7 +86,34 @@ std::vector<std::string> ChooseChannels(const ExrPartInfo& p, bool* luminance_ch
   return all;
 }
 
-float LargestFinite(Imf::PixelType type) { return type == Imf::HALF ? 65504.0f : FLT_MAX; }
+// The pixels against the checksum their writer stored, where the file has one and these are the
+// channels it covers. A mismatch is damage that decoding did not notice (a flipped bit in a
+// lossless chunk): an error.
+void VerifyChecksum(const std::string& path, const ExrImage& img, const std::vector<const ExrChannelInfo*>& found) {
+  const AttributeText* attr = nullptr;
+  for (const AttributeText& a : img.part.attributes)
+    if (a.name == kChecksumAttribute) attr = &a;
+  if (!attr) return;
+  const std::optional<PixelChecksum> want = ParsePixelChecksum(attr->value);
+  if (!want) Fail("{}: damaged: the {} attribute '{}' is not a checksum", path, kChecksumAttribute, attr->value);
+  if (want->channels != img.channels) return;  // a subset or another order: not what it covers
+  const Imf::PixelType type = want->type == "half" ? Imf::HALF : want->type == "float" ? Imf::FLOAT : Imf::UINT;
+  for (const ExrChannelInfo* c : found)
+    if (c->type != type) Fail("{}: damaged: channel '{}' is not {} as its checksum says", path, c->name, want->type);
+  const int w = img.part.width(), nc = int(img.channels.size());
+  const std::size_t row = std::size_t(w) * std::size_t(nc);
+  const std::uint64_t got = HashRows(img.part.height(), [&](int y) {
+    if (type == Imf::UINT) return Hash64(img.uint_pixels.data() + y * row, row * sizeof(std::uint32_t));
+    const float* r = img.pixels.data() + y * row;
+    if (type == Imf::FLOAT) return Hash64(r, row * sizeof(float));
+    std::vector<half> h(row);  // floats decoded from half convert back exactly
+    for (std::size_t i = 0; i < row; ++i) h[i] = half(r[i]);
+    return Hash64(h.data(), row * sizeof(half));
+  });
+  if (got != want->hash) {
+    Fail("{}: damaged: the decoded pixels do not match the checksum written with them ({})", path, kChecksumAttribute);
+  }
+}
 
 // Luminance-chroma files: OpenEXR's RGBA interface reconstructs RGB from Y/RY/BY (it only opens
 // single-part files).
@@ -161,14 +191,14 @@ ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
                                             : options.channels;
     if (img.channels.empty()) Fail("{}: part {} has no channels", path, index);
     CheckSize(path, p, int(img.channels.size()));
+    if (options.check_header) options.check_header(p);
+    CheckExrChunks(path, index);
 
-    std::vector<float> limits;  // per channel, for sanitising
     if (luminance_chroma) {
       if (file.parts() != 1) {
         Fail("{}: luminance-chroma data in a multi-part file is not supported", path);
       }
       ReadLuminanceChroma(path, img);
-      limits.assign(img.channels.size(), 65504.0f);  // RGBA reconstructs as half
     } else {
       // Look the requested channels up; all UINT means an exact integer read.
       std::vector<const ExrChannelInfo*> found;
@@ -210,17 +240,14 @@ ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
       Imf::InputPart part(file, index);
       part.setFrameBuffer(fb);
       part.readPixels(p.data_window.min.y, p.data_window.max.y);
-      for (std::size_t c = 0; c < found.size(); ++c) limits.push_back(LargestFinite(found[c]->type));
+      VerifyChecksum(path, img, found);
     }
-    // Sanitise (or only count) per channel, with that channel's largest finite value.
+    // Sanitise (or only count) by the input rule of core/sanitize.h.
     if (!img.is_uint) {
-      for (int c = 0; c < int(img.channels.size()); ++c) {
-        const SanitizeCounts counts = options.sanitize
-                                          ? SanitizeChannel(img.pixels.view(), c, limits[std::size_t(c)])
-                                          : CountNonFinite(img.pixels.view(), c);
-        img.nan_count += counts.nan;
-        img.inf_count += counts.inf;
-      }
+      const SanitizeCounts counts =
+          options.sanitize ? SanitizeToFiniteRange(img.pixels.view(), -1) : CountNonFinite(img.pixels.view(), -1);
+      img.nan_count = counts.nan;
+      img.inf_count = counts.inf;
     }
   } catch (const Error&) {
     throw;

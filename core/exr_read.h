@@ -1,5 +1,10 @@
 // Reading OpenEXR files: headers for `vbl info`, pixels for the stages.
 //
+// Before decoding, the part's chunks are checked against what the file can hold
+// (core/exr_chunks.h) and the caller's check_header runs; after it, the pixels are checked
+// against the checksum vbl wrote with them, where there is one (core/exr_checksum.h). A damaged
+// file is refused in milliseconds, never half-read or read as zeros.
+//
 // Handled: RGB, RGBA, single channel (Y, or any one channel); HALF, FLOAT and UINT; scanline and
 // tiled (mip/rip-mapped input reads level 0); data window != display window (pixels cover the
 // data window, both windows are reported); luminance-chroma (Y/RY/BY) files read as RGB;
@@ -12,6 +17,7 @@
 #include <Imath/ImathBox.h>
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -63,8 +69,12 @@ struct ExrReadOptions {
   // Channels to read, in order. Empty: R,G,B(,A) when present, else Y/RY/BY as RGB, else Y, else
   // every channel of the part.
   std::vector<std::string> channels;
-  // Replace NaN by 0 and +-Inf by +-(largest finite value of the channel type), counting both.
+  // Replace non-finite samples by the input rule of core/sanitize.h (NaN -> 0, +-Inf -> the
+  // channel's finite extremes in this frame), counting them. false: count only.
   bool sanitize = true;
+  // Called with the chosen part's header before any pixel is decoded: a stage refuses a frame
+  // of the wrong size or channels here (throwing vbl::Error), before it costs an allocation.
+  std::function<void(const ExrPartInfo&)> check_header;
 };
 
 struct ExrImage {

@@ -5,6 +5,7 @@
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -14,9 +15,11 @@
 #include <algorithm>
 #include <cfloat>
 #include <mutex>
+#include <optional>
 #include <cmath>
 
 #include "core/atomic_file.h"
+#include "core/exr_checksum.h"
 #include "core/error.h"
 
 namespace vbl {
@@ -96,6 +99,15 @@ Imf::Header MakeHeader(int width, int height, const Metadata& metadata,
   return header;
 }
 
+// The checksum attribute, or none: a stale one copied in with a stage's metadata is removed.
+void SetChecksum(Imf::Header& header, const std::optional<PixelChecksum>& sum) {
+  if (sum) {
+    header.insert(kChecksumAttribute, Imf::StringAttribute(sum->Text()));
+  } else if (header.find(kChecksumAttribute) != header.end()) {
+    header.erase(kChecksumAttribute);
+  }
+}
+
 void CheckNames(const std::string& path, const std::vector<std::string>& names, int channels) {
   if (int(names.size()) != channels) {
     Fail("{}: {} channel names given for an image of {} channels", path, names.size(), channels);
@@ -166,6 +178,22 @@ ExrWriteReport WriteExr(const std::string& path, ImageView<const float> image,
     }
   }
 
+  // The checksum of what is stored (core/exr_checksum.h), where the codec gives it back exactly.
+  const bool exact = !IsLossyCompression(options.compression) &&
+                     !(report.wrote_float && options.compression == Imf::PXR24_COMPRESSION);
+  if (exact) {
+    PixelChecksum sum{report.wrote_float ? "float" : "half", channel_names, 0};
+    const std::size_t row = std::size_t(w) * nc;
+    sum.hash = HashRows(h, [&](int y) {
+      if (!report.wrote_float) return Hash64(halfs.data() + std::size_t(y) * row, row * sizeof(half));
+      const float* r = floats.empty() ? image.Row(y) : floats.data() + std::size_t(y) * row;
+      return Hash64(r, row * sizeof(float));
+    });
+    SetChecksum(header, sum);
+  } else {
+    SetChecksum(header, std::nullopt);
+  }
+
   WriteAtomically(path, [&](const std::string& tmp) {
     try {
       Imf::OutputFile file(tmp.c_str(), header);
@@ -199,6 +227,11 @@ void WriteExrUint(const std::string& path, ImageView<const std::uint32_t> image,
                          const_cast<char*>(reinterpret_cast<const char*>(image.data() + c)),
                          sizeof(std::uint32_t) * nc, sizeof(std::uint32_t) * image.row_stride()));
   }
+  PixelChecksum sum{"uint", channel_names, 0};
+  sum.hash = HashRows(image.height(), [&](int y) {
+    return Hash64(image.Row(y), std::size_t(image.width()) * nc * sizeof(std::uint32_t));
+  });
+  SetChecksum(header, sum);
   WriteAtomically(path, [&](const std::string& tmp) {
     try {
       Imf::OutputFile file(tmp.c_str(), header);

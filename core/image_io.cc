@@ -111,7 +111,7 @@ LoadedImage LoadImage(const std::string& path) {
       v = v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
     }
   }
-  const SanitizeCounts counts = SanitizeChannel(out.pixels.view(), -1, 65504.0f);
+  const SanitizeCounts counts = SanitizeToFiniteRange(out.pixels.view(), -1);
   out.nan_count = counts.nan;
   out.inf_count = counts.inf;
   return out;

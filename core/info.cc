@@ -3,10 +3,13 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 
 #include "core/error.h"
+#include "core/exr_checksum.h"
+#include "core/exr_chunks.h"
 #include "core/exr_compression.h"
 #include "core/exr_read.h"
 #include "core/image_io.h"
@@ -62,6 +65,10 @@ void PrintExrFile(const std::string& path, bool stats, std::FILE* out) {
     } else {
       fmt::print(out, "  storage        scanlines\n");
     }
+    if (!p.deep) {  // the structure, before anything is decoded (throws on damage)
+      const ExrChunkSummary c = CheckExrChunks(path, p.index);
+      fmt::print(out, "  chunks         {} ({} bytes stored for {} decoded)\n", c.chunks, c.packed_bytes, c.unpacked_bytes);
+    }
     fmt::print(out, "  attributes\n");
     for (const auto& a : p.attributes) {
       std::string value = a.value;
@@ -112,8 +119,24 @@ void PrintOtherFile(const std::string& path, bool stats, std::FILE* out) {
   }
 }
 
+// One line for a frame of a sequence, after checking it: every part's chunks, and the pixels
+// against their checksum where the writer stored one (decoding them: a few ms a frame).
 std::string FrameLine(const std::string& path) {
   const ExrFileInfo info = ReadExrInfo(path);
+  bool verified = false;
+  for (const ExrPartInfo& part : info.parts) {
+    if (part.deep) continue;
+    CheckExrChunks(path, part.index);
+    const bool has_checksum = std::any_of(part.attributes.begin(), part.attributes.end(),
+                                          [](const AttributeText& a) { return a.name == kChecksumAttribute; });
+    if (has_checksum) {
+      ExrReadOptions ro;
+      ro.part_index = part.index;
+      ro.sanitize = false;
+      ReadExr(path, ro);  // throws on a mismatch
+      verified = true;
+    }
+  }
   const ExrPartInfo& p = info.parts.front();
   std::vector<std::string> ch;
   for (const auto& c : p.channels) ch.push_back(c.name);
@@ -124,8 +147,8 @@ std::string FrameLine(const std::string& path) {
       types += PixelTypeName(c.type);
     }
   }
-  return fmt::format("{} x {} {} {} {}", p.width(), p.height(), fmt::join(ch, ""), types,
-                     CompressionName(p.compression));
+  return fmt::format("{} x {} {} {} {}{}", p.width(), p.height(), fmt::join(ch, ""), types,
+                     CompressionName(p.compression), verified ? ", checksum ok" : "");
 }
 
 }  // namespace

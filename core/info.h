@@ -1,7 +1,8 @@
 // `vbl info FILE|PATTERN`: what a file holds, for artists and TDs checking a sequence.
 // A file: every part's size, windows, channels and types, compression, tiling and levels, every
 // attribute (vbl:* JSON pretty-printed) and per-channel min/max/mean with NaN/Inf counts.
-// A pattern: one line per frame on disk and the frames missing inside the range.
+// A pattern: one line per frame on disk, each frame checked (its chunk table against the file,
+// its pixels against their checksum where vbl wrote one), and the frames missing in the range.
 #pragma once
 
 #include <cstdio>

@@ -61,8 +61,9 @@ std::string RunSummary::Line(const std::string& tool) const {
   std::string s = fmt::format("{}: {} {}: {} written, {} skipped (up to date), {} failed", tool,
                               written + skipped + failed, unit, written, skipped, failed);
   if (missing > 0) s += fmt::format(", {} missing inputs", missing);
-  s += fmt::format("; {} values sanitised (NaN {}, Inf {}); {:.2f} s", sanitized.total(),
-                   sanitized.nan, sanitized.inf, t);
+  s += fmt::format("; input: {} NaN/Inf replaced (NaN {}, Inf {}); output: {} replaced (NaN {}, Inf {}); {:.2f} s",
+                   input_sanitized.total(), input_sanitized.nan, input_sanitized.inf, output_sanitized.total(),
+                   output_sanitized.nan, output_sanitized.inf, t);
   return s;
 }
 

@@ -35,14 +35,16 @@ class Progress {
 };
 
 // Counts of a run, printed as one summary line:
-// "vbl-preprocess: 60 frames: 58 written, 2 skipped (up to date), 0 failed; 3 values sanitised
-//  (NaN 1, Inf 2); 4.1 s".
+// "vbl-preprocess: 60 frames: 58 written, 2 skipped (up to date), 0 failed; input: 3 NaN/Inf
+//  replaced (NaN 1, Inf 2); output: 0 replaced; 4.1 s". What the inputs held and what the writer
+// had to replace are counted apart, so the line says what the input had.
 struct RunSummary {
   std::int64_t written = 0;
   std::int64_t skipped = 0;  // up to date
   std::int64_t missing = 0;  // input frames skipped or held by --missing
   std::int64_t failed = 0;
-  SanitizeCounts sanitized;
+  SanitizeCounts input_sanitized;   // non-finite samples the readers replaced in the inputs
+  SanitizeCounts output_sanitized;  // non-finite values the writer replaced in the outputs
   std::string unit = "frames";  // what is counted: frames, files
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
 

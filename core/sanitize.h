@@ -1,9 +1,17 @@
 // NaN/Inf at the boundaries: every reader and writer replaces them and counts what it replaced,
 // so a stage can report "12 values sanitised" instead of passing poison downstream.
-// NaN -> 0; +Inf -> +limit; -Inf -> -limit (limit: the largest finite value the target holds).
+//
+// The input rule (readers, SanitizeToFiniteRange): a non-finite sample becomes a value the frame
+// already holds, so nothing downstream meets a number larger than the input's own: NaN -> 0,
+// +Inf -> the channel's largest finite value in that frame (0 if none is positive), -Inf -> its
+// smallest (0 if none is negative). Replacing +Inf with the type's largest value (FLT_MAX) made a
+// remap's weighted sums overflow and spread 3e38 across a map.
+// The output rule (writers, SanitizeChannel with a limit): NaN -> 0, +-Inf -> +-limit (the largest
+// finite value of the frame being written, at least 65504).
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "core/image.h"
 
@@ -22,7 +30,9 @@ struct SanitizeCounts {
 
 // Replaces non-finite values of channel c (c < 0: all channels) in place; returns the counts.
 SanitizeCounts SanitizeChannel(ImageView<float> img, int c, float limit);
-// Counts without changing anything.
+// The input rule above, for channel c (c < 0: each channel by itself); returns the counts.
+SanitizeCounts SanitizeToFiniteRange(ImageView<float> img, int c);
+// Counts without changing anything (c < 0: all channels).
 SanitizeCounts CountNonFinite(ImageView<const float> img, int c);
 
 // Statistics of a float image in one pass: finite min/max/mean per channel and non-finite counts.
@@ -31,5 +41,10 @@ struct ChannelStats {
   std::int64_t nan = 0, inf = 0;
 };
 ChannelStats ComputeChannelStats(ImageView<const float> img, int c);
+
+// A stage's verdict on one input frame's non-finite samples (counted by the reader): more than
+// half of them invalid is an error naming the file and frame (a black map from an all-NaN probe
+// must not pass silently); any at all is one warning line with the count and the share.
+void CheckInputFrame(const std::string& path, int frame, const SanitizeCounts& replaced, std::int64_t samples);
 
 }  // namespace vbl

@@ -36,17 +36,21 @@ namespace {
 ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame,
                  SanitizeCounts* sanitized, std::string* demosaiced_cfa = nullptr) {
   ExrReadOptions ro;
-  const ExrImage img = ReadExr(path, ro);
-  if (img.pixels.channels() < 3) {
-    Fail("{}: frame {}: expected an RGB probe image, got channels {}", path, frame,
-         fmt::join(img.channels, ","));
-  }
-  if (img.pixels.width() != cal.width || img.pixels.height() != cal.height) {
-    Fail("{}: frame {}: the image is {}x{} but probe.json is for {}x{}", path, frame,
-         img.pixels.width(), img.pixels.height(), cal.width, cal.height);
-  }
-  sanitized->nan += img.nan_count;
-  sanitized->inf += img.inf_count;
+  ro.check_header = [&](const ExrPartInfo& p) {  // before a pixel is decoded
+    if (!p.HasChannel("R") || !p.HasChannel("G") || !p.HasChannel("B")) {
+      std::vector<std::string> names;
+      for (const ExrChannelInfo& c : p.channels) names.push_back(c.name);
+      Fail("{}: frame {}: expected an RGB probe image, got channels {}", path, frame, fmt::join(names, ","));
+    }
+    if (p.width() != cal.width || p.height() != cal.height) {
+      Fail("{}: frame {}: the image is {}x{} but probe.json is for {}x{}", path, frame, p.width(), p.height(), cal.width,
+           cal.height);
+    }
+  };
+  ExrImage img = ReadExr(path, ro);
+  const SanitizeCounts bad{img.nan_count, img.inf_count};
+  CheckInputFrame(path, frame, bad, std::int64_t(img.pixels.pixels().size()));
+  *sanitized += bad;
   if (demosaiced_cfa) {
     demosaiced_cfa->clear();
     // Other values (a local-polynomial merge, none at all) leave the plain edge model.
@@ -201,10 +205,10 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     ImageF probe;
     if (auto kept = decoded.find(i); kept != decoded.end()) {
       probe = std::move(kept->second.image);
-      summary.sanitized += kept->second.sanitized;
+      summary.input_sanitized += kept->second.sanitized;
       decoded.erase(kept);
     } else {
-      probe = ReadProbe(f.path, cal, f.frame, &summary.sanitized);
+      probe = ReadProbe(f.path, cal, f.frame, &summary.input_sanitized);
     }
     ImageF env(width, height, 3);
     tables().Apply(probe.view(), track[i].cx, track[i].cy, env.view());
@@ -219,7 +223,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     meta.inputs = inputs;
     meta.extra["vbl:color_transform"] = o.color_file.empty() ? "none" : o.color_file;
     const ExrWriteReport report = WriteExr(out_path, env.view(), meta, exr);
-    summary.sanitized += report.sanitized;
+    summary.output_sanitized += report.sanitized;
     ++summary.written;
     progress.Advance();
   }

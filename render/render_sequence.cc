@@ -127,12 +127,16 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       progress.Advance();
       continue;
     }
-    const ExrImage map = ReadExr(f.path);
-    summary.sanitized.nan += map.nan_count;
-    summary.sanitized.inf += map.inf_count;
-    if (map.pixels.channels() < 3 || map.pixels.width() != 2 * map.pixels.height()) {
-      Fail("{}: frame {}: not an RGB lat-long map ({}x{})", f.path, f.frame, map.pixels.width(), map.pixels.height());
-    }
+    ExrReadOptions map_read;
+    map_read.check_header = [&](const ExrPartInfo& p) {  // before a pixel is decoded
+      if (p.width() != 2 * p.height() || !p.HasChannel("R") || !p.HasChannel("G") || !p.HasChannel("B")) {
+        Fail("{}: frame {}: not an RGB lat-long map ({}x{})", f.path, f.frame, p.width(), p.height());
+      }
+    };
+    const ExrImage map = ReadExr(f.path, map_read);
+    const SanitizeCounts map_bad{map.nan_count, map.inf_count};
+    CheckInputFrame(f.path, f.frame, map_bad, std::int64_t(map.pixels.pixels().size()));
+    summary.input_sanitized += map_bad;
     // A map whose content did not change keeps its sampling tables.
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -145,11 +149,18 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     }
     ImageF plate_img;
     if (plate) {
-      plate_img = ReadExr(plate_path).pixels;
-      if (plate_img.width() != o.scene.camera.width || plate_img.height() != o.scene.camera.height) {
-        Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, plate_img.width(),
-             plate_img.height(), o.scene.camera.width, o.scene.camera.height);
-      }
+      ExrReadOptions plate_read;
+      plate_read.check_header = [&](const ExrPartInfo& p) {
+        if (p.width() != o.scene.camera.width || p.height() != o.scene.camera.height) {
+          Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, p.width(), p.height(),
+               o.scene.camera.width, o.scene.camera.height);
+        }
+      };
+      ExrImage plate_exr = ReadExr(plate_path, plate_read);
+      const SanitizeCounts plate_bad{plate_exr.nan_count, plate_exr.inf_count};
+      CheckInputFrame(plate_path, f.frame, plate_bad, std::int64_t(plate_exr.pixels.pixels().size()));
+      summary.input_sanitized += plate_bad;
+      plate_img = std::move(plate_exr.pixels);
     }
     EnvFrame env_frame{map.pixels.view(), tables.sampling(),
                        prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>(),
@@ -174,7 +185,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     m.params = frame_params;
     m.inputs = inputs;
     m.timecode_frame = f.frame;
-    summary.sanitized += WriteExr(beauty.PathFor(f.frame), layers.object.view(), m, exr).sanitized;
+    summary.output_sanitized += WriteExr(beauty.PathFor(f.frame), layers.object.view(), m, exr).sanitized;
     WriteExr(shadow.PathFor(f.frame), layers.shadow.view(), m, exr);
     if (plate) {
       WriteExr(comp.PathFor(f.frame), layers.composite.view(), m, exr);

@@ -225,6 +225,26 @@ TEST(Record, AFullSpeedReplayWaitsForTheWriters) {
   EXPECT_EQ(res.summary.written, 8);
 }
 
+// A damaged frame in one sensor's replay is that sensor's loss: named with the file, its earlier
+// frames kept, the other sensors recorded to the end — never std::terminate with the queue lost.
+TEST(Record, ADamagedReplayFrameLosesOneSensorAndKeepsTheRest) {
+  ReplayRig r(4);
+  const std::filesystem::path bad = r.dir / "shot/raw/sensor1.0003.exr";
+  std::filesystem::resize_file(bad, 200);  // a truncated file: the header survives, the pixels do not
+  const RecordResult res = RunRecord(r.Options());
+  ASSERT_EQ(res.lost.size(), 1u);
+  EXPECT_NE(res.lost[0].find("sensor1 (replay:"), std::string::npos) << res.lost[0];
+  EXPECT_NE(res.lost[0].find("sensor1.0003.exr"), std::string::npos) << res.lost[0];
+  EXPECT_EQ(res.summary.written, 2);
+  EXPECT_EQ(res.incomplete.size(), 2u);
+  for (int k = 0; k < r.sensors; ++k)
+    for (int f = 1; f <= 4; ++f) {
+      const std::string name = "sensor" + std::to_string(k) + ".000" + std::to_string(f) + ".exr";
+      EXPECT_EQ(std::filesystem::exists(r.dir / ("raw/" + name)), k != 1 || f < 3) << name;
+    }
+  EXPECT_EQ(ParseJsonFile(r.dir / "raw/record.json")["lost"].size(), 1u);
+}
+
 TEST(Record, BadSourcesAreNamed) {
   test::ScratchDir dir;
   RigCalibration rig;

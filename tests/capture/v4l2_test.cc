@@ -5,8 +5,10 @@
 #include <linux/videodev2.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <deque>
+#include <map>
 
 #include "capture/v4l2_camera.h"
 #include "tests/test_util.h"
@@ -95,7 +97,38 @@ class FakeUvc : public V4l2Ops {
         ++queued;
         return 0;
       }
+      case VIDIOC_QUERYCTRL: {
+        auto* q = static_cast<v4l2_queryctrl*>(arg);
+        const auto c = controls.find(q->id);
+        if (c == controls.end()) return Error(EINVAL);
+        q->minimum = c->second.minimum;
+        q->maximum = c->second.maximum;
+        q->step = 1;
+        q->flags = 0;
+        return 0;
+      }
+      case VIDIOC_S_CTRL:
+      case VIDIOC_G_CTRL: {
+        auto* v = static_cast<v4l2_control*>(arg);
+        const auto c = controls.find(v->id);
+        if (c == controls.end()) return Error(EINVAL);
+        if (request == VIDIOC_G_CTRL) {
+          v->value = c->second.value;
+        } else {
+          c->second.value = clamp_writes ? std::min(v->value, c->second.maximum - 1) : v->value;
+        }
+        return 0;
+      }
+      case VIDIOC_S_SELECTION: {
+        auto* sel = static_cast<v4l2_selection*>(arg);
+        if (!crop_step) return Error(ENOTTY);
+        sel->r.left -= sel->r.left % crop_step;  // a sensor that crops on a grid
+        sel->r.top -= sel->r.top % crop_step;
+        crop = sel->r;
+        return 0;
+      }
       case VIDIOC_DQBUF: {
+        if (unplugged) return Error(ENODEV);
         if (queue_.empty() || !on_) return Error(EAGAIN);
         auto* b = static_cast<v4l2_buffer*>(arg);
         b->index = queue_.front();
@@ -143,6 +176,15 @@ class FakeUvc : public V4l2Ops {
   bool closed = false;
   int mapped = 0, queued = 0;
   std::vector<std::uint32_t> dequeued;
+  // Controls this camera offers (none unless a test adds them), and how it crops.
+  struct Control {
+    std::int32_t minimum, maximum, value;
+  };
+  std::map<std::uint32_t, Control> controls;
+  bool clamp_writes = false;  // a driver that quietly takes less than asked
+  int crop_step = 0;          // 0: no cropping; n: offsets rounded down to multiples of n
+  v4l2_rect crop{};
+  bool unplugged = false;
 
  private:
   static int Error(int e) {
@@ -179,16 +221,14 @@ TEST(V4l2, NegotiatesCyclesBuffersAndConvertsYuyv) {
       EXPECT_EQ(f.sequence, std::uint32_t(n));
       EXPECT_TRUE(f.complete);
       ASSERT_EQ(f.pixels.channels(), 3);
-      // Grey frames (even n) come out with R = G = B near Y; odd ones (V high) redder than blue.
-      const std::uint32_t r = f.pixels(100, 100, 0), g = f.pixels(100, 100, 1), b = f.pixels(100, 100, 2);
-      const int y = 40 + 20 * n;
-      if (n % 2 == 0) {
-        EXPECT_NEAR(int(r), int(g), 3) << n;
-        EXPECT_NEAR(int(g), int(b), 3) << n;
-        EXPECT_NEAR(int(g), y, 0.2 * y + 4) << n;
-      } else {
-        EXPECT_GT(r, b + 40) << n;
-      }
+      // BT.601 full range from Y, U = 128 and V: R = Y + 1.402 (V - 128), G = Y - 0.714 (V - 128),
+      // B = Y. Grey frames (even n, V = 128) are exact. libv4lconvert's integer formula takes
+      // 3/2 and 3/4 for 1.402 and 0.714: up to 0.1 |V - 128| + 1 apart, the tolerance here.
+      const double y = 40 + 20 * n, dv = n % 2 ? 200 - 128 : 0;
+      const double tol = 0.1 * dv + 1;
+      EXPECT_NEAR(double(f.pixels(100, 100, 0)), std::min(255.0, y + 1.402 * dv), tol) << n;
+      EXPECT_NEAR(double(f.pixels(100, 100, 1)), std::max(0.0, y - 0.714 * dv), tol) << n;
+      EXPECT_NEAR(double(f.pixels(100, 100, 2)), y, 1) << n;
     }
     cam.Stop();
   }
@@ -223,6 +263,69 @@ TEST(V4l2, AbsentAndUnsuitableDevicesAreNamed) {
   // The real system calls, on a device this machine does not have.
   EXPECT_NE(test::ErrorOf([&] { V4l2Camera(SystemV4l2Ops(), "/dev/video99", {}); }).find("v4l2:/dev/video99: cannot open"),
             std::string::npos);
+}
+
+// The rig file's exposure, gain and crop offset go to the device's controls and selection, and
+// are read back; a device without the control, a value outside its range, a driver that takes
+// another value, or a crop it moves are each refused with the setting named.
+TEST(V4l2, RigSettingsAreAppliedOrRefused) {
+  auto dev = std::make_shared<FakeUvc>(V4L2_PIX_FMT_Y16);
+  V4l2Request req;
+  req.exposure_us = 2000;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", req); }).find("no control for exposure_us"), std::string::npos);
+  dev->controls[V4L2_CID_EXPOSURE_AUTO] = {0, 3, V4L2_EXPOSURE_APERTURE_PRIORITY};
+  dev->controls[V4L2_CID_EXPOSURE_ABSOLUTE] = {1, 10000, 156};
+  dev->controls[V4L2_CID_GAIN] = {0, 255, 32};
+  req.gain = 64;
+  {
+    V4l2Camera cam(dev, "/dev/video0", req);
+    EXPECT_EQ(dev->controls[V4L2_CID_EXPOSURE_AUTO].value, V4L2_EXPOSURE_MANUAL);
+    EXPECT_EQ(dev->controls[V4L2_CID_EXPOSURE_ABSOLUTE].value, 20);  // 100 us units
+    EXPECT_EQ(dev->controls[V4L2_CID_GAIN].value, 64);
+    EXPECT_DOUBLE_EQ(cam.exposure_us(), 2000);
+  }
+  req.gain = 300;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", req); }).find("gain 300 is outside the device's range [0, 255]"),
+            std::string::npos);
+  req.gain = 255;
+  dev->clamp_writes = true;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", req); }).find("gain set to 255, the device reports 254"),
+            std::string::npos);
+  dev->clamp_writes = false;
+  req.gain = 1.5;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", req); }).find("gain 1.5 is not an integer"), std::string::npos);
+
+  V4l2Request crop;
+  crop.left = 16;
+  crop.top = 8;
+  crop.width = 320;
+  crop.height = 240;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", crop); }).find("the device cannot crop"), std::string::npos);
+  dev->crop_step = 8;
+  {
+    V4l2Camera cam(dev, "/dev/video0", crop);
+    EXPECT_EQ(dev->crop.left, 16);
+    EXPECT_EQ(dev->crop.top, 8);
+  }
+  crop.left = 20;
+  EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video0", crop); }).find("the device crops (16, 8, 320, 240) instead"),
+            std::string::npos);
+  EXPECT_EQ(dev->mapped, 0);  // every refused open released what it had mapped
+}
+
+// An unplugged device (ENODEV on dequeue) is gone, not an exception: the recorder reports it
+// as that sensor's loss and keeps the others.
+TEST(V4l2, AnUnpluggedDeviceIsGone) {
+  auto dev = std::make_shared<FakeUvc>(V4L2_PIX_FMT_Y16);
+  V4l2Camera cam(dev, "/dev/video0", {});
+  cam.Start();
+  V4l2Frame f;
+  ASSERT_TRUE(cam.Next(&f, 100));
+  EXPECT_FALSE(cam.gone());
+  dev->unplugged = true;
+  EXPECT_FALSE(cam.Next(&f, 100));
+  EXPECT_TRUE(cam.gone());
+  EXPECT_FALSE(cam.Next(&f, 100));
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "bench/common/opencv_bayer.h"
 #include "core/calibration_files.h"
 #include "core/config.h"
 #include "core/envmap.h"
@@ -301,8 +302,7 @@ ImageF MosaicAndDemosaic(const ImageF& rgb) {
       mosaic.at<std::uint16_t>(y, x) = std::uint16_t(std::min(65535L, std::lround(scale * rgb(x, y, c))));
     }
   cv::Mat demosaiced;
-  // OpenCV names a Bayer layout by its second row's second and third sites: RGGB is "BG".
-  cv::cvtColor(mosaic, demosaiced, cv::COLOR_BayerBG2RGB);
+  cv::cvtColor(mosaic, demosaiced, bench::OpenCvBayerToRgb("RGGB"));
   ImageF out(w, h, 3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
