@@ -21,7 +21,7 @@ class ReadContext {
   explicit ReadContext(const std::string& path) {
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = &KeepMessage;
-    init.flags = EXR_CONTEXT_FLAG_SILENT_HEADER_PARSE | EXR_CONTEXT_FLAG_DISABLE_CHUNK_RECONSTRUCTION;
+    init.flags = EXR_CONTEXT_FLAG_DISABLE_CHUNK_RECONSTRUCTION;  // messages go to KeepMessage, not stderr
     g_last_message.clear();
     if (exr_start_read(&ctx_, path.c_str(), &init) != EXR_ERR_SUCCESS) {
       Fail("{}: not a readable OpenEXR file: {}", path, g_last_message.empty() ? "bad header" : g_last_message);

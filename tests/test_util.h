@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -46,14 +47,21 @@ inline std::string ErrorOf(const std::function<void()>& fn) {
   return "";
 }
 
-// ../shared/data beside the checkout, or "" when it is absent (tests then skip).
+// ../shared/data beside the checkout, or "" when it is absent: tests then skip on a developer's
+// machine and fail under CI (CI set), where a missing shared/ must not pass unnoticed.
 inline std::string SharedData(const std::string& relative) {
   const std::filesystem::path p = std::filesystem::path(VBL_SHARED_DATA) / relative;
   return std::filesystem::exists(p) ? p.string() : std::string();
 }
 
-#define VBL_REQUIRE_SHARED(var, relative)                                              \
-  const std::string var = ::vbl::test::SharedData(relative);                           \
+inline bool UnderCi() {
+  const char* ci = std::getenv("CI");
+  return ci && *ci && std::string(ci) != "false" && std::string(ci) != "0";
+}
+
+#define VBL_REQUIRE_SHARED(var, relative)                                                         \
+  const std::string var = ::vbl::test::SharedData(relative);                                      \
+  if (var.empty() && ::vbl::test::UnderCi()) FAIL() << "../shared/data/" << relative << " is absent under CI"; \
   if (var.empty()) GTEST_SKIP() << "../shared/data/" << relative << " is absent; skipped"
 
 }  // namespace vbl::test

@@ -20,6 +20,7 @@
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "core/image_io.h"
+#include "tests/raw_exr.h"
 #include "tests/test_util.h"
 
 namespace vbl {
@@ -67,9 +68,22 @@ TEST_P(CompressionRoundTrip, HalfFloatAndUintSurvive) {
       max_rel = std::max(max_rel, double(std::fabs(h.pixels.pixels()[i] - want)) / (want + 1e-3));
     }
   }
-  // Lossy codecs on uniform noise: bounded, not exact.
+  // Lossy codecs on uniform noise over [0, 10]: the RMS error against the value range, measured
+  // 2.35% for B44 / B44A (6-bit steps within each 4x4 block) and 0.29% for DWAA / DWAB (their
+  // default quality, 45); bounded at 1.5x those.
+  const bool b44 = comp == Imf::B44_COMPRESSION || comp == Imf::B44A_COMPRESSION;
+  const double lossy_rms_bound = (b44 ? 0.0235 : 0.0029) * 1.5 * 10.0;
+  auto rms_error = [&](const ImageF& got) {
+    double sq = 0;
+    for (std::size_t i = 0; i < img.pixels().size(); ++i) {
+      const double d = double(got.pixels()[i]) - double(img.pixels()[i]);
+      sq += d * d;
+    }
+    return std::sqrt(sq / double(img.pixels().size()));
+  };
   if (lossy) {
-    EXPECT_LT(max_rel, 2.0);
+    EXPECT_LT(rms_error(h.pixels), lossy_rms_bound) << "max relative error " << max_rel;
+    EXPECT_GT(rms_error(h.pixels), 0.0) << "a lossy codec that loses nothing: the test is not testing it";
   }
 
   // FLOAT: exact for lossless codecs (pxr24 keeps 24 bits: relative 2^-15).
@@ -78,11 +92,15 @@ TEST_P(CompressionRoundTrip, HalfFloatAndUintSurvive) {
   EXPECT_TRUE(WriteExr(dir / "f.exr", img.view(), TestMeta(), float_opts).wrote_float);
   const ExrImage f = ReadExr(dir / "f.exr");
   EXPECT_EQ(f.part.channels[0].type, Imf::FLOAT);
+  // B44 compresses HALF channels only: FLOAT ones are stored as they are. DWA loses as on HALF.
+  if (lossy && !b44) {
+    EXPECT_LT(rms_error(f.pixels), lossy_rms_bound);
+  }
   for (std::size_t i = 0; i < img.pixels().size(); ++i) {
     const float a = f.pixels.pixels()[i], b = img.pixels()[i];
     if (comp == Imf::PXR24_COMPRESSION) {
       ASSERT_NEAR(a, b, std::fabs(b) * std::ldexp(1.0, -15));
-    } else if (!lossy) {
+    } else if (!lossy || b44) {
       ASSERT_EQ(a, b);
     }
   }
@@ -184,6 +202,35 @@ TEST(ExrRead, SanitisesInputAndCounts) {
   EXPECT_EQ(clean.nan_count, counted.nan_count);
   EXPECT_EQ(clean.inf_count, counted.inf_count);
   for (float v : clean.pixels.pixels()) ASSERT_TRUE(std::isfinite(v));
+}
+
+// The input rule (core/sanitize.h): each non-finite sample becomes a value its channel already
+// holds in that frame — NaN 0, +Inf the channel's largest finite value, -Inf its smallest (or 0).
+TEST(ExrRead, NonFiniteInputBecomesAValueOfTheFramesOwnRange) {
+  test::ScratchDir dir;
+  ImageF img(8, 4, 3);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 8; ++x) img(x, y, 0) = 0.25f + x, img(x, y, 1) = -2.0f + y, img(x, y, 2) = 1.0f;
+  const float inf = std::numeric_limits<float>::infinity();
+  img(0, 0, 0) = inf;
+  img(1, 0, 0) = -inf;
+  img(2, 0, 1) = inf;
+  img(3, 0, 1) = -inf;
+  img(4, 0, 2) = std::numeric_limits<float>::quiet_NaN();
+  test::WriteRawFloatExr(dir / "raw.exr", img);
+  const ExrImage r = ReadExr(dir / "raw.exr");
+  EXPECT_EQ(r.inf_count, 4);
+  EXPECT_EQ(r.nan_count, 1);
+  EXPECT_EQ(r.pixels(0, 0, 0), 7.25f);  // R's largest finite
+  EXPECT_EQ(r.pixels(1, 0, 0), 0.0f);   // R has no negative value
+  EXPECT_EQ(r.pixels(2, 0, 1), 1.0f);   // G's largest finite
+  EXPECT_EQ(r.pixels(3, 0, 1), -2.0f);  // G's smallest
+  EXPECT_EQ(r.pixels(4, 0, 2), 0.0f);
+  ExrReadOptions count_only;
+  count_only.sanitize = false;
+  const ExrImage c = ReadExr(dir / "raw.exr", count_only);
+  EXPECT_EQ(c.inf_count + c.nan_count, 5);
+  EXPECT_TRUE(std::isinf(c.pixels(0, 0, 0)));
 }
 
 TEST(ExrWrite, MetadataRoundTrip) {

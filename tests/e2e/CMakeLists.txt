@@ -52,9 +52,16 @@ if(EXISTS ${SHARED})
   foreach(damaged NULL_pointer oom_exr heap_overflow_exr
           clusterfuzz-testcase-minimized-openexr_deeptiles_fuzzer-4850238502993920
           clusterfuzz-testcase-minimized-openexr_exrenvmap_fuzzer-6218676477624320)
+    # The reader's refusal, never "no such file": a missing corpus must not pass as refused.
     vbl_cli_test(cli.info_damaged.${damaged}
-      COMMAND ${EXPECT} 1 "vbl info: .*${damaged}: " -- ${VBL_BIN}/vbl info ${SHARED}/openexr/damaged/${damaged})
+      COMMAND ${EXPECT} 1 "vbl info: .*${damaged}: (not a readable OpenEXR file|part [0-9]+: )" --
+        ${VBL_BIN}/vbl info ${SHARED}/openexr/damaged/${damaged})
   endforeach()
+else()
+  # Without ../shared/data the damaged-file and real-data tests do not exist: under CI that is
+  # a failure, not a smaller suite that passes.
+  vbl_cli_test(cli.shared_data_present
+    COMMAND sh -c "echo '${SHARED} is missing: the damaged-file and real-data tests did not run'; [ -z \"$CI\" ]")
 endif()
 add_test(NAME cli.info_sequence
   COMMAND ${CMAKE_COMMAND} -DVBL_BIN=${VBL_BIN} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/info_sequence

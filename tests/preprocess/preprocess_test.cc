@@ -4,6 +4,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <random>
 
 #include "bench/common/opencv_bayer.h"
 #include "core/calibration_files.h"
@@ -19,6 +21,7 @@
 #include "preprocess/latlong_error.h"
 #include "preprocess/latlong_remap.h"
 #include "preprocess/preprocess.h"
+#include "tests/raw_exr.h"
 #include "tests/test_util.h"
 
 namespace vbl::preprocess {
@@ -524,6 +527,54 @@ TEST_F(PreprocessRun, RerunsReuseTheFitsOfUnchangedFrames) {
   RunPreprocess(o_);
   EXPECT_NEAR(center_used(0), first["frames"][0]["center_px"][0].get<double>(), 0.05);
   EXPECT_EQ(ParseJsonFile(track_path)["tracker"]["rays"], 300);
+}
+
+// A probe with 0.1% +Inf pixels (a broken merge, a half overflow upstream): each becomes the
+// frame's largest finite value at the reader, so the map stays within the probe's own range —
+// it had values up to 3.2e38 when Inf became FLT_MAX and the remap's sums overflowed. Input and
+// output replacements are counted apart; a frame mostly NaN is refused, naming it.
+TEST_F(PreprocessRun, InfInTheProbeStaysWithinTheFramesRangeAndAllNanIsRefused) {
+  std::mt19937 rng(11);
+  std::int64_t infs = 0;
+  float finite_max = 0;
+  for (int t = 1; t <= 3; ++t) {
+    ImageF probe = ReadExr(dir_ / ("shot/truth/probe.000" + std::to_string(t) + ".exr")).pixels;
+    for (float v : probe.pixels()) finite_max = std::max(finite_max, v);
+    for (std::size_t i = 0; i < probe.pixel_count(); ++i)
+      if (rng() % 1000 == 0) {
+        for (int c = 0; c < 3; ++c) probe.data()[3 * i + c] = std::numeric_limits<float>::infinity();
+        infs += 3;
+      }
+    test::WriteRawFloatExr(dir_ / ("inf/p.000" + std::to_string(t) + ".exr"), probe);
+  }
+  ASSERT_GT(infs, 3 * 200);
+  PreprocessOptions o = o_;
+  o.input = dir_ / "inf/p.####.exr";
+  o.output = dir_ / "inf_out/env.####.exr";
+  const RunSummary s = RunPreprocess(o);
+  EXPECT_EQ(s.written, 3);
+  EXPECT_EQ(s.input_sanitized.inf, infs);
+  EXPECT_EQ(s.input_sanitized.nan, 0);
+  EXPECT_EQ(s.output_sanitized.total(), 0);
+  const double reflectance = LoadProbeCalibration(o_.probe_file).reflectance;
+  for (int t = 1; t <= 3; ++t) {
+    const ExrImage env = ReadExr(dir_ / ("inf_out/env.000" + std::to_string(t) + ".exr"));
+    float env_max = 0;
+    for (float v : env.pixels.pixels()) env_max = std::max(env_max, v);
+    // The remap and the hidden-region blur are weighted means, divided by the ball's
+    // reflectance: nothing brighter than the input's finite range allows.
+    EXPECT_LE(env_max, finite_max / reflectance * (1 + 1e-3)) << "frame " << t;
+    EXPECT_FALSE(env.part.channels[0].type == Imf::FLOAT && env_max > 65504) << "frame " << t;
+  }
+  // All NaN: an error naming the file and frame, not a black map.
+  ImageF nan_probe(512, 512, 3, std::numeric_limits<float>::quiet_NaN());
+  test::WriteRawFloatExr(dir_ / "nan/p.0001.exr", nan_probe);
+  o.input = dir_ / "nan/p.####.exr";
+  o.output = dir_ / "nan_out/env.####.exr";
+  o.stabilise = false;
+  EXPECT_NE(ErrorOf([&] { RunPreprocess(o); }).find("p.0001.exr: frame 1: 786432 of its 786432 samples are NaN or Inf"),
+            std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "nan_out/env.0001.exr"));
 }
 
 TEST_F(PreprocessRun, BadInputNamesFrameAndValue) {
