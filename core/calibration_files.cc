@@ -9,6 +9,7 @@
 #include "core/bayer.h"
 #include "core/config.h"
 #include "core/error.h"
+#include "core/image.h"
 
 namespace vbl {
 namespace {
@@ -22,13 +23,44 @@ Mat3 ReadMatrix(ConfigNode& node, const std::string& key) {
   return Mat3::FromRowMajor(v.data());
 }
 
-// "width" and "height" of the image a calibration is for: required, 1 to 65536.
+// "width" and "height" of the image a calibration is for: required, each 1 to 65536, and at
+// most kMaxImagePixels together (what a frame's buffers may take on the machines vbl runs on).
 void ReadImageSize(ConfigNode& node, int* width, int* height) {
   *width = node.Required<int>("width");
   *height = node.Required<int>("height");
   for (auto [key, v] : {std::pair{"width", *width}, std::pair{"height", *height}}) {
     if (v < 1 || v > (1 << 16)) node.FailAt(key, fmt::format("{} is out of range [1, 65536]", v));
   }
+  if (std::int64_t(*width) * *height > kMaxImagePixels) {
+    node.FailAt("height", fmt::format("{}x{} is {} pixels, more than the {} vbl accepts", *width, *height,
+                                      std::int64_t(*width) * *height, kMaxImagePixels));
+  }
+}
+
+// A sensor-to-reference homography of a beam-splitter rig (sensors see the same view within a
+// few pixels and percent): after scaling h22 to 1, the linear part within [-10, 10] and not
+// folding (determinant > 0.01), the shift within 1e5 px, the perspective terms within 1e-2 a
+// pixel. A value past these (1e308, say) is a damaged file, not a registration.
+Mat3 ReadHomography(ConfigNode& node, const std::string& key) {
+  Mat3 h = ReadMatrix(node, key);
+  if (!(std::fabs(h.m[2][2]) > 1e-12)) node.FailAt(key, "entry [2][2] must not be 0 (the homography's scale)");
+  const double s = 1.0 / h.m[2][2];
+  for (auto& row : h.m)
+    for (double& v : row) v *= s;
+  auto check = [&](int i, int j, double limit, const char* what) {
+    if (!(std::fabs(h.m[i][j]) <= limit)) {
+      node.FailAt(key, fmt::format("entry [{}][{}] = {:.6g} (h22 = 1): {} beyond {:.6g}", i, j, h.m[i][j], what, limit));
+    }
+  };
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) check(i, j, 10, "a scale or shear");
+  check(0, 2, 1e5, "a shift (px)");
+  check(1, 2, 1e5, "a shift (px)");
+  check(2, 0, 1e-2, "a perspective term (1/px)");
+  check(2, 1, 1e-2, "a perspective term (1/px)");
+  const double det = h.m[0][0] * h.m[1][1] - h.m[0][1] * h.m[1][0];
+  if (!(det > 0.01)) node.FailAt(key, fmt::format("the linear part's determinant {:.6g} folds or collapses the image", det));
+  return h;
 }
 
 std::vector<double> RowMajor(const Mat3& m) {
@@ -108,7 +140,15 @@ ColorTransform LoadColorTransform(const std::string& path) {
   ConfigFile file(path, "vbl.color", 1);
   ConfigNode& r = file.root();
   ColorTransform t;
+  // Physical ranges: the plate is scene-linear (values of order 1, a sun 1e5), the probe in
+  // electrons (up to ~1e9), so a matrix entry beyond 1e6 or an offset beyond 1e3 in plate units
+  // is no fit anyone made; nothing past them runs (every value clipped) with exit 0.
   t.matrix = ReadMatrix(r, "matrix");
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (!(std::fabs(t.matrix.m[i][j]) <= 1e6)) {
+        r.FailAt("matrix", fmt::format("entry [{}][{}] = {:.6g} is beyond 1e6", i, j, t.matrix.m[i][j]));
+      }
   const auto offset = r.Optional<std::vector<double>>("offset", {0, 0, 0});
   const auto exponent = r.Optional<std::vector<double>>("exponent", {1, 1, 1});
   if (offset.size() != 3) r.FailAt("offset", "expected 3 numbers");
@@ -116,7 +156,8 @@ ColorTransform LoadColorTransform(const std::string& path) {
   for (int i = 0; i < 3; ++i) {
     t.offset[i] = offset[i];
     t.exponent[i] = exponent[i];
-    if (!(exponent[i] > 0.1 && exponent[i] < 10)) r.FailAt("exponent", fmt::format("{} is out of range (0.1, 10)", exponent[i]));
+    if (!(std::fabs(offset[i]) <= 1e3)) r.FailAt("offset", fmt::format("{:.6g} is out of range [-1000, 1000] (plate units)", offset[i]));
+    if (!(exponent[i] > 0.1 && exponent[i] < 10)) r.FailAt("exponent", fmt::format("{:.6g} is out of range (0.1, 10)", exponent[i]));
   }
   r.Allow("report");  // the fit's residuals and ΔE, for people; not read
   r.Finish();
@@ -172,7 +213,7 @@ RigCalibration LoadRigCalibration(const std::string& path) {
     s.Allow("read_noise_dn");
     c.saturation_dn = s.Number("saturation_dn", std::pow(2.0, rig.bits) - 1, 1, 1e10);
     c.exposure_ratio = s.Number("exposure_ratio", 1, 1e-12, 1e12);
-    if (s.Has("homography_to_reference")) c.homography_to_reference = ReadMatrix(s, "homography_to_reference");
+    if (s.Has("homography_to_reference")) c.homography_to_reference = ReadHomography(s, "homography_to_reference");
     rig.sensors.push_back(c);
   }
   if (rig.sensors.empty()) r.FailAt("sensors", "at least one sensor is needed");
@@ -228,7 +269,10 @@ CameraCalibration LoadCameraCalibration(const std::string& path) {
   c.camera_to_world = ReadMatrix(r, "camera_to_world");
   const auto pos = r.Optional<std::vector<double>>("position_m", {0, 0, 0});
   if (pos.size() != 3) r.FailAt("position_m", "expected [x, y, z]");
-  for (int i = 0; i < 3; ++i) c.position_m[i] = pos[i];
+  for (int i = 0; i < 3; ++i) {
+    c.position_m[i] = pos[i];
+    if (!(std::fabs(pos[i]) <= 1e6)) r.FailAt("position_m", fmt::format("{:.6g} m is beyond 1000 km", pos[i]));
+  }
   r.Finish();
   return c;
 }

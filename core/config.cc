@@ -53,7 +53,11 @@ ConfigNode::ConfigNode(const nlohmann::json& value, std::string file, std::strin
 bool ConfigNode::Has(const std::string& key) const { return state_->value->contains(key); }
 
 void ConfigNode::FailAt(const std::string& key, const std::string& message) const {
-  Fail("{}: {}/{}: {}", state_->file, state_->pointer, PointerToken(key), message);
+  FailAtPointer(PointerToken(key), message);
+}
+
+void ConfigNode::FailAtPointer(const std::string& where, const std::string& message) const {
+  Fail("{}: {}/{}: {}", state_->file, state_->pointer, where, message);
 }
 
 const nlohmann::json& ConfigNode::Field(const std::string& key) {
@@ -62,30 +66,30 @@ const nlohmann::json& ConfigNode::Field(const std::string& key) {
 }
 
 template <class T>
-T ConfigNode::Convert(const std::string& key, const nlohmann::json& v) const {
+T ConfigNode::Convert(const std::string& where, const nlohmann::json& v) const {
   if constexpr (std::is_same_v<T, bool>) {
-    if (!v.is_boolean()) FailAt(key, fmt::format("expected a boolean, got {}", TypeName(v)));
+    if (!v.is_boolean()) FailAtPointer(where, fmt::format("expected a boolean, got {}", TypeName(v)));
     return v.get<bool>();
   } else if constexpr (std::is_same_v<T, int>) {
-    if (!v.is_number_integer()) {
-      FailAt(key, fmt::format("expected an integer, got {}", TypeName(v)));
+    if (!v.is_number_integer()) FailAtPointer(where, fmt::format("expected an integer, got {}", TypeName(v)));
+    // Unsigned values above INT64_MAX are stored apart: compare before converting.
+    if (v.is_number_unsigned() && v.get<unsigned long long>() > unsigned(INT32_MAX)) {
+      FailAtPointer(where, fmt::format("integer {} out of range", v.get<unsigned long long>()));
     }
     const auto x = v.get<long long>();
-    if (x < INT32_MIN || x > INT32_MAX) FailAt(key, fmt::format("integer {} out of range", x));
+    if (x < INT32_MIN || x > INT32_MAX) FailAtPointer(where, fmt::format("integer {} out of range", x));
     return int(x);
   } else if constexpr (std::is_same_v<T, double>) {
-    if (!v.is_number()) FailAt(key, fmt::format("expected a number, got {}", TypeName(v)));
+    if (!v.is_number()) FailAtPointer(where, fmt::format("expected a number, got {}", TypeName(v)));
     return v.get<double>();
   } else if constexpr (std::is_same_v<T, std::string>) {
-    if (!v.is_string()) FailAt(key, fmt::format("expected a string, got {}", TypeName(v)));
+    if (!v.is_string()) FailAtPointer(where, fmt::format("expected a string, got {}", TypeName(v)));
     return v.get<std::string>();
   } else {
     using E = typename T::value_type;
-    if (!v.is_array()) FailAt(key, fmt::format("expected an array, got {}", TypeName(v)));
+    if (!v.is_array()) FailAtPointer(where, fmt::format("expected an array, got {}", TypeName(v)));
     T out;
-    for (std::size_t i = 0; i < v.size(); ++i) {
-      out.push_back(Convert<E>(fmt::format("{}/{}", key, i), v[i]));
-    }
+    for (std::size_t i = 0; i < v.size(); ++i) out.push_back(Convert<E>(fmt::format("{}/{}", where, i), v[i]));
     return out;
   }
 }
@@ -93,19 +97,19 @@ T ConfigNode::Convert(const std::string& key, const nlohmann::json& v) const {
 template <class T>
 T ConfigNode::Required(const std::string& key) {
   if (!Has(key)) FailAt(key, "required field is missing");
-  return Convert<T>(key, Field(key));
+  return Convert<T>(PointerToken(key), Field(key));
 }
 
 template <class T>
 T ConfigNode::Optional(const std::string& key, T fallback) {
   if (!Has(key)) return fallback;
-  return Convert<T>(key, Field(key));
+  return Convert<T>(PointerToken(key), Field(key));
 }
 
 template <class T>
 std::optional<T> ConfigNode::Maybe(const std::string& key) {
   if (!Has(key)) return std::nullopt;
-  return Convert<T>(key, Field(key));
+  return Convert<T>(PointerToken(key), Field(key));
 }
 
 #define VBL_CONFIG_INSTANTIATE(T)                                        \
@@ -121,15 +125,16 @@ VBL_CONFIG_INSTANTIATE(std::vector<int>)
 VBL_CONFIG_INSTANTIATE(std::vector<std::string>)
 #undef VBL_CONFIG_INSTANTIATE
 
+// Values in messages with 6 significant digits: a number of 300 digits stays one line.
 double ConfigNode::Number(const std::string& key, double fallback, double lo, double hi) {
   const double v = Optional<double>(key, fallback);
-  if (!(v >= lo && v <= hi)) FailAt(key, fmt::format("{} is out of range [{}, {}]", v, lo, hi));
+  if (!(v >= lo && v <= hi)) FailAt(key, fmt::format("{:.6g} is out of range [{:.6g}, {:.6g}]", v, lo, hi));
   return v;
 }
 
 double ConfigNode::RequiredNumber(const std::string& key, double lo, double hi) {
   const double v = Required<double>(key);
-  if (!(v >= lo && v <= hi)) FailAt(key, fmt::format("{} is out of range [{}, {}]", v, lo, hi));
+  if (!(v >= lo && v <= hi)) FailAt(key, fmt::format("{:.6g} is out of range [{:.6g}, {:.6g}]", v, lo, hi));
   return v;
 }
 
@@ -207,6 +212,12 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& name) {
     std::string what = e.what();
     if (auto p = what.find("parse error"); p != std::string::npos) what = what.substr(p);
     Fail("{}:{}:{}: invalid JSON: {}", name, line, col, what);
+  } catch (const nlohmann::json::exception& e) {
+    // Not a syntax error but a value nlohmann cannot hold (406: a number beyond double, 1e400);
+    // it gives no position. Strip its "[json.exception.out_of_range.406] " prefix.
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    Fail("{}: invalid JSON: {}", name, what);
   }
 }
 

@@ -63,8 +63,10 @@ class ConfigNode {
   };
   explicit ConfigNode(std::shared_ptr<State> state) : state_(std::move(state)) {}
   const nlohmann::json& Field(const std::string& key);
+  // `where`: the field's pointer below this node, already escaped ("center_px/0").
   template <class T>
-  T Convert(const std::string& key, const nlohmann::json& v) const;
+  T Convert(const std::string& where, const nlohmann::json& v) const;
+  [[noreturn]] void FailAtPointer(const std::string& where, const std::string& message) const;
 
   std::shared_ptr<State> state_;
 };

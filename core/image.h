@@ -11,6 +11,11 @@
 
 namespace vbl {
 
+// Largest image a stage makes (a render, a map, a calibration's image): 2^27 pixels, e.g.
+// 16384 x 8192, whose float RGB takes 1.5 GiB a buffer. Options and files that size an
+// allocation are checked against it before anything is allocated.
+inline constexpr std::int64_t kMaxImagePixels = std::int64_t(1) << 27;
+
 template <class T>
 class ImageView {
  public:

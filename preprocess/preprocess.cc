@@ -67,6 +67,14 @@ ImageF ReadProbe(const std::string& path, const ProbeCalibration& cal, int frame
   return img.pixels;
 }
 
+// A lat-long map of at most kMaxImagePixels (16384 x 8192): its tables and frames are allocated
+// from this size, so 60000x30000 is refused here instead of taking the machine's memory.
+void CheckMapSize(std::int64_t width, std::int64_t height, const char* what) {
+  if (width * height > kMaxImagePixels) {
+    Fail("{} {}x{}: at most {} pixels ({}x{})", what, width, height, kMaxImagePixels, 16384, 8192);
+  }
+}
+
 }  // namespace
 
 void ValidateOptions(const PreprocessOptions& o) {
@@ -81,6 +89,7 @@ void ValidateOptions(const PreprocessOptions& o) {
   if ((o.width > 0) != (o.height > 0) || (o.width > 0 && o.width != 2 * o.height)) {
     Fail("--size {}x{}: a lat-long map is twice as wide as high", o.width, o.height);
   }
+  CheckMapSize(o.width, o.height, "--size");
 }
 
 RunSummary RunPreprocess(const PreprocessOptions& o) {
@@ -95,6 +104,7 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   summary.missing = long(plan.missing.size());
   const int height = o.height > 0 ? o.height : std::max(8, int(std::lround(2 * cal.ball.radius)));
   const int width = 2 * height;
+  CheckMapSize(width, height, "the map size from the ball's diameter (give --size)");
   const ExrWriteOptions exr = o.out.ExrOptions();
 
   // 1. The track (stabilisation): every frame, before any output, so repairs can look ahead.

@@ -3,6 +3,6 @@
 pkg_check_modules(ASSIMP QUIET IMPORTED_TARGET assimp)
 vbl_require(ASSIMP_FOUND libassimp-dev)
 vbl_add_library(vbl_render
-  SOURCES cpu/embree_scene.cc cpu/render_frame.cc render_sequence.cc scene.cc
+  SOURCES cpu/embree_scene.cc cpu/render_frame.cc mesh_import.cc render_sequence.cc scene.cc
   DEPS vbl_core embree PkgConfig::ASSIMP TBB::tbb)
 vbl_add_tool(vbl-render SOURCES tools/render_main.cc DEPS vbl_render)

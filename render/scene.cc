@@ -1,8 +1,5 @@
 #include "render/scene.h"
 
-#include <assimp/postprocess.h>
-#include <assimp/scene.h>
-#include <assimp/Importer.hpp>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -12,6 +9,7 @@
 #include "core/config.h"
 #include "core/error.h"
 #include "core/mat3.h"
+#include "render/mesh_import.h"
 
 namespace fs = std::filesystem;
 
@@ -70,27 +68,16 @@ Mesh MakeSphere(Vec3 centre, float radius, int segments) {
 
 Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate_y_deg) {
   if (!fs::is_regular_file(path)) Fail("{}: no such mesh file", path);
-  Assimp::Importer importer;
-  const aiScene* s = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
-                                                 aiProcess_GenSmoothNormals | aiProcess_PreTransformVertices);
-  if (!s || !s->HasMeshes()) Fail("{}: cannot read a mesh: {}", path, importer.GetErrorString());
+  const ImportedMesh in = ImportMesh(path);  // in a child process: a damaged file cannot crash us
   Mesh m;
   m.name = fs::path(path).filename().string();
   const Mat3 r = RotationY(rotate_y_deg * kPi / 180);
-  for (unsigned k = 0; k < s->mNumMeshes; ++k) {
-    const aiMesh* a = s->mMeshes[k];
-    const unsigned base = unsigned(m.positions.size());
-    for (unsigned i = 0; i < a->mNumVertices; ++i) {
-      const Vec3 p{a->mVertices[i].x, a->mVertices[i].y, a->mVertices[i].z};
-      m.positions.push_back(r * (p * scale) + translate);
-      const Vec3 n = a->HasNormals() ? Vec3{a->mNormals[i].x, a->mNormals[i].y, a->mNormals[i].z} : Vec3{0, 1, 0};
-      m.normals.push_back(Normalize(r * n));
-    }
-    for (unsigned f = 0; f < a->mNumFaces; ++f) {
-      if (a->mFaces[f].mNumIndices != 3) continue;
-      for (int c = 0; c < 3; ++c) m.indices.push_back(base + a->mFaces[f].mIndices[c]);
-    }
+  for (std::size_t i = 0; i + 2 < in.positions.size(); i += 3) {
+    const Vec3 p{in.positions[i], in.positions[i + 1], in.positions[i + 2]};
+    m.positions.push_back(r * (p * scale) + translate);
+    m.normals.push_back(Normalize(r * Vec3{in.normals[i], in.normals[i + 1], in.normals[i + 2]}));
   }
+  m.indices.assign(in.indices.begin(), in.indices.end());
   DropDegenerate(m);
   if (m.indices.empty()) Fail("{}: the mesh has no usable triangles", path);
   if (m.dropped_degenerate > 0)

@@ -30,9 +30,12 @@ int main(int argc, char** argv) {
   app.add_option("--env-sampler", env_sampler,
                  "the map's tables: cdf (marginal and conditional CDFs, the paper's) or alias (O(1) draws)")
       ->check(CLI::IsMember({"cdf", "alias"}))->capture_default_str();
-  app.add_option("--spp", spp, "camera samples per pixel (a square: 1, 4, 9, ...)")->capture_default_str();
-  app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample")->capture_default_str();
-  app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample")->capture_default_str();
+  app.add_option("--spp", spp, "camera samples per pixel (a square: 1, 4, 9, ... 1024)")
+      ->check(CLI::Range(1, 1024))->capture_default_str();
+  app.add_option("--mis-brdf", o.render.mis.bsdf, "N_rho: BSDF samples per camera sample (0 to 4096)")
+      ->check(CLI::Range(0, 4096))->capture_default_str();
+  app.add_option("--mis-light", o.render.mis.light, "N_L: map samples per camera sample (0 to 4096)")
+      ->check(CLI::Range(0, 4096))->capture_default_str();
   app.add_option("--sample-points", points,
                  "how MIS, BIS and SMC's BIS draw place each technique's samples: owen-sobol (stratified, scrambled per shading point) or random")
       ->check(CLI::IsMember({"owen-sobol", "random"}))->capture_default_str();

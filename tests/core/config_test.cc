@@ -69,6 +69,26 @@ TEST(Config, TypeAndRangeErrorsNameFileAndField) {
             "rig.json: /absent: required field is missing");
 }
 
+// A number beyond double names the file (it was an internal error without it); an array
+// element's error points at the element (it read "/center_px~10"); a number of 300 digits is
+// shown in 6 significant digits, so the error stays one short line.
+TEST(Config, OverflowArrayElementsAndHugeNumbersAreNamedPlainly) {
+  EXPECT_EQ(ErrorOf([] { ConfigFile::FromText(R"({"schema": "vbl.rig/1", "fps": 1e400})", "rig.json", "vbl.rig", 1); }),
+            "rig.json: invalid JSON: number overflow parsing '1e400'");
+  ConfigFile file = ConfigFile::FromText(
+      R"({"schema": "vbl.probe/1", "center_px": [3, "x"], "a/b": ["y"], "big": 1)" + std::string(300, '0') +
+          R"(, "huge_int": 9999999999999, "unsigned": 18000000000000000000})",
+      "probe.json", "vbl.probe", 1);
+  ConfigNode& r = file.root();
+  EXPECT_EQ(ErrorOf([&] { r.Required<std::vector<double>>("center_px"); }),
+            "probe.json: /center_px/1: expected a number, got a string");
+  EXPECT_EQ(ErrorOf([&] { r.Required<std::vector<double>>("a/b"); }), "probe.json: /a~1b/0: expected a number, got a string");
+  const std::string huge = ErrorOf([&] { r.Number("big", 1, 0, 10); });
+  EXPECT_EQ(huge, "probe.json: /big: 1e+300 is out of range [0, 10]");
+  EXPECT_EQ(ErrorOf([&] { r.Required<int>("huge_int"); }), "probe.json: /huge_int: integer 9999999999999 out of range");
+  EXPECT_EQ(ErrorOf([&] { r.Required<int>("unsigned"); }), "probe.json: /unsigned: integer 18000000000000000000 out of range");
+}
+
 TEST(Config, SchemaIsChecked) {
   EXPECT_NE(ErrorOf([] { ConfigFile::FromText(R"({"fps": 1})", "a.json", "vbl.rig", 1); })
                 .find("/schema: required field is missing"),

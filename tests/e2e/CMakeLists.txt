@@ -85,6 +85,14 @@ add_test(NAME cli.preprocess_shot
   COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/pre && ${VBL_BIN}/vbl preprocess --shot ${CMAKE_CURRENT_BINARY_DIR}/pre --size 256x128 && ${VBL_BIN}/vbl info '${CMAKE_CURRENT_BINARY_DIR}/pre/env/env.####.exr'")
 set_tests_properties(cli.preprocess_shot PROPERTIES PASS_REGULAR_EXPRESSION "2 frames on disk.*256 x 128")
 vbl_cli_test(cli.preprocess_help COMMAND ${VBL_BIN}/vbl-preprocess --help PASS "--probe calib/probe.json")
+# Options that size an allocation are bounded before anything is allocated.
+vbl_cli_test(cli.preprocess_size_bounded
+  COMMAND ${EXPECT} 1 "--size 60000x30000: at most 134217728 pixels" --
+    ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --output "b.####.exr" --probe p.json --size 60000x30000)
+vbl_cli_test(cli.render_spp_bounded
+  COMMAND ${EXPECT} 2 "--spp: Value 4096 not in range 1 to 1024" -- ${VBL_BIN}/vbl-render --spp 4096 --shot x)
+vbl_cli_test(cli.render_mis_bounded
+  COMMAND ${EXPECT} 2 "--mis-light: Value 100000 not in range 0 to 4096" -- ${VBL_BIN}/vbl-render --mis-light 100000 --shot x)
 vbl_cli_test(cli.preprocess_missing_probe
   COMMAND ${EXPECT} 1 "calib.probe.json: cannot open" -- ${VBL_BIN}/vbl-preprocess --input "a.####.exr" --probe /nonexistent/calib/probe.json --output "b.####.exr")
 vbl_cli_test(cli.preprocess_bad_size

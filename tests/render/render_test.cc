@@ -12,6 +12,7 @@
 #include "render/cpu/render_frame.h"
 #include "render/random.h"
 #include "render/render_sequence.h"
+#include "render/mesh_import.h"
 #include "render/scene.h"
 #include "tests/test_util.h"
 
@@ -493,6 +494,44 @@ TEST(SceneFile, NonFiniteVerticesAreDroppedAndBoundNothing) {
   const EmbreeScene rt(s);
   EXPECT_TRUE(rt.MayBlock({50, 50, 50}, Normalize(Vec3{1, 1, 1})));
   EXPECT_TRUE(rt.MayBlock({0, 0.5f, 0}, Vec3{0, 1, 0}));
+}
+
+// Damaged meshes are one line, never the renderer's death: a PLY face index out of range (it
+// crashed assimp's post-processing with SIGSEGV), a truncated PLY (assimp aborts inside its
+// triangulation), an import past its time or memory; and an OBJ whose first triangle has a NaN
+// vertex keeps its second (it was "no usable triangles").
+TEST(SceneFile, DamagedMeshesAreOneLineAndTheImportIsIsolated) {
+  test::ScratchDir dir;
+  std::ofstream(dir / "index.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                      "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                      "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
+  EXPECT_NE(ErrorOf([&] { LoadMesh(dir / "index.ply", {0, 0, 0}, 1, 0); }).find("index.ply: cannot read a mesh: Validation failed"),
+            std::string::npos);
+  std::ofstream(dir / "nan.obj") << "v nan 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 0\nv 0 1 1\nf 1 2 3\nf 4 5 6\n";
+  const Mesh m = LoadMesh(dir / "nan.obj", {0, 0, 0}, 1, 0);
+  EXPECT_EQ(m.indices.size(), 3u);
+  EXPECT_EQ(m.dropped_degenerate, 1);
+  std::ofstream(dir / "empty.obj") << "# nothing\n";
+  EXPECT_NE(ErrorOf([&] { LoadMesh(dir / "empty.obj", {0, 0, 0}, 1, 0); }).find("empty.obj: "), std::string::npos);
+
+  const std::string bunny = test::SharedData("models/bun_zipper.ply");
+  if (bunny.empty()) {
+    if (test::UnderCi()) FAIL() << "../shared/data/models/bun_zipper.ply is absent under CI";
+    return;
+  }
+  // Cut inside the vertex list: assimp 5.2 asserts (SIGABRT) in its triangulation.
+  std::filesystem::copy_file(bunny, dir / "cut.ply");
+  std::filesystem::resize_file(dir / "cut.ply", 20000);
+  const std::string cut = ErrorOf([&] { LoadMesh(dir / "cut.ply", {0, 0, 0}, 1, 0); });
+  EXPECT_NE(cut.find("cut.ply: "), std::string::npos) << cut;
+  EXPECT_EQ(cut.find('\n'), std::string::npos) << cut;
+  MeshImportLimits quick;
+  quick.seconds = 0.001;
+  EXPECT_NE(ErrorOf([&] { ImportMesh(bunny, quick); }).find("took more than"), std::string::npos);
+  MeshImportLimits small;
+  small.memory_bytes = 1 << 20;
+  EXPECT_NE(ErrorOf([&] { ImportMesh(bunny, small); }).find("bun_zipper.ply: "), std::string::npos);
+  EXPECT_EQ(ImportMesh(bunny).indices.size(), 3u * 69451u);
 }
 
 TEST(SceneFile, LoadsTheBunny) {
