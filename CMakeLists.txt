@@ -22,6 +22,22 @@ include(VblHelpers)
 include(VblArch)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# The fuzz build (scripts/fuzz): core and the mesh and scene readers under ASan and UBSan, and
+# the libFuzzer targets of fuzz/; nothing else.
+option(VBL_FUZZ "Build only the libFuzzer targets (clang)" OFF)
+if(VBL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "VBL_FUZZ needs clang: cmake -DCMAKE_CXX_COMPILER=clang++ -DVBL_FUZZ=ON")
+  endif()
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link -g -O1)
+  add_link_options(-fsanitize=address,undefined)
+  add_compile_options(-fno-math-errno)
+  add_subdirectory(core)
+  pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
+  add_subdirectory(fuzz)
+  return()
+endif()
 # No code reads errno after a math call, so sqrt and its kin compile to one instruction instead
 # of one plus a branch to libm for the errno of a negative argument (the results are the same).
 add_compile_options(-fno-math-errno)

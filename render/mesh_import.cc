@@ -135,6 +135,7 @@ ImportedMesh ImportMesh(const std::string& path, const MeshImportLimits& limits)
   std::uint64_t budget = limits.memory_bytes;
   if (budget == 0) budget = std::min<std::uint64_t>(std::max<std::uint64_t>(2ull << 30, 64 * file_size), 16ull << 30);
   const std::uint64_t ceiling = OwnAddressSpace() + budget;
+  const double seconds = limits.seconds > 0 ? limits.seconds : 5.0 + 2.0 * double(file_size) / double(1 << 20);
 
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) Fail("{}: cannot make a pipe for the mesh importer: {}", path, std::strerror(errno));
@@ -152,7 +153,7 @@ ImportedMesh ImportMesh(const std::string& path, const MeshImportLimits& limits)
   // Read until the child closes its end (or the time is up): a full pipe would block it.
   std::string bytes;
   char buf[1 << 16];
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(limits.seconds);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   bool timed_out = false;
   for (;;) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
@@ -174,7 +175,7 @@ ImportedMesh ImportMesh(const std::string& path, const MeshImportLimits& limits)
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
-  if (timed_out) Fail("{}: the mesh importer (assimp) took more than {:.0f} s; stopped", path, limits.seconds);
+  if (timed_out) Fail("{}: the mesh importer (assimp) took more than {:.3g} s; stopped (a damaged file?)", path, seconds);
   if (WIFSIGNALED(status)) {
     Fail("{}: the mesh importer (assimp) crashed on this file ({}): it is damaged or of a kind assimp cannot read", path,
          ::strsignal(WTERMSIG(status)));

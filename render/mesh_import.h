@@ -20,7 +20,10 @@ struct ImportedMesh {
 };
 
 struct MeshImportLimits {
-  double seconds = 120;               // the child is killed past this
+  // The child is killed past this; 0: 5 s + 2 s per MiB of file (assimp reads tens of MB/s, and
+  // loops for ever on some damaged headers: a PLY whose header ends "end_heade7", found by
+  // fuzz/mesh_fuzz, held vbl-render for the whole of the 120 s this limit once was).
+  double seconds = 0;
   std::uint64_t memory_bytes = 0;     // its address space beyond the parent's; 0: max(2 GiB, 64 x the file), at most 16 GiB
 };
 

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 
@@ -513,6 +514,14 @@ TEST(SceneFile, DamagedMeshesAreOneLineAndTheImportIsIsolated) {
   EXPECT_EQ(m.dropped_degenerate, 1);
   std::ofstream(dir / "empty.obj") << "# nothing\n";
   EXPECT_NE(ErrorOf([&] { LoadMesh(dir / "empty.obj", {0, 0, 0}, 1, 0); }).find("empty.obj: "), std::string::npos);
+  // Found by fuzz/mesh_fuzz: assimp loops for ever on this header; stopped in its 5 s.
+  std::ofstream(dir / "hang.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                     "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+                                     "end_heade7\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_NE(ErrorOf([&] { LoadMesh(dir / "hang.ply", {0, 0, 0}, 1, 0); }).find("hang.ply: the mesh importer (assimp) took more than 5"),
+            std::string::npos);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 8.0);
 
   const std::string bunny = test::SharedData("models/bun_zipper.ply");
   if (bunny.empty()) {

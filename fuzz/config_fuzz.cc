@@ -1,0 +1,37 @@
+// libFuzzer target: every configuration file reader — rig, probe, colour, camera, scene and
+// shot files — on the same bytes. Only vbl::Error may come out.
+#include <cstddef>
+#include <cstdint>
+
+#include "core/calibration_files.h"
+#include "core/error.h"
+#include "core/shot_run.h"
+#include "fuzz/fuzz_input_file.h"
+#include "render/scene.h"
+
+namespace {
+
+template <class F>
+void Try(F&& f) {
+  try {
+    f();
+  } catch (const vbl::Error&) {
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string path = vbl::fuzz::WriteInput(data, size, ".json");
+  Try([&] { vbl::LoadRigCalibration(path); });
+  Try([&] { vbl::LoadProbeCalibration(path); });
+  Try([&] { vbl::LoadColorTransform(path); });
+  Try([&] { vbl::LoadCameraCalibration(path); });
+  Try([&] { vbl::render::LoadScene(path); });
+  Try([&] {
+    vbl::ShotRunOptions o;
+    o.shot_file = path;
+    vbl::PlanShot(o);
+  });
+  return 0;
+}
