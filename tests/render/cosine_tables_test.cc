@@ -47,7 +47,17 @@ TEST(NormalBins, EveryNormalIsWithinItsBinsRadius) {
   // The face centres (the ground's normal among them) are cells' axes, and bad normals get a bin.
   EXPECT_NEAR(Dot(bins.Axis(bins.Bin({0, 1, 0})), Vec3{0, 1, 0}), 1.0f, 1e-6f);
   EXPECT_EQ(bins.Bin({0, 0, 0}), 0);
-  EXPECT_EQ(bins.Bin({NAN, 1, 0}), bins.Bin({NAN, 1, 0}));
+  // A non-finite component anywhere: still a bin whose tables exist (an index past them was a
+  // read out of bounds). Comparing Bin(NaN) with itself, as this once did, could not fail.
+  for (const float bad : {NAN, INFINITY, -INFINITY})
+    for (int axis = 0; axis < 3; ++axis)
+      for (const Vec3 base : {Vec3{0, 1, 0}, Vec3{0.3f, -0.2f, 0.9f}, Vec3{0, 0, 0}}) {
+        Vec3 n = base;
+        (axis == 0 ? n.x : axis == 1 ? n.y : n.z) = bad;
+        const int k = bins.Bin(n);
+        EXPECT_GE(k, 0) << bad << " on axis " << axis;
+        EXPECT_LT(k, bins.count()) << bad << " on axis " << axis;
+      }
 }
 
 // U_k(B) >= n . w for every normal n of bin k and direction w of block B (random pairs, on a map
