@@ -3,7 +3,10 @@
 #include <OpenEXR/openexr.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <vector>
 #include <string>
 
 #include "core/error.h"
@@ -36,6 +39,76 @@ class ReadContext {
   exr_context_t ctx_ = nullptr;
 };
 
+// The header bytes, read as far as the scan needs (headers are small; a file is not read whole).
+class HeaderBytes {
+ public:
+  HeaderBytes(const std::string& path, std::uint64_t size) : in_(path, std::ios::binary), size_(size) {}
+  // True when byte i exists in the file.
+  bool Has(std::uint64_t i) {
+    if (i >= size_) return false;
+    while (i >= bytes_.size()) {
+      const std::size_t more = std::max<std::size_t>(bytes_.size(), 1 << 16);
+      const std::size_t old = bytes_.size();
+      bytes_.resize(std::min<std::uint64_t>(old + more, size_));
+      in_.read(bytes_.data() + old, std::streamsize(bytes_.size() - old));
+      if (!in_) return false;
+    }
+    return true;
+  }
+  char At(std::uint64_t i) const { return bytes_[i]; }
+
+ private:
+  std::ifstream in_;
+  std::uint64_t size_;
+  std::vector<char> bytes_;
+};
+
+// Walks the headers' attributes (name, type, 4-byte size, value; a 0 byte ends a header, and in
+// a multi-part file an empty header ends the list) and refuses any whose size runs past the end
+// of the file: OpenEXR's C++ reader allocates a string attribute's declared size before reading
+// it (1.7 GB for a 35 KB file found by fuzz/exr_fuzz), and OpenEXRCore let that header pass.
+void CheckAttributeSizes(const std::string& path, std::uint64_t file_size) {
+  HeaderBytes b(path, file_size);
+  if (!b.Has(7)) Fail("{}: not a readable OpenEXR file: {} bytes, shorter than the magic number and version", path, file_size);
+  const std::uint32_t version = std::uint8_t(b.At(4)) | std::uint32_t(std::uint8_t(b.At(5))) << 8 |
+                                std::uint32_t(std::uint8_t(b.At(6))) << 16 | std::uint32_t(std::uint8_t(b.At(7))) << 24;
+  const bool multipart = version & 0x1000;
+  std::uint64_t at = 8;
+  auto text = [&](const char* what) {
+    std::string t;
+    for (;; ++at) {
+      if (!b.Has(at)) Fail("{}: not a readable OpenEXR file: the header ends inside an attribute's {}", path, what);
+      if (b.At(at) == 0) break;
+      if (t.size() >= 255) Fail("{}: not a readable OpenEXR file: an attribute {} longer than 255 bytes", path, what);
+      t += b.At(at);
+    }
+    ++at;
+    return t;
+  };
+  for (int header = 0;; ++header) {
+    if (!b.Has(at)) Fail("{}: not a readable OpenEXR file: the header list ends without its terminator", path);
+    if (b.At(at) == 0) break;  // an empty header: the end of a multi-part list
+    for (;;) {
+      if (!b.Has(at)) Fail("{}: not a readable OpenEXR file: header {} runs past the end of the file", path, header);
+      if (b.At(at) == 0) {
+        ++at;
+        break;
+      }
+      const std::string name = text("name"), type = text("type");
+      if (!b.Has(at + 3)) Fail("{}: not a readable OpenEXR file: attribute '{}' has no size", path, name);
+      std::int32_t n = 0;
+      for (int k = 3; k >= 0; --k) n = std::int32_t(std::uint32_t(n) << 8 | std::uint8_t(b.At(at + std::uint64_t(k))));
+      at += 4;
+      if (n < 0 || std::uint64_t(n) > file_size - at) {
+        Fail("{}: not a readable OpenEXR file: header {} attribute '{}' ({}) claims {} bytes, {} remain in the file", path,
+             header, name, type, n, file_size - at);
+      }
+      at += std::uint64_t(n);
+    }
+    if (!multipart) break;
+  }
+}
+
 }  // namespace
 
 // Worst-case expansion of stored bytes to decoded bytes, per codec:
@@ -59,6 +132,32 @@ double MaxExpansion(int compression) {
     case EXR_COMPRESSION_DWAB: return 2 * 1032 * 64;
     default: return 2 * 1032 * 64;
   }
+}
+
+int CheckExrHeaders(const std::string& path) {
+  std::error_code ec;
+  const std::uint64_t file_size = std::filesystem::file_size(path, ec);
+  if (ec) Fail("{}: cannot read: {}", path, ec.message());
+  CheckAttributeSizes(path, file_size);
+  const ReadContext ctx(path);
+  int parts = 0;
+  if (exr_get_count(ctx.get(), &parts) != EXR_ERR_SUCCESS || parts < 1) Fail("{}: no part in the file", path);
+  // Every part's offset table is 8 bytes a chunk, in the file: a header declaring more chunks
+  // than the file can list (a huge window of tiny tiles) is refused before a reader allocates
+  // the table (OpenEXR's C++ reader allocated 1.7 GB for one such 35 KB file).
+  std::uint64_t table_bytes = 0;
+  for (int p = 0; p < parts; ++p) {
+    int32_t chunks = 0;
+    if (exr_get_chunk_count(ctx.get(), p, &chunks) != EXR_ERR_SUCCESS || chunks < 0) {
+      Fail("{}: part {}: cannot count its chunks: {}", path, p, g_last_message);
+    }
+    table_bytes += 8 * std::uint64_t(chunks);
+  }
+  if (table_bytes > file_size) {
+    Fail("{}: the headers declare {} chunks, whose offset tables alone need {} bytes; the file has {}", path,
+         table_bytes / 8, table_bytes, file_size);
+  }
+  return parts;
 }
 
 ExrChunkSummary CheckExrChunks(const std::string& path, int part) {

@@ -21,6 +21,11 @@ struct ExrChunkSummary {
   std::uint64_t unpacked_bytes = 0;  // what decoding them produces (the file's own sample types)
 };
 
+// Parses every header of the file with OpenEXRCore, whose parser bounds what a header may make
+// it allocate; returns the part count. OpenEXR's C++ reader, given first a damaged header found
+// by fuzz/exr_fuzz, spent 5 s and 1.7 GB before its own error, so this runs before it.
+int CheckExrHeaders(const std::string& path);
+
 // Throws vbl::Error "<path>: part P: chunk C (...): <what is wrong>". Scanline and tiled parts
 // (tiled: level 0, the one the reader decodes); deep parts are the reader's to refuse.
 ExrChunkSummary CheckExrChunks(const std::string& path, int part);

@@ -147,6 +147,7 @@ ExrFileInfo ReadExrInfo(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) Fail("{}: no such file", path);
   ExrFileInfo info;
   info.path = path;
+  CheckExrHeaders(path);  // bounded: before OpenEXR's C++ reader sees the file
   try {
     Imf::MultiPartInputFile file(path.c_str(), Imf::globalThreadCount());
     for (int i = 0; i < file.parts(); ++i) info.parts.push_back(DescribePart(file.header(i), i));
@@ -161,6 +162,7 @@ ExrFileInfo ReadExrInfo(const std::string& path) {
 ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
   if (!std::filesystem::is_regular_file(path)) Fail("{}: no such file", path);
   ExrImage img;
+  CheckExrHeaders(path);  // bounded: before OpenEXR's C++ reader sees the file
   try {
     Imf::MultiPartInputFile file(path.c_str(), Imf::globalThreadCount());
     int index = 0;

@@ -77,6 +77,9 @@ std::string ImportInChild(const std::string& path, ImportedMesh* out) {
 [[noreturn]] void RunChild(const std::string& path, int fd, std::uint64_t memory_ceiling) {
   rlimit as{memory_ceiling, memory_ceiling};
   setrlimit(RLIMIT_AS, &as);
+  // The default action for a crash: a handler inherited from the parent (libFuzzer's, a
+  // sanitizer's) would report the child's crash as the parent's.
+  for (const int sig : {SIGSEGV, SIGABRT, SIGBUS, SIGFPE, SIGILL}) ::signal(sig, SIG_DFL);
   // Assimp prints its assertion failures itself; the parent says what happened, in one line.
   if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) ::dup2(null, STDERR_FILENO);
   ImportedMesh m;

@@ -77,6 +77,11 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   const EmbreeScene rt(o.scene);
   spdlog::info("Embree BVH of {} mesh(es) built in {:.1f} ms", o.scene.meshes.size(), 1e3 * rt.build_seconds());
   const RenderOptions& r = o.render;
+  if (r.estimator == Estimator::kSmc && r.smc.reinit_ratio > 0) {
+    spdlog::warn("--smc-reinit {}: redrawing a point whose own estimate jumped biases SMC low under moving light "
+                 "(half the brightness in five frames of a moving sun); leave it 0 for an unbiased SMC",
+                 r.smc.reinit_ratio);
+  }
   const nlohmann::json params = {
       {"estimator", EstimatorName(r.estimator)},
       {"env_sampler", EnvSamplerName(o.env_sampler)},
@@ -85,6 +90,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       {"smc", {{"particles", r.smc.particles}, {"intermediate", r.smc.intermediate},
                {"ess_fraction", r.smc.ess_fraction}, {"nu", r.smc.local_probability},
                {"step_rad", r.smc.step_rad}, {"reinit_ratio", r.smc.reinit_ratio},
+               {"light_change_ratio", r.smc.light_change_ratio},
                {"candidates", r.smc.init_candidates}, {"source", CandidateSourceName(r.smc.source)},
                {"points", SamplePointsName(r.smc.points)}}},
       {"reference_samples", r.reference_samples},

@@ -16,13 +16,14 @@
 // Z sum W h is an unbiased estimate of the unnormalised integral at every frame (Del Moral), as
 // long as g_{t-1} > 0 wherever g_t > 0. Where that fails (a light appearing in a black region)
 // the incremental weights never see the new light: the renderer checks each new frame for it
-// (NewSupportFraction) and reinitialises, as it does when Z_t / Z_{t-1} leaves
-// [1/reinit_ratio, reinit_ratio] (the paper's fix for the growing variance of Z), when the
-// shading point moved (camera or geometry changed), and after a gap in the frames. The ratio
-// test bounds the variance at a price: when a small bright light moves by much of its size per
-// frame the incremental weights are heavy-tailed, and cutting their largest values biases the
-// estimate low (measured in tests/render/smc_test.cc); on slowly changing light it does not fire
-// and the estimate is unbiased. Candidates from the map or the mixture (`source`) keep a small
+// (NewSupportFraction) and reinitialises, as it does when much of a frame's light lies in texels
+// that got several times brighter (ChangedLightFraction: a bright light that moved), when the
+// shading point moved (camera or geometry changed), and after a gap in the frames. Each of these
+// decisions looks at the maps and the geometry only. The paper's fix for the growing variance of
+// Z, reinitialising a point when its own Z_t / Z_{t-1} jumps (reinit_ratio), looks at the
+// estimate itself: under a moving light the incremental weights are heavy-tailed, and throwing
+// away their large values biased the estimate low by half in five frames of a sun rolled 3.2
+// degrees a frame (tests/render/smc_test.cc); it is off by default. Candidates from the map or the mixture (`source`) keep a small
 // sun in view where BSDF candidates, the paper's choice, miss it on diffuse surfaces.
 // No virtual calls, exceptions or containers in the per-point code: a GPU back end shares it.
 #pragma once
@@ -44,12 +45,19 @@ struct SmcParams {
   float ess_fraction = 2.0f / 3.0f;  // resample when ESS < fraction x N
   float local_probability = 0.8f;    // nu: local step vs independent BSDF draw (unverified; tuned)
   float step_rad = 0.05f;            // cap radius of a local step for a lobe 1 rad wide
-  float reinit_ratio = 4.0f;         // reinitialise when Z_t / Z_{t-1} leaves [1/r, r]; 0: never
+  // Reinitialise a point when its own Z_t / Z_{t-1} leaves [1/r, r]; 0: never (the default). The
+  // paper's variance fix, but a decision on the estimate's own value: it discards the rare large
+  // incremental weights of a moving light and biases SMC low (a sun rolled 3.2 degrees a frame:
+  // -50% in five frames), so vbl-render warns when it is on.
+  float reinit_ratio = 0.0f;
   int init_candidates = 400;         // M of the BIS draw that (re)initialises
   CandidateSource source = CandidateSource::kBsdf;  // of the BIS draw and the independent moves
   SamplePoints points = SamplePoints::kOwenSobol;   // the BIS draw's candidates
-  float new_light_fraction = 1e-3f;  // reinitialise all when more of a frame's light than this
-                                     // falls where the previous frame was black; 1: never
+  // Reinitialise every point when more of a frame's light than `new_light_fraction` lies in
+  // texels over `light_change_ratio` times brighter than the frame before (ChangedLightFraction):
+  // a decision on the maps alone, the same for every point and seed, so it costs no bias.
+  float new_light_fraction = 1e-3f;  // 1: never
+  float light_change_ratio = 4.0f;
 };
 
 // Counters over the points of a frame (summed by the caller).
@@ -99,9 +107,11 @@ class SmcField {
   std::vector<std::uint8_t> valid_;
 };
 
-// The share of frame t's light (luminance x sin theta) in texels that were black at t-1; > 0
-// means SMC's incremental weights miss light. Maps of different sizes give 1.
-inline double NewSupportFraction(ImageView<const float> prev, ImageView<const float> cur) {
+// The share of frame t's light (luminance x sin theta) in texels more than `ratio` times brighter
+// than at t-1 (black at t-1 included); maps of different sizes give 1. Light there is light the
+// particles of t-1 under-sample: their incremental weights are heavy-tailed (usually small,
+// rarely huge), so a frame where this share is large is drawn afresh at every point.
+inline double ChangedLightFraction(ImageView<const float> prev, ImageView<const float> cur, double ratio) {
   if (prev.width() != cur.width() || prev.height() != cur.height()) return 1.0;
   double fresh = 0, total = 0;
   for (int y = 0; y < cur.height(); ++y) {
@@ -113,10 +123,16 @@ inline double NewSupportFraction(ImageView<const float> prev, ImageView<const fl
       const double lp = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
       if (!(lc > 0)) continue;
       total += lc * s;
-      if (!(lp > 0)) fresh += lc * s;
+      if (!(lp > 0) || lc > ratio * lp) fresh += lc * s;
     }
   }
   return total > 0 ? fresh / total : 0.0;
+}
+
+// The share of frame t's light in texels that were black at t-1: where SMC's incremental
+// weights cannot see light at all (g_{t-1} = 0), so no number of particles finds it.
+inline double NewSupportFraction(ImageView<const float> prev, ImageView<const float> cur) {
+  return ChangedLightFraction(prev, cur, INFINITY);
 }
 
 namespace smc_detail {

@@ -105,13 +105,13 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   out.shadow = ImageF(w, h, 3, 0.0f);
   if (!plate.empty()) out.composite = ImageF(w, h, 3, 0.0f);
 
-  // SMC's state follows the frames; a gap, a new size or new light in black regions starts over.
+  // SMC's state follows the frames; a gap, a new size or light that moved or appeared starts over.
   bool smc_reinit_all = false;
   if (use_smc) {
     const std::size_t points = std::size_t(w) * h * n * n;
     if (smc->size() != points || smc->particles() != o.smc.particles) smc->Reset(points, o.smc.particles);
     smc_reinit_all = env.prev.empty() || smc->last_frame != frame - 1 ||
-                     NewSupportFraction(env.prev, env.map) > o.smc.new_light_fraction;
+                     ChangedLightFraction(env.prev, env.map, o.smc.light_change_ratio) > o.smc.new_light_fraction;
     smc->last_frame = frame;
   }
   MisCounts mis = o.mis;

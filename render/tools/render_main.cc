@@ -65,8 +65,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app.add_option("--smc-step", smc.step_rad, "local step radius (rad) for a lobe 1 rad wide")
       ->check(CLI::Range(1e-4, 3.2))->capture_default_str();
-  app.add_option("--smc-reinit", smc.reinit_ratio, "reinitialise when Z_t/Z_t-1 leaves [1/r, r]; 0: never")
+  app.add_option("--smc-reinit", smc.reinit_ratio,
+                 "also reinitialise a point when its own Z_t/Z_t-1 leaves [1/r, r] (the paper's; biased low under moving light); 0: never")
       ->check(CLI::Range(0.0, 1e30))->capture_default_str();
+  app.add_option("--smc-light-change", smc.light_change_ratio,
+                 "reinitialise every point when over 0.1% of a frame's light lies in texels this many times brighter than the frame before")
+      ->check(CLI::Range(1.0, 1e30))->capture_default_str();
   app.add_option("--smc-m", smc.init_candidates, "BIS candidates M when (re)initialising")
       ->check(CLI::Range(1, vbl::render::kMaxCandidates))->capture_default_str();
   app.add_option("--reference-samples", o.render.reference_samples, "samples of each technique for `reference`")

@@ -14,6 +14,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <random>
 
 #include "core/error.h"
@@ -73,6 +75,33 @@ TEST(ExrDamage, AGigapixelHeaderOverAFewKilobytesIsRefusedBeforeAllocating) {
   EXPECT_NE(why.find("bomb.exr: part 0: chunk 0 (lines from 0)"), std::string::npos) << why;
   EXPECT_LT(s, 1.0);
   EXPECT_LT(PeakRssKb() - rss0, 100 * 1024) << "KB of peak memory for a refused header";
+}
+
+// Found by fuzz/exr_fuzz: a string attribute whose size field claims 1.7 GB. OpenEXR's C++
+// reader allocated it before reading (5 s, 1.7 GB for a 35 KB file) and OpenEXRCore let it pass;
+// the header scan refuses it first.
+TEST(ExrDamage, AnAttributeClaimingMoreThanTheFileIsRefusedBeforeAllocating) {
+  test::ScratchDir dir;
+  const std::string p = dir / "attr.exr";
+  Metadata m;
+  m.stage = "test";
+  WriteExr(p, ImageF(16, 8, 3, 1.0f).view(), m);
+  std::string bytes;
+  {
+    std::ifstream in(p, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::string key = std::string("vbl:stage") + '\0' + "string" + '\0';
+  const std::size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const std::int32_t huge = 0x7fffffff;
+  Patch(p, at + key.size(), &huge, 4);
+  const long rss0 = PeakRssKb();
+  for (const auto& read : std::vector<std::function<void()>>{[&] { ReadExrInfo(p); }, [&] { ReadExr(p); }}) {
+    const std::string why = test::ErrorOf(read);
+    EXPECT_NE(why.find("attribute 'vbl:stage' (string) claims 2147483647 bytes"), std::string::npos) << why;
+  }
+  EXPECT_LT(PeakRssKb() - rss0, 100 * 1024);
 }
 
 // A real file with one line per chunk, then each kind of damage to its offset table or chunks.

@@ -4,9 +4,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 
 #include "render/smc.h"
+#include "core/image_io.h"
 #include "tests/render/oracle_util.h"
+#include "tests/test_util.h"
 
 namespace vbl::render {
 namespace {
@@ -245,6 +248,83 @@ TEST(Smc, NewLightInABlackRegionNeedsReinit) {
   EXPECT_NEAR(fixed.mean, ref, 4 * fixed.sd_mean);
 }
 
+// The per-point ratio test (off by default, --smc-reinit) still does what it says; the map test
+// the renderer uses sees the same jump in the maps alone.
+// A real sunlit map (pedestrian_overpass) rolled by 9 texels (3.2 degrees) a frame, as a new user
+// tried it: SMC with the mixture's candidates went from MIS's brightness to half of it in five
+// frames. With the renderer's reinitialisation (the maps' changed light, never a point's own
+// estimate) the mean over seeds matches quadrature at every frame within 4 standard errors; the
+// paper's per-point ratio test, kept as an option, is the configuration that is biased low.
+TEST(Smc, FollowsARealSunRolledThreeDegreesAFrame) {
+  VBL_REQUIRE_SHARED(path, "envmaps/pedestrian_overpass_1k.hdr");
+  const ImageF base = LoadImage(path).pixels;
+  ASSERT_EQ(base.width(), 1024);
+  constexpr int kFrames = 6, kSeeds = 200;
+  for (const int roll : {9, 1}) {  // 3.2 and 0.35 degrees a frame
+  SCOPED_TRACE(roll);
+  std::vector<ImageF> maps;
+  std::vector<std::unique_ptr<EnvCdfSampler>> tables;
+  std::vector<double> ref;
+  // A Lambert point half-way between the zenith and the sun (the brightest texel): the sun is
+  // most of its light, as on the sunlit side of the object.
+  int sx = 0, sy = 0;
+  for (int y = 0; y < base.height(); ++y)
+    for (int x = 0; x < base.width(); ++x)
+      if (base(x, y, 1) > base(sx, sy, 1)) sx = x, sy = y;
+  ShadingPoint sp = Point(MaterialKind::kLambert);
+  sp.normal = Normalize(LatLongPixelDirection(sx + 27, sy, base.width(), base.height()) + Vec3{0, 1, 0});
+  sp.wo = sp.normal;
+  for (int t = 0; t < kFrames; ++t) {
+    maps.push_back(ShiftColumns(base, roll * t));
+    tables.push_back(std::make_unique<EnvCdfSampler>(maps.back().view()));
+    ref.push_back(Quadrature(maps.back(), sp, 1));
+  }
+  auto run = [&](const SmcParams& p, bool renderer_rule, int seed0) {
+    std::vector<std::vector<double>> per_frame(kFrames);
+    for (int i = 0; i < kSeeds; ++i) {
+      OnePoint state(p.particles);
+      Uniform u(unsigned(seed0 + i));
+      for (int t = 0; t < kFrames; ++t) {
+        const ImageView<const float> prev = t ? maps[std::size_t(t - 1)].view() : ImageView<const float>();
+        const double changed = t ? (renderer_rule ? ChangedLightFraction(prev, maps[std::size_t(t)].view(), p.light_change_ratio)
+                                                  : NewSupportFraction(prev, maps[std::size_t(t)].view()))
+                                 : 0.0;
+        const SmcResult r = EstimateDirectSmc(sp, maps[std::size_t(t)].view(), prev, state.get(), p,
+                                              changed > p.new_light_fraction, kAlwaysVisible, u, nullptr, nullptr,
+                                              tables[std::size_t(t)].get());
+        per_frame[std::size_t(t)].push_back(r.visible.y);
+      }
+    }
+    std::vector<Stats> out;
+    for (const auto& v : per_frame) {
+      double s = 0, s2 = 0;
+      for (double x : v) s += x, s2 += x * x;
+      const double mean = s / kSeeds;
+      out.push_back({mean, std::sqrt(std::max(0.0, s2 / kSeeds - mean * mean) / (kSeeds - 1))});
+    }
+    return out;
+  };
+  SmcParams mix;
+  mix.source = CandidateSource::kMix;
+  const std::vector<Stats> fixed = run(mix, true, 100);
+  for (int t = 0; t < kFrames; ++t) {
+    EXPECT_NEAR(fixed[std::size_t(t)].mean, ref[std::size_t(t)], 4 * fixed[std::size_t(t)].sd_mean) << "frame " << t;
+    std::printf("frame %d: quadrature %.4f, SMC %.4f +- %.4f\n", t, ref[std::size_t(t)], fixed[std::size_t(t)].mean,
+                fixed[std::size_t(t)].sd_mean);
+  }
+  SmcParams paper = mix;
+  paper.reinit_ratio = 4;
+  const std::vector<Stats> old = run(paper, false, 100);
+  double bias = 0, var = 0;
+  for (int t = 1; t < kFrames; ++t) {
+    bias += old[std::size_t(t)].mean - ref[std::size_t(t)];
+    var += old[std::size_t(t)].sd_mean * old[std::size_t(t)].sd_mean;
+  }
+  std::printf("roll %d: ratio test's summed bias over frames 1-5 %.4f (sd %.4f)\n", roll, bias, std::sqrt(var));
+  EXPECT_LT(bias, -4 * std::sqrt(var)) << "the ratio test's bias this test exists to show";
+  }
+}
+
 TEST(Smc, ReinitialisesWhenTheNormaliserJumps) {
   const Vec3 sun = Normalize(Vec3{0.3f, 0.9f, 0});
   const ImageF dim = SunSky(64, 32, sun, 10, 1), bright = SunSky(64, 32, sun, 5000, 1);
@@ -252,10 +332,14 @@ TEST(Smc, ReinitialisesWhenTheNormaliserJumps) {
   OnePoint state(8);
   Uniform u(4);
   SmcStats stats;
-  EstimateDirectSmc(sp, dim.view(), {}, state.get(), SmcParams{}, false, kAlwaysVisible, u, &stats);
-  EstimateDirectSmc(sp, bright.view(), dim.view(), state.get(), SmcParams{}, false, kAlwaysVisible, u, &stats);
+  SmcParams ratio;
+  ratio.reinit_ratio = 4;
+  EstimateDirectSmc(sp, dim.view(), {}, state.get(), ratio, false, kAlwaysVisible, u, &stats);
+  EstimateDirectSmc(sp, bright.view(), dim.view(), state.get(), ratio, false, kAlwaysVisible, u, &stats);
   EXPECT_EQ(stats.reinit_ratio, 1);
   EXPECT_EQ(stats.initialised, 2);
+  EXPECT_GT(ChangedLightFraction(dim.view(), bright.view(), SmcParams{}.light_change_ratio), SmcParams{}.new_light_fraction);
+  EXPECT_EQ(ChangedLightFraction(dim.view(), dim.view(), SmcParams{}.light_change_ratio), 0.0);
 }
 
 // ---- Numerical stability ----
@@ -333,7 +417,7 @@ TEST(Stability, TwoThousandFramesOfAbruptChanges) {
     const float sun_l = phase % 3 == 2 ? 0.0f : 2000.0f * (1 + phase % 5);
     const float sky = phase % 4 == 1 ? 1e-3f : 1.0f;
     const ImageF map = SunSky(64, 32, sun, sun_l, sky, 0.15f);
-    const bool reinit = t > 0 && NewSupportFraction(prev.view(), map.view()) > p.new_light_fraction;
+    const bool reinit = t > 0 && ChangedLightFraction(prev.view(), map.view(), p.light_change_ratio) > p.new_light_fraction;
     const SmcResult r = EstimateDirectSmc(sp, map.view(), t ? prev.view() : ImageView<const float>(), state.get(), p,
                                           reinit, kAlwaysVisible, u, &stats);
     ASSERT_TRUE(std::isfinite(r.visible.x + r.visible.y + r.visible.z)) << "frame " << t;
@@ -367,13 +451,10 @@ TEST(Stability, TwoThousandFramesOfAbruptChanges) {
   std::printf("2000 frames: %lld initialisations, relative error mean %.4f rms %.4f (BIS alone: rms %.4f)\n",
               static_cast<long long>(stats.initialised), sum_rel / frames, rms, bis_rms);
   EXPECT_LT(rms, 2 * bis_rms);
-  // The mean is not 0: the ratio test (reinit_ratio) cuts the heavy tail of the incremental
-  // weights at every jump, which biases SMC low (render/smc.h). Its size, measured over 110 seeds
-  // of this run (2026-12-17): mean relative error -0.18, 0.14 sd between seeds (the same before
-  // and after the batched MH moves). The bound is 4 of those sd around it: a drifting normaliser
-  // or lost incremental weights leave it.
-  constexpr double kRatioTestBias = -0.18, kSdBetweenSeeds = 0.14;
-  EXPECT_NEAR(sum_rel / frames, kRatioTestBias, 4 * kSdBetweenSeeds);
+  // Unbiased: the mean relative error is 0 within 4 standard errors of the sampled frames
+  // (reinitialisation is decided on the maps alone; the per-point ratio test that biased this
+  // run by -0.18 is off). A drifting normaliser or lost incremental weights leave the bound.
+  EXPECT_NEAR(sum_rel / frames, 0.0, 4 * rms / std::sqrt(double(frames)));
 }
 
 }  // namespace
