@@ -48,8 +48,9 @@ int RunDemoCommand(int argc, char** argv) {
   app.add_option("--preset", preset, "fixture preset of the shot (tiny: a quick check)")
       ->check(CLI::IsMember({"tiny", "demo", "camera"}))
       ->capture_default_str();
-  bool no_report = false;
+  bool no_report = false, check = false;
   app.add_flag("--no-report", no_report, "skip report.html");
+  app.add_flag("--check", check, "exit 1 when the report misses a target (each missed one is named)");
   return RunTool(app, common, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
     fs::create_directories(out);
@@ -67,11 +68,16 @@ int RunDemoCommand(int argc, char** argv) {
     ShotRunOptions run;
     run.shot_file = shot_file;
     if (const int rc = RunShot(PlanShot(run), run); rc != 0) return rc;
-    std::string report;
-    if (!no_report) report = WriteDemoReport(out);
+    if (check && no_report) Fail("--check needs the report (drop --no-report)");
+    DemoReport r;
+    if (!no_report) r = WriteDemoReport(out);
+    const std::string& report = r.path;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     fmt::print("demo: done in {:.1f} s; output in {}{}\n", seconds, fs::absolute(out).string(),
                report.empty() ? "" : "; report: " + fs::absolute(report).string());
+    if (!report.empty()) fmt::print("demo: {} of {} targets met\n", r.targets - int(r.missed.size()), r.targets);
+    for (const std::string& m : r.missed) fmt::print(stderr, "demo: target missed: {}\n", m);
+    if (check && !r.missed.empty()) return 1;
     return 0;
   });
 }

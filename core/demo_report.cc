@@ -13,9 +13,12 @@
 #include "core/calibration_files.h"
 #include "core/config.h"
 #include "core/envmap.h"
+#include "core/error.h"
 #include "core/exr_read.h"
 #include "core/image_io.h"
+#include "core/exr_write.h"
 #include "core/sequence.h"
+#include "core/tool_paths.h"
 
 namespace fs = std::filesystem;
 
@@ -146,15 +149,89 @@ std::optional<double> FindNumber(const nlohmann::json& j, const std::string& key
   return std::nullopt;
 }
 
+
+// Relative MSE of `a` against the reference `r` over the pixels where the reference differs from
+// the plate (what the render changed: the object and its shadow); the count of those pixels.
+std::pair<double, int> ChangedPixelsRelMse(const ImageF& a, const ImageF& r, const ImageF& plate) {
+  double sum = 0;
+  int n = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) {
+      const double lr = Luma(r.view().Pixel(x, y)), lp = Luma(plate.view().Pixel(x, y));
+      if (!(std::fabs(lr - lp) > 2e-3 * std::max(lp, 1e-3))) continue;
+      for (int c = 0; c < 3; ++c) {
+        const double d = double(a(x, y, c)) - r(x, y, c);
+        sum += d * d / (double(r(x, y, c)) * r(x, y, c) + 1e-4);
+      }
+      ++n;
+    }
+  return {n ? sum / (3.0 * n) : NAN, n};
+}
+
+// The render rows: the frame in the middle of the run, rendered again with the true maps in the
+// plate's colours twice — converged (the reference) and at the run's own settings (its noise).
+void AddRenderRows(const fs::path& out, const fs::path& shot, const SequencePattern& truth,
+                   const std::optional<ColorTransform>& plate_color, std::vector<Row>* rows) {
+  const SequencePattern comp = SequencePattern::Parse((shot / "render/comp.####.exr").string());
+  const std::vector<int> frames = comp.FramesOnDisk();
+  const auto render = StageExecutable("render");
+  if (frames.empty() || !render || !fs::exists(out / "shot.json")) return;
+  const int f = frames[frames.size() / 2];
+  if (!fs::exists(truth.PathFor(f))) return;
+  ImageF t = ReadExr(truth.PathFor(f)).pixels;
+  if (plate_color) {
+    for (int y = 0; y < t.height(); ++y)
+      for (int x = 0; x < t.width(); ++x) plate_color->Apply(t.view().Pixel(x, y));
+  }
+  const fs::path dir = out / "report/render";
+  fs::create_directories(dir / "env");
+  Metadata m;
+  m.stage = "report";
+  m.envmap = "latlong";
+  WriteExr((dir / fmt::format("env/true.{:04d}.exr", f)).string(), t.view(), m);
+  // The run's render settings, from the shot file it ran.
+  const nlohmann::json shot_file = ParseJsonFile((out / "shot.json").string());
+  const nlohmann::json ren = shot_file.value("render", nlohmann::json::object());
+  std::vector<std::string> run_args = {"--estimator", ren.value("estimator", "mis"), "--spp", std::to_string(ren.value("spp", 1))};
+  for (const auto& a : ren.value("args", nlohmann::json::array())) run_args.push_back(a.get<std::string>());
+  auto rerun = [&](const std::string& name, std::vector<std::string> settings) {
+    std::vector<std::string> args = {"--shot", shot.string(), "--env", (dir / "env/true.####.exr").string(), "--frames",
+                                     std::to_string(f), "--out", (dir / name).string(), "--no-previews", "--log-level", "warn"};
+    args.insert(args.end(), settings.begin(), settings.end());
+    if (RunProcess(*render, args) != 0) Fail("report: vbl-render of the {} frame failed", name);
+    return ReadExr((dir / name / fmt::format("comp.{:04d}.exr", f)).string()).pixels;
+  };
+  std::vector<std::string> floor_args = run_args;
+  floor_args.insert(floor_args.end(), {"--seed", "7"});
+  const ImageF reference = rerun("reference", {"--estimator", "reference", "--reference-samples", "64", "--spp", "4"});
+  const ImageF floor = rerun("noise", floor_args);
+  const ImageF run = ReadExr(comp.PathFor(f)).pixels;
+  const ImageF plate = ReadExr((shot / fmt::format("plate/plate.{:04d}.exr", f)).string()).pixels;
+  const auto [e_run, n] = ChangedPixelsRelMse(run, reference, plate);
+  const double e_floor = ChangedPixelsRelMse(floor, reference, plate).first;
+  rows->push_back({"render",
+                   fmt::format("composite of frame {} against a reference render of the true maps: relMSE over the {} pixels the "
+                               "render changes (target: twice the {:.3g} of a render of the true maps at the run's settings, its "
+                               "Monte Carlo noise)",
+                               f, n, e_floor),
+                   e_run, "", 2 * e_floor});
+}
+
 }  // namespace
 
-std::string WriteDemoReport(const std::string& out, const std::string& bench_folder) {
+DemoReport WriteDemoReport(const std::string& out, const std::string& bench_folder) {
   const fs::path shot = fs::path(out) / "shot";
   const fs::path dir = fs::path(out) / "report";
   fs::create_directories(dir);
   const nlohmann::json answers = ParseJsonFile((shot / "truth/answers.json").string());
   std::vector<Row> rows;
-  const double nan = NAN;
+  // The demo preset's targets hold for its image sizes; smaller shots' errors are noisier by the
+  // square root of the pixel ratio (a mean over fewer pixels).
+  const double probe_px = answers["probe"]["width"].get<double>() * answers["probe"]["height"].get<double>();
+  const double plate_px = answers["plate"].contains("width")
+                              ? answers["plate"]["width"].get<double>() * answers["plate"]["height"].get<double>()
+                              : 1280.0 * 720;
+  const double sp = std::max(1.0, std::sqrt(1024.0 * 1024 / probe_px)), sl = std::max(1.0, std::sqrt(1280.0 * 720 / plate_px));
 
   // Calibration against the truth.
   if (fs::exists(shot / "calib/rig.json")) {
@@ -180,16 +257,16 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
         }
       reg = std::max(reg, std::sqrt(sq / n));
     }
-    rows.push_back({"calibrate sensors", "gain, worst sensor", 100 * gain, "%", 2});
-    rows.push_back({"calibrate sensors", "read noise, worst sensor", 100 * noise, "%", 2});
-    rows.push_back({"calibrate sensors", "exposure ratio, worst sensor", 100 * ratio, "%", 0.5});
-    rows.push_back({"calibrate register", "homography RMS over the image, worst sensor", reg, "px", 0.05});
+    rows.push_back({"calibrate sensors", "gain, worst sensor", 100 * gain, "%", 2 * sp});
+    rows.push_back({"calibrate sensors", "read noise, worst sensor", 100 * noise, "%", 2 * sp});
+    rows.push_back({"calibrate sensors", "exposure ratio, worst sensor", 100 * ratio, "%", 0.5 * sp});
+    rows.push_back({"calibrate register", "homography RMS over the image, worst sensor", reg, "px", 0.05 * sp});
   }
   if (fs::exists(shot / "calib/probe.json")) {
     const ProbeCalibration p = LoadProbeCalibration((shot / "calib/probe.json").string());
     const auto c = answers["probe"]["reference_center_px"].get<std::vector<double>>();
-    rows.push_back({"calibrate probe", "ball centre", std::hypot(p.ball.cx - c[0], p.ball.cy - c[1]), "px", 0.1});
-    rows.push_back({"calibrate probe", "ball radius", std::fabs(p.ball.radius - answers["probe"]["radius_px"].get<double>()), "px", 0.1});
+    rows.push_back({"calibrate probe", "ball centre", std::hypot(p.ball.cx - c[0], p.ball.cy - c[1]), "px", 0.1 * sp});
+    rows.push_back({"calibrate probe", "ball radius", std::fabs(p.ball.radius - answers["probe"]["radius_px"].get<double>()), "px", 0.1 * sp});
   }
   if (fs::exists(shot / "calib/color.json")) {
     const nlohmann::json cj = ParseJsonFile((shot / "calib/color.json").string());
@@ -207,13 +284,13 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
           for (double& v : row) v /= kt;
       }
       rows.push_back({"calibrate color", "matrix (relative Frobenius, in the probe's units)",
-                      100 * RelFrobenius(LoadColorTransform((shot / "calib/color.json").string()).matrix, expected), "%", 1});
+                      100 * RelFrobenius(LoadColorTransform((shot / "calib/color.json").string()).matrix, expected), "%", 1 * sl});
     }
     if (auto de = FindNumber(cj, "delta_e2000_median")) rows.push_back({"calibrate color", "median ΔE2000, held-out pixels", *de, "", 1});
   }
 
   // Per frame: the tracked centre against the true one, the maps against the truth.
-  std::vector<std::pair<int, double>> centre_err, env_err;
+  std::vector<std::pair<int, double>> centre_err, env_err, env_scale_err;
   std::map<int, std::pair<double, double>> true_centres;
   for (const auto& c : answers["probe"]["centers_px"]) true_centres[c[0].get<int>()] = {c[1].get<double>(), c[2].get<double>()};
   for (const char* track : {"env/track.json", "env_nocolor/track.json"}) {
@@ -241,19 +318,26 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
       for (int y = 0; y < t.height(); ++y)
         for (int x = 0; x < t.width(); ++x) plate_color->Apply(t.view().Pixel(x, y));
     }
-    env_err.push_back({f, ScaledMedianRelError(ReadExr(env.PathFor(f)).pixels.view(), t.view()).first});
+    const auto [shape, scale] = ScaledMedianRelError(ReadExr(env.PathFor(f)).pixels.view(), t.view());
+    env_err.push_back({f, shape});
+    env_scale_err.push_back({f, std::fabs(1 / scale - 1)});
   }
   if (!centre_err.empty()) {
     double sq = 0;
     for (auto& p : centre_err) sq += p.second * p.second;
-    rows.push_back({"preprocess", "tracked ball centre, RMS over frames", std::sqrt(sq / centre_err.size()), "px", 0.1});
+    rows.push_back({"preprocess", "tracked ball centre, RMS over frames", std::sqrt(sq / centre_err.size()), "px", 0.1 * sp});
   }
   if (!env_err.empty()) {
     std::vector<double> v;
     for (auto& p : env_err) v.push_back(p.second);
     std::sort(v.begin(), v.end());
-    rows.push_back({"preprocess + color", "lat-long map in plate colours against the truth through the true plate transform: median texel error (scale: the median ratio), median frame", 100 * v[v.size() / 2], "%", nan});
+    rows.push_back({"preprocess + color", "lat-long map in plate colours against the truth through the true plate transform: median texel error once scaled by the median ratio, median frame", 100 * v[v.size() / 2], "%", 2 * sp});
+    std::vector<double> k;
+    for (auto& p : env_scale_err) k.push_back(p.second);
+    std::sort(k.begin(), k.end());
+    rows.push_back({"preprocess + color", "lat-long map's scale: |median ratio of map to truth - 1|, median frame", 100 * k[k.size() / 2], "%", 2 * sl});
   }
+  AddRenderRows(fs::path(out), shot, truth, plate_color, &rows);
 
   // Images: probe, map and truth, composite at the first, middle and last frame.
   std::string images;
@@ -322,19 +406,24 @@ std::string WriteDemoReport(const std::string& out, const std::string& bench_fol
   }
   if (bench.empty()) bench = "<p>No benchmark results in " + Html(bench_folder) + " (run <code>bench/run</code>).</p>";
 
+  DemoReport report;
   std::string table = "<table><tr><th>stage</th><th>quantity (error against the truth)</th><th>measured</th><th>target</th><th></th></tr>";
   for (const Row& r : rows) {
     const bool has_target = std::isfinite(r.target);
-    const bool ok = has_target && r.value <= r.target;
-    table += fmt::format("<tr><td>{}</td><td>{}</td><td>{:.3g} {}</td><td>{}</td><td class={}>{}</td></tr>", Html(r.stage),
-                         Html(r.quantity), r.value, r.unit, has_target ? fmt::format("≤ {} {}", r.target, r.unit) : "",
-                         has_target ? (ok ? "ok" : "miss") : "", has_target ? (ok ? "met" : "missed") : "");
+    const bool ok = has_target && r.value <= r.target;  // a NaN value misses
+    report.targets += has_target;
+    if (!ok) report.missed.push_back(fmt::format("{}: {}: {:.3g}{} > {:.3g}{}", r.stage, r.quantity, r.value, r.unit, r.target, r.unit));
+    table += fmt::format("<tr class={}><td>{}</td><td>{}</td><td>{:.3g} {}</td><td>{}</td><td class={}>{}</td></tr>",
+                         ok ? "ok" : "miss", Html(r.stage), Html(r.quantity), r.value, r.unit,
+                         has_target ? fmt::format("≤ {:.3g} {}", r.target, r.unit) : "none", ok ? "ok" : "miss",
+                         ok ? "met" : "missed");
   }
   table += "</table>";
 
   std::string html = R"(<!doctype html><html><head><meta charset="utf-8"><title>vbl demo report</title><style>
 body{font-family:sans-serif;margin:2em;max-width:1500px} table{border-collapse:collapse;margin:1em 0}
 td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left} .ok{color:#080}.miss{color:#c00}
+tr.miss td{background:#fdecea}
 .row{display:flex;gap:12px;flex-wrap:wrap} figure{margin:0} figcaption{font-size:12px;color:#555}</style></head><body>)";
   html += fmt::format("<h1>vbl demo: {}</h1><p>Shot <code>{}</code>, {} frames; seed {}.</p>", Html(answers.value("preset", "")),
                       Html(fs::absolute(shot).string()), env_frames.size(), answers.value("seed", 0));
@@ -343,9 +432,9 @@ td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left} .ok{
   html += SvgCurve("tracked ball centre error", centre_err, "px", 0.1);
   html += SvgCurve("lat-long map (plate colours): median texel relative error, scale: the median ratio", env_err, "", std::nullopt);
   html += "</div><h2>Frames</h2>" + images + sheet + "<h2>Benchmarks</h2>" + bench + "</body></html>\n";
-  const std::string path = (fs::path(out) / "report.html").string();
-  WriteTextAtomically(path, html);
-  return path;
+  report.path = (fs::path(out) / "report.html").string();
+  WriteTextAtomically(report.path, html);
+  return report;
 }
 
 }  // namespace vbl

@@ -66,8 +66,8 @@ endif()
 add_test(NAME cli.info_sequence
   COMMAND ${CMAKE_COMMAND} -DVBL_BIN=${VBL_BIN} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/info_sequence
           -P ${CMAKE_CURRENT_SOURCE_DIR}/info_sequence.cmake)
-add_test(NAME cli.demo_runs COMMAND ${VBL_BIN}/vbl demo --preset tiny --out ${CMAKE_CURRENT_BINARY_DIR}/demo)
-set_tests_properties(cli.demo_runs PROPERTIES TIMEOUT 600)
+add_test(NAME cli.demo_runs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_check.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/demo)
+set_tests_properties(cli.demo_runs PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "demo check: all checks passed")
 
 # vbl-fixture
 vbl_cli_test(cli.fixture_help COMMAND ${VBL_BIN}/vbl-fixture --help PASS "--preset tiny --seed 1")
