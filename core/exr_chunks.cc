@@ -63,6 +63,19 @@ class HeaderBytes {
   std::vector<char> bytes_;
 };
 
+// The size of the OpenEXR attribute types whose values have one (ImfStandardAttributes and the
+// file layout); 0 for the variable ones (strings, channel lists, previews, opaque types).
+int FixedAttributeSize(const std::string& type) {
+  static const std::pair<const char*, int> kSizes[] = {
+      {"box2i", 16}, {"box2f", 16}, {"compression", 1}, {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1},
+      {"int", 4}, {"float", 4}, {"double", 8}, {"rational", 8}, {"timecode", 8}, {"keycode", 28},
+      {"v2i", 8}, {"v2f", 8}, {"v2d", 16}, {"v3i", 12}, {"v3f", 12}, {"v3d", 24}, {"m33f", 36}, {"m33d", 72},
+      {"m44f", 64}, {"m44d", 128}, {"chromaticities", 32}, {"tiledesc", 9}};
+  for (const auto& [name, size] : kSizes)
+    if (type == name) return size;
+  return 0;
+}
+
 // Walks the headers' attributes (name, type, 4-byte size, value; a 0 byte ends a header, and in
 // a multi-part file an empty header ends the list) and refuses any whose size runs past the end
 // of the file: OpenEXR's C++ reader allocates a string attribute's declared size before reading
@@ -99,6 +112,13 @@ void CheckAttributeSizes(const std::string& path, std::uint64_t file_size) {
       std::int32_t n = 0;
       for (int k = 3; k >= 0; --k) n = std::int32_t(std::uint32_t(n) << 8 | std::uint8_t(b.At(at + std::uint64_t(k))));
       at += 4;
+      // A fixed-size type's value is that size: OpenEXR's C++ reader reads the type's bytes
+      // whatever the size field says, so a mismatch puts it out of step with the file (where
+      // it then read garbage as a string's size: found by fuzz/exr_fuzz, 1.9 GB for 1.4 KB).
+      if (const int want = FixedAttributeSize(type); want > 0 && n != want) {
+        Fail("{}: not a readable OpenEXR file: header {} attribute '{}' ({}) is {} bytes, its type has {}", path, header,
+             name, type, n, want);
+      }
       if (n < 0 || std::uint64_t(n) > file_size - at) {
         Fail("{}: not a readable OpenEXR file: header {} attribute '{}' ({}) claims {} bytes, {} remain in the file", path,
              header, name, type, n, file_size - at);

@@ -102,6 +102,21 @@ TEST(ExrDamage, AnAttributeClaimingMoreThanTheFileIsRefusedBeforeAllocating) {
     EXPECT_NE(why.find("attribute 'vbl:stage' (string) claims 2147483647 bytes"), std::string::npos) << why;
   }
   EXPECT_LT(PeakRssKb() - rss0, 100 * 1024);
+  // Found next: a fixed-size attribute whose size field says otherwise ('compression', 1 byte,
+  // declared 65). OpenEXR's C++ reader reads its 1 byte, falls out of step with the file and
+  // reads garbage as a string's size (1.9 GB for a 1.4 KB file).
+  WriteExr(p, ImageF(16, 8, 3, 1.0f).view(), m);
+  {
+    std::ifstream in(p, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::string comp = std::string("compression") + '\0' + "compression" + '\0';
+  const std::size_t c = bytes.find(comp);
+  ASSERT_NE(c, std::string::npos);
+  const std::int32_t wrong = 65;
+  Patch(p, c + comp.size(), &wrong, 4);
+  EXPECT_NE(test::ErrorOf([&] { ReadExrInfo(p); }).find("attribute 'compression' (compression) is 65 bytes, its type has 1"),
+            std::string::npos);
 }
 
 // A real file with one line per chunk, then each kind of damage to its offset table or chunks.
