@@ -257,7 +257,8 @@ int main(int argc, char** argv) {
   // user of OpenCV would run; its time is counted once per take, not per frame).
   for (const std::string method : {"debevec", "robertson"}) {
     for (const bool own_response : {false, true}) {
-      cv::Mat response = linear;
+      // A copy: cv::Mat assignment shares the buffer, and Calibrate* writes its curve into it.
+      cv::Mat response = own_response ? cv::Mat() : linear.clone();
       double calibrate_s = 0;
       if (own_response) {
         calibrate_s = bench::BestSeconds(1, [&] {

@@ -227,32 +227,28 @@ void RepairTrack(std::vector<TrackPoint>& track, int window, double outlier_px) 
   for (int i = 0; i < n; ++i) {
     if (outlier[std::size_t(i)]) good[std::size_t(i)] = false;
   }
+  // Each bad frame: linear interpolation in the frame index between the nearest good frames on
+  // either side within the window — exact for a ball drifting steadily, where the neighbours'
+  // median (used before) lagged by a frame's motion — else held from the nearest good frame.
   for (int i = 0; i < n; ++i) {
     TrackPoint& t = track[std::size_t(i)];
     if (good[std::size_t(i)]) continue;
-    std::vector<double> xs, ys;
-    for (int j = std::max(0, i - window); j <= std::min(n - 1, i + window); ++j) {
-      if (good[std::size_t(j)]) {
-        xs.push_back(track[std::size_t(j)].cx);
-        ys.push_back(track[std::size_t(j)].cy);
-      }
-    }
-    if (!xs.empty()) {
-      t.cx = Median(xs);
-      t.cy = Median(ys);
+    int before = i - 1, after = i + 1;
+    while (before >= 0 && !good[std::size_t(before)]) --before;
+    while (after < n && !good[std::size_t(after)]) ++after;
+    const bool has_before = before >= 0, has_after = after < n;
+    if (has_before && has_after && i - before <= window && after - i <= window) {
+      const double u = double(i - before) / double(after - before);
+      const TrackPoint &a = track[std::size_t(before)], &b = track[std::size_t(after)];
+      t.cx = a.cx + u * (b.cx - a.cx);
+      t.cy = a.cy + u * (b.cy - a.cy);
       t.status = outlier[std::size_t(i)] ? "outlier" : "interpolated";
+    } else if (has_before || has_after) {
+      const int j = has_before && (!has_after || i - before <= after - i) ? before : after;
+      t.cx = track[std::size_t(j)].cx;
+      t.cy = track[std::size_t(j)].cy;
+      t.status = outlier[std::size_t(i)] ? "outlier" : "held";
     } else {
-      // Hold the nearest good frame before, else after.
-      int j = i - 1;
-      while (j >= 0 && !good[std::size_t(j)]) --j;
-      if (j < 0) {
-        j = i + 1;
-        while (j < n && !good[std::size_t(j)]) ++j;
-      }
-      if (j >= 0 && j < n) {
-        t.cx = track[std::size_t(j)].cx;
-        t.cy = track[std::size_t(j)].cy;
-      }
       t.status = "held";
     }
   }

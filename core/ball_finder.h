@@ -58,7 +58,8 @@ struct TrackPoint {
 
 // Outlier rejection over time: a centre further than max(outlier_px, 6 robust sigmas) from the
 // median of its neighbours (window frames either side), or a frame where the ball was not found,
-// is replaced by the median of the good neighbours (held from the last good one at the ends).
+// is replaced by linear interpolation between the nearest good frames either side within the
+// window (held from the nearest good one where only one side has one).
 void RepairTrack(std::vector<TrackPoint>& track, int window = 2, double outlier_px = 1.5);
 
 }  // namespace vbl

@@ -374,10 +374,12 @@ TEST(BallTracker, RepairReplacesOutliersAndMisses) {
   track[3].fit.cx = 120;        // a wild fit
   track[5].fit.found = false;  // a miss
   RepairTrack(track);
+  // On a linear track the repairs are exact (±0.21 px, two frames' motion, as this once allowed,
+  // would pass a repair that held the previous frame).
   EXPECT_EQ(track[3].status, "outlier");
-  EXPECT_NEAR(track[3].cx, 100.3, 0.21);
+  EXPECT_NEAR(track[3].cx, 100.3, 1e-9);
   EXPECT_EQ(track[5].status, "interpolated");
-  EXPECT_NEAR(track[5].cx, 100.5, 0.21);
+  EXPECT_NEAR(track[5].cx, 100.5, 1e-9);
   EXPECT_EQ(track[0].status, "tracked");
   EXPECT_DOUBLE_EQ(track[0].cx, 100.0);
 }
@@ -392,6 +394,12 @@ TEST(HiddenRegion, BlursOnlyNearTheHiddenAxis) {
   o.blend_deg = 10;
   const long changed = BlurHiddenRegion(env.view(), cal, o);
   EXPECT_GT(changed, 0);
+  // Outside cone + blend: untouched. Inside the cone: level 6 of a box pyramid (64 texels a side,
+  // most of a hemisphere at this size) — every value within the map's own range (box means
+  // cannot leave it; a blur that overshot, or wrote garbage, would) and smoother than before.
+  double lo = INFINITY, hi = -INFINITY;
+  double sum_b = 0, sum_a = 0, sq_b = 0, sq_a = 0, w = 0;
+  for (const float v : before.pixels()) lo = std::min(lo, double(v)), hi = std::max(hi, double(v));
   for (int y = 0; y < env.height(); ++y)
     for (int x = 0; x < env.width(); ++x) {
       const double a = AngleFromHiddenAxis(cal, LatLongPixelDirection(x, y, env.width(), env.height()));
@@ -401,7 +409,18 @@ TEST(HiddenRegion, BlursOnlyNearTheHiddenAxis) {
           ASSERT_EQ(env(x, y, c), before(x, y, c)) << x << "," << y;
         }
       }
+      if (a < 10 * kPi / 180) {
+        ASSERT_GE(env(x, y, 1), lo * (1 - 1e-5)) << x << "," << y;
+        ASSERT_LE(env(x, y, 1), hi * (1 + 1e-5)) << x << "," << y;
+        const double dw = LatLongTexelSolidAngle(y, env.width(), env.height());
+        sum_b += dw * before(x, y, 1), sum_a += dw * env(x, y, 1);
+        sq_b += dw * before(x, y, 1) * before(x, y, 1), sq_a += dw * env(x, y, 1) * env(x, y, 1);
+        w += dw;
+      }
     }
+  ASSERT_GT(w, 0);
+  const double mean_b = sum_b / w, mean_a = sum_a / w;  // (sum over the cone of the green channel)
+  EXPECT_LT(sq_a / w - mean_a * mean_a, sq_b / w - mean_b * mean_b) << "the cone is no smoother than before";
 }
 
 // The whole stage through its library entry point: files in, files out, skipping, stabilising.
