@@ -43,18 +43,26 @@ ImageU32 Shoot(const SensorLevels& s, double scale, int frames, std::uint32_t se
 TEST(ExposureRatio, IsUnbiasedForADimSensorAndItsErrorIsHonest) {
   // 1/64: the dim sensor reads 1.5 to 230 electrons where the bright one is well exposed.
   const double truth = 1.0 / 64;
-  int within = 0;
-  const int trials = 6;
+  // 40 trials: the standardised errors z = (ratio - truth) / std_error must look like N(0, 1) —
+  // mean 0 within 4/sqrt(40), RMS 1 within 4 of its standard deviations (1/sqrt(80) = 0.11). An
+  // error estimate off by 1.5x either way fails; "2 of 6 within one standard error", as this
+  // once asked, passed almost anything.
+  const int trials = 40;
+  double sum_z = 0, sum_z2 = 0;
   for (int t = 0; t < trials; ++t) {
     const ImageU32 bright = Shoot(kBright, 1.0, 1, 100 + t), dim = Shoot(kDim, truth, 1, 200 + t);
     const RatioEstimate r = EstimateExposureRatio(bright, kBright, dim, kDim);
     ASSERT_GT(r.blocks, 500);
     EXPECT_NEAR(r.ratio / truth, 1.0, 4 * r.std_error / truth) << "trial " << t;
     EXPECT_LT(r.std_error / truth, 0.005);
-    within += std::fabs(r.ratio - truth) < r.std_error;
+    const double z = (r.ratio - truth) / r.std_error;
+    sum_z += z;
+    sum_z2 += z * z;
   }
-  // About 68% within one standard error: the error estimate is neither far too small nor large.
-  EXPECT_GE(within, 2);
+  const double mean_z = sum_z / trials, rms_z = std::sqrt(sum_z2 / trials);
+  EXPECT_LT(std::fabs(mean_z), 4 / std::sqrt(double(trials))) << "bias in standard errors";
+  EXPECT_GT(rms_z, 1 - 4 / std::sqrt(2.0 * trials)) << "the standard error is too large";
+  EXPECT_LT(rms_z, 1 + 4 / std::sqrt(2.0 * trials)) << "the standard error is too small";
 }
 
 TEST(ExposureRatio, BlackLevelErrorsDoNotMoveIt) {

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -361,6 +362,61 @@ TEST(BallTracker, NoBallIsReportedNotGuessed) {
   const BallFit fit = FindBall(flat.view(), b);
   EXPECT_FALSE(fit.found);
   EXPECT_NE(fit.why.find("rays"), std::string::npos) << fit.why;
+}
+
+// An oracle that shares no geometry code with the stage or the fixtures: the probe is computed
+// here from first principles (an orthographic view of a mirror sphere: image x right, y down, the
+// camera along +z; normal n on the disc, reflection r = 2 (n.v) n - v with v = +z) of an analytic
+// world, and each lat-long texel's direction is written out from OpenEXR's envmap convention
+// (centre +Z, +Y at the top, the left edge at longitude +pi turning toward -X). The stage's map
+// must match the world outside the hidden cone; a flipped axis or a mirrored longitude fails.
+TEST(LatLongRemap, MatchesAProbeComputedFromFirstPrinciples) {
+  auto world = [](double x, double y, double z) {  // smooth, and different along every axis and sign
+    return std::array<double, 3>{1.0 + 0.8 * x, 1.0 + 0.5 * y + 0.3 * z, 1.0 - 0.6 * z + 0.2 * x * y};
+  };
+  const int size = 512;
+  const double cx = 256, cy = 256, radius = 240;
+  ImageF probe(size, size, 3, 0.0f);
+  const int ss = 4;  // supersampled, so each pixel holds its footprint's mean as a camera records
+  for (int py = 0; py < size; ++py)
+    for (int px = 0; px < size; ++px) {
+      std::array<double, 3> sum{0, 0, 0};
+      int n = 0;
+      for (int j = 0; j < ss; ++j)
+        for (int i = 0; i < ss; ++i) {
+          const double u = (px + (i + 0.5) / ss - cx) / radius, v = -(py + (j + 0.5) / ss - cy) / radius;  // y up
+          const double rr = u * u + v * v;
+          if (rr >= 1) continue;
+          const double nz = std::sqrt(1 - rr);
+          const auto l = world(2 * nz * u, 2 * nz * v, 2 * nz * nz - 1);
+          for (int c = 0; c < 3; ++c) sum[std::size_t(c)] += l[std::size_t(c)];
+          ++n;
+        }
+      for (int c = 0; c < 3; ++c) probe(px, py, c) = n ? float(sum[std::size_t(c)] / (ss * ss)) : 0.0f;
+    }
+  ProbeCalibration cal;
+  cal.width = cal.height = size;
+  cal.ball.cx = cx;
+  cal.ball.cy = cy;
+  cal.ball.radius = radius;
+  cal.reflectance = 1;
+  const int w = 256, h = 128;
+  const LatLongRemap remap(cal, w, h);
+  ImageF env(w, h, 3);
+  remap.Apply(probe.view(), cx, cy, env.view());
+  double worst = 0;
+  int compared = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double lat = kPi / 2 - kPi * (y + 0.5) / h, lon = kPi - 2 * kPi * (x + 0.5) / w;
+      const double dx = std::sin(lon) * std::cos(lat), dy = std::sin(lat), dz = std::cos(lon) * std::cos(lat);
+      if (dz < -std::cos(40 * kPi / 180)) continue;  // within 40 degrees of -Z, behind the ball
+      const auto want = world(dx, dy, dz);
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::fabs(env(x, y, c) - want[std::size_t(c)]) / want[std::size_t(c)]);
+      ++compared;
+    }
+  EXPECT_GT(compared, w * h * 3 / 4);
+  EXPECT_LT(worst, 0.02) << "worst relative texel error against the analytic world";
 }
 
 TEST(BallTracker, RepairReplacesOutliersAndMisses) {
