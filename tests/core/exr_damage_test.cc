@@ -55,6 +55,16 @@ void Append(const std::string& path, const void* bytes, std::size_t n) {
   std::ofstream(path, std::ios::app | std::ios::binary).write(static_cast<const char*>(bytes), std::streamsize(n));
 }
 
+// Overwrites the 4-byte size field of attribute `name` (of `type`) in the file at `path`.
+void PatchAttributeSize(const std::string& path, const std::string& name, const std::string& type, std::int32_t size) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes{std::istreambuf_iterator<char>(in), {}};
+  const std::string key = name + '\0' + type + '\0';
+  const std::size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos) << name;
+  Patch(path, at + key.size(), &size, 4);
+}
+
 long PeakRssKb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -86,16 +96,7 @@ TEST(ExrDamage, AnAttributeClaimingMoreThanTheFileIsRefusedBeforeAllocating) {
   Metadata m;
   m.stage = "test";
   WriteExr(p, ImageF(16, 8, 3, 1.0f).view(), m);
-  std::string bytes;
-  {
-    std::ifstream in(p, std::ios::binary);
-    bytes.assign(std::istreambuf_iterator<char>(in), {});
-  }
-  const std::string key = std::string("vbl:stage") + '\0' + "string" + '\0';
-  const std::size_t at = bytes.find(key);
-  ASSERT_NE(at, std::string::npos);
-  const std::int32_t huge = 0x7fffffff;
-  Patch(p, at + key.size(), &huge, 4);
+  PatchAttributeSize(p, "vbl:stage", "string", 0x7fffffff);
   const long rss0 = PeakRssKb();
   for (const auto& read : std::vector<std::function<void()>>{[&] { ReadExrInfo(p); }, [&] { ReadExr(p); }}) {
     const std::string why = test::ErrorOf(read);
@@ -106,15 +107,7 @@ TEST(ExrDamage, AnAttributeClaimingMoreThanTheFileIsRefusedBeforeAllocating) {
   // declared 65). OpenEXR's C++ reader reads its 1 byte, falls out of step with the file and
   // reads garbage as a string's size (1.9 GB for a 1.4 KB file).
   WriteExr(p, ImageF(16, 8, 3, 1.0f).view(), m);
-  {
-    std::ifstream in(p, std::ios::binary);
-    bytes.assign(std::istreambuf_iterator<char>(in), {});
-  }
-  const std::string comp = std::string("compression") + '\0' + "compression" + '\0';
-  const std::size_t c = bytes.find(comp);
-  ASSERT_NE(c, std::string::npos);
-  const std::int32_t wrong = 65;
-  Patch(p, c + comp.size(), &wrong, 4);
+  PatchAttributeSize(p, "compression", "compression", 65);
   EXPECT_NE(test::ErrorOf([&] { ReadExrInfo(p); }).find("attribute 'compression' (compression) is 65 bytes, its type has 1"),
             std::string::npos);
 }

@@ -5,10 +5,12 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <memory>
 
 #include "core/calibration_files.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
+#include "core/image_io.h"
 #include "render/cpu/embree_scene.h"
 #include "render/cpu/render_frame.h"
 #include "render/random.h"
@@ -397,6 +399,65 @@ TEST(RenderFrame, SmcCarriesParticlesAcrossFrames) {
     }
   EXPECT_GT(covered, 100);
   EXPECT_THROW(RenderFrame(scene, rt, EnvFrame{env.view(), &sampler, {}}, {}, o, 1), Error);
+}
+
+// The renderer's SMC under a real sun moving 3.2 degrees a frame (pedestrian_overpass rolled 9
+// texels a frame): the object's mean over pixels and 8 seeds, frame by frame, against MIS's
+// within 4 sigma of the seeds' spread. The per-point ratio test had SMC lose ~40% of the light a
+// frame here; this checks the renderer's own reinitialisation decision (the maps' changed light).
+TEST(RenderFrame, SmcFollowsARealMovingSunLikeMis) {
+  const std::string path = test::SharedData("envmaps/pedestrian_overpass_1k.hdr");
+  if (path.empty()) {
+    if (test::UnderCi()) FAIL() << "../shared/data/envmaps/pedestrian_overpass_1k.hdr is absent under CI";
+    GTEST_SKIP() << "no ../shared/data";
+  }
+  const ImageF base = LoadImage(path).pixels;
+  const Scene scene = SphereScene(false);
+  const EmbreeScene rt(scene);
+  constexpr int kFrames = 4, kSeeds = 8;
+  std::vector<ImageF> maps;
+  std::vector<std::unique_ptr<EnvCdfSampler>> tables;
+  for (int t = 0; t < kFrames; ++t) {
+    ImageF m(base.width(), base.height(), 3);
+    for (int y = 0; y < m.height(); ++y)
+      for (int x = 0; x < m.width(); ++x)
+        for (int c = 0; c < 3; ++c) m(x, y, c) = base(((x - 9 * t) % m.width() + m.width()) % m.width(), y, c);
+    maps.push_back(std::move(m));
+    tables.push_back(std::make_unique<EnvCdfSampler>(maps.back().view()));
+  }
+  auto object_mean = [](const FrameLayers& l) {
+    double sum = 0;
+    int n = 0;
+    for (int y = 0; y < l.object.height(); ++y)
+      for (int x = 0; x < l.object.width(); ++x)
+        if (l.object(x, y, 3) >= 1) sum += l.object(x, y, 1), ++n;
+    return n ? sum / n : 0.0;
+  };
+  std::vector<double> smc_sum(kFrames), smc_sq(kFrames), mis_sum(kFrames), mis_sq(kFrames);
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    RenderOptions o;
+    o.seed = std::uint64_t(40 + seed);
+    o.estimator = Estimator::kSmc;
+    o.smc.source = CandidateSource::kMix;
+    RenderOptions mis = o;
+    mis.estimator = Estimator::kMis;
+    SmcField field;
+    for (int t = 0; t < kFrames; ++t) {
+      const EnvFrame frame{maps[std::size_t(t)].view(), tables[std::size_t(t)].get(),
+                           t ? maps[std::size_t(t - 1)].view() : ImageView<const float>()};
+      const double a = object_mean(RenderFrame(scene, rt, frame, {}, o, 20 + t, &field));
+      const double b = object_mean(RenderFrame(scene, rt, frame, {}, mis, 20 + t));
+      smc_sum[std::size_t(t)] += a, smc_sq[std::size_t(t)] += a * a;
+      mis_sum[std::size_t(t)] += b, mis_sq[std::size_t(t)] += b * b;
+    }
+  }
+  for (int t = 0; t < kFrames; ++t) {
+    const double ms = smc_sum[std::size_t(t)] / kSeeds, mm = mis_sum[std::size_t(t)] / kSeeds;
+    const double vs = std::max(0.0, smc_sq[std::size_t(t)] / kSeeds - ms * ms) / (kSeeds - 1);
+    const double vm = std::max(0.0, mis_sq[std::size_t(t)] / kSeeds - mm * mm) / (kSeeds - 1);
+    std::printf("frame %d: SMC %.4f, MIS %.4f (sd of the difference %.4f)\n", t, ms, mm, std::sqrt(vs + vm));
+    EXPECT_NEAR(ms, mm, 4 * std::sqrt(vs + vm) + 1e-3 * mm) << "frame " << t;
+  }
 }
 
 // The tables hold a copy of their map's radiance: tables of another map are refused, naming both sizes.
