@@ -11,6 +11,8 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -23,6 +25,7 @@
 #include "core/exr_chunks.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
+#include "core/info.h"
 #include "tests/test_util.h"
 
 namespace vbl {
@@ -211,6 +214,37 @@ TEST(ExrDamage, ABitFlippedInAPizChunkIsRefused) {
     EXPECT_FALSE(why.empty()) << "a flip at byte " << pos << " of " << size << " read as good";
   }
   EXPECT_EQ(refused, flips);
+}
+
+// vbl info PATTERN checks every frame it lists: a bit flipped in frame 2 of 3 is that frame's
+// problem (its checksum), named in its line, and the others read as intact.
+TEST(ExrDamage, InfoOnAPatternNamesTheDamagedFrame) {
+  test::ScratchDir dir;
+  ImageF img(64, 32, 3);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.1f, 10.0f);
+  for (float& v : img.pixels()) v = u(rng);
+  for (int f = 1; f <= 3; ++f) WriteExr(dir / ("s.000" + std::to_string(f) + ".exr"), img.view(), {});
+  const std::string bad = dir / "s.0002.exr";
+  const std::uint64_t at = fs::file_size(bad) * 3 / 4;
+  char byte = 0;
+  std::ifstream(bad, std::ios::binary).seekg(std::streamoff(at)).read(&byte, 1);
+  byte = char(byte ^ 0x04);
+  Patch(bad, at, &byte, 1);
+  char* text = nullptr;
+  std::size_t size = 0;
+  std::FILE* out = open_memstream(&text, &size);
+  InfoOptions o;
+  o.target = dir / "s.####.exr";
+  const int problems = PrintInfo(o, out);
+  std::fclose(out);
+  const std::string printed(text, size);
+  std::free(text);
+  EXPECT_EQ(problems, 1) << printed;
+  EXPECT_NE(printed.find("     2  UNREADABLE: "), std::string::npos) << printed;
+  EXPECT_NE(printed.find("s.0002.exr: damaged: the decoded pixels do not match the checksum"), std::string::npos) << printed;
+  EXPECT_NE(printed.find("     1  64 x 32 BGR half piz, checksum ok"), std::string::npos) << printed;
+  EXPECT_NE(printed.find("     3  64 x 32 BGR half piz, checksum ok"), std::string::npos) << printed;
 }
 
 // Written by another tool (no checksum attribute): the structural checks still run, and a

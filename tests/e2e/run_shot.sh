@@ -30,6 +30,17 @@ for f in $(seq -f %04g 1 12); do
   [[ -f $work/shot/render/comp.$f.exr ]] || fail "render/comp.$f.exr missing"
 done
 grep -q "6 step(s) ran" "$work/run1.log" || fail "not every step ran"
+# ... and the files hold what they should, not only exist: every frame of each sequence intact
+# (its chunks and its checksum, vbl info), the right size, and the composite differs from the
+# plate where the object and its shadow went in (a run that copied the plate would pass a
+# test of existence).
+for seq in hdr/probe env/env render/comp; do
+  "$bin/vbl" info "$work/shot/$seq.####.exr" >"$work/info.log" 2>&1 || { cat "$work/info.log"; fail "$seq: vbl info found a problem"; }
+  [[ $(grep -c "checksum ok" "$work/info.log") -eq 12 ]] || { cat "$work/info.log"; fail "$seq: not 12 intact frames"; }
+done
+oiiotool "$work/shot/render/comp.0006.exr" "$work/shot/plate/plate.0006.exr" --diff >"$work/diff.log" 2>&1 || true
+changed=$(sed -n 's/.* pixels (\([0-9.]*\)%) over.*/\1/p' "$work/diff.log" | head -1)
+awk -v c="${changed:-0}" 'BEGIN { exit !(c > 1 && c < 60) }' || { cat "$work/diff.log"; fail "the composite changed ${changed:-0}% of the plate (the object and its shadow: 1-60%)"; }
 
 # 2. A rerun redoes nothing.
 "$bin/vbl" run "$work/shot.json" >"$work/run2.log" 2>&1 || { cat "$work/run2.log"; fail "second run"; }
