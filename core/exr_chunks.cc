@@ -76,6 +76,44 @@ int FixedAttributeSize(const std::string& type) {
   return 0;
 }
 
+std::uint32_t ReadU32(HeaderBytes& b, std::uint64_t at) {
+  std::uint32_t v = 0;
+  for (int k = 3; k >= 0; --k) v = v << 8 | std::uint8_t(b.At(at + std::uint64_t(k)));
+  return v;
+}
+
+// The variable-size values whose own lengths OpenEXR's C++ reader trusts: a preview's width x
+// height (it allocates w x h pixels, then reads: 1.85 GB asked of a 31 KB file the fuzzer
+// found), a string vector's lengths and a channel list's entries must fill the declared size.
+void CheckVariableValue(HeaderBytes& b, const std::string& path, int header, const std::string& name, const std::string& type,
+                        std::uint64_t at, std::uint64_t n) {
+  if (n > 0 && !b.Has(at + n - 1)) Fail("{}: not a readable OpenEXR file: attribute '{}' runs past the end", path, name);
+  auto bad = [&](const std::string& why) {
+    Fail("{}: not a readable OpenEXR file: header {} attribute '{}' ({}): {}", path, header, name, type, why);
+  };
+  if (type == "preview") {
+    if (n < 8) bad("shorter than a preview's width and height");
+    const std::uint64_t w = ReadU32(b, at), h = ReadU32(b, at + 4);
+    if (8 + 4 * w * h != n) bad(fmt::format("a {} x {} preview needs {} bytes, the attribute has {}", w, h, 8 + 4 * w * h, n));
+  } else if (type == "stringvector") {
+    for (std::uint64_t i = 0; i < n;) {
+      if (n - i < 4) bad("a string's length is cut off");
+      const std::uint64_t len = ReadU32(b, at + i);
+      if (len > n - i - 4) bad(fmt::format("a string of {} bytes in {} remaining", len, n - i - 4));
+      i += 4 + len;
+    }
+  } else if (type == "chlist") {
+    std::uint64_t i = 0;
+    for (;;) {
+      if (i >= n) bad("no terminating empty name");
+      if (b.At(at + i) == 0) break;
+      while (i < n && b.At(at + i) != 0) ++i;  // the channel's name
+      if (n - i < 1 + 16) bad("a channel's entry is cut off");
+      i += 1 + 16;  // its type, pLinear, reserved, x and y sampling
+    }
+  }
+}
+
 // Walks the headers' attributes (name, type, 4-byte size, value; a 0 byte ends a header, and in
 // a multi-part file an empty header ends the list) and refuses any whose size runs past the end
 // of the file: OpenEXR's C++ reader allocates a string attribute's declared size before reading
@@ -123,6 +161,7 @@ void CheckAttributeSizes(const std::string& path, std::uint64_t file_size) {
         Fail("{}: not a readable OpenEXR file: header {} attribute '{}' ({}) claims {} bytes, {} remain in the file", path,
              header, name, type, n, file_size - at);
       }
+      CheckVariableValue(b, path, header, name, type, at, std::uint64_t(n));
       at += std::uint64_t(n);
     }
     if (!multipart) break;

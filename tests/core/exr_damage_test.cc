@@ -5,7 +5,10 @@
 // a codec can (constant images) still read, with every codec.
 #include <gtest/gtest.h>
 
+#include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfPreviewImageAttribute.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <sys/resource.h>
@@ -112,6 +115,34 @@ TEST(ExrDamage, AnAttributeClaimingMoreThanTheFileIsRefusedBeforeAllocating) {
   WriteExr(p, ImageF(16, 8, 3, 1.0f).view(), m);
   PatchAttributeSize(p, "compression", "compression", 65);
   EXPECT_NE(test::ErrorOf([&] { ReadExrInfo(p); }).find("attribute 'compression' (compression) is 65 bytes, its type has 1"),
+            std::string::npos);
+}
+
+// Found by the campaign: values whose own lengths OpenEXR's C++ reader trusts — a preview's
+// width and height (it allocates w x h pixels, then reads: 1.85 GB asked of a 31 KB file).
+TEST(ExrDamage, APreviewLargerThanItsAttributeIsRefused) {
+  test::ScratchDir dir;
+  const std::string p = dir / "preview.exr";
+  {
+    Imf::Header header(8, 4);
+    header.channels().insert("Y", Imf::Channel(Imf::HALF));
+    header.insert("preview", Imf::PreviewImageAttribute(Imf::PreviewImage(4, 2)));
+    Imf::OutputFile file(p.c_str(), header);
+    std::vector<half> y(32, half(1.0f));
+    Imf::FrameBuffer fb;
+    fb.insert("Y", Imf::Slice(Imf::HALF, reinterpret_cast<char*>(y.data()), sizeof(half), sizeof(half) * 8));
+    file.setFrameBuffer(fb);
+    file.writePixels(4);
+  }
+  ASSERT_NO_THROW(ReadExr(p));
+  std::ifstream in(p, std::ios::binary);
+  const std::string bytes{std::istreambuf_iterator<char>(in), {}};
+  const std::string key = std::string("preview") + '\0' + "preview" + '\0';
+  const std::size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const std::uint32_t width = 30000;
+  Patch(p, at + key.size() + 4, &width, 4);  // after the size field: the preview's own width
+  EXPECT_NE(test::ErrorOf([&] { ReadExrInfo(p); }).find("a 30000 x 2 preview needs 240008 bytes, the attribute has 40"),
             std::string::npos);
 }
 
