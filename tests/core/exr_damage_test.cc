@@ -71,6 +71,23 @@ void PatchAttributeSize(const std::string& path, const std::string& name, const 
   Patch(path, at + key.size(), &size, 4);
 }
 
+// Flips the bits of `mask` in byte `at` of the file.
+void FlipBits(const std::string& path, std::uint64_t at, char mask) {
+  char byte = 0;
+  std::ifstream(path, std::ios::binary).seekg(std::streamoff(at)).read(&byte, 1);
+  byte = char(byte ^ mask);
+  Patch(path, at, &byte, 1);
+}
+
+// An image of noisy radiance, seeded.
+ImageF NoisyImage(int w, int h, unsigned seed) {
+  ImageF img(w, h, 3);
+  std::mt19937 rng(seed);
+  std::lognormal_distribution<float> radiance(0.0f, 2.0f);
+  for (float& v : img.pixels()) v = radiance(rng);
+  return img;
+}
+
 long PeakRssKb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -223,10 +240,7 @@ TEST(ExrDamage, AChunkTooSmallForItsLineIsRefused) {
 // written with the pixels refuses it. Flips at several places inside the chunk data.
 TEST(ExrDamage, ABitFlippedInAPizChunkIsRefused) {
   test::ScratchDir dir;
-  ImageF img(256, 128, 3);
-  std::mt19937 rng(5);
-  std::lognormal_distribution<float> radiance(0.0f, 2.0f);
-  for (float& v : img.pixels()) v = radiance(rng);
+  const ImageF img = NoisyImage(256, 128, 5);
   const std::string good = dir / "probe.exr";
   WriteExr(good, img.view(), {});
   ASSERT_NO_THROW(ReadExr(good));
@@ -236,10 +250,7 @@ TEST(ExrDamage, ABitFlippedInAPizChunkIsRefused) {
     const std::string p = dir / ("flip" + std::to_string(flips++) + ".exr");
     fs::copy_file(good, p);
     const std::uint64_t pos = std::uint64_t(at * double(size));
-    char byte = 0;
-    std::ifstream(p, std::ios::binary).seekg(std::streamoff(pos)).read(&byte, 1);
-    byte = char(byte ^ 0x10);
-    Patch(p, pos, &byte, 1);
+    FlipBits(p, pos, 0x10);
     const std::string why = test::ErrorOf([&] { ReadExr(p); });
     refused += !why.empty();
     EXPECT_FALSE(why.empty()) << "a flip at byte " << pos << " of " << size << " read as good";
@@ -251,17 +262,10 @@ TEST(ExrDamage, ABitFlippedInAPizChunkIsRefused) {
 // problem (its checksum), named in its line, and the others read as intact.
 TEST(ExrDamage, InfoOnAPatternNamesTheDamagedFrame) {
   test::ScratchDir dir;
-  ImageF img(64, 32, 3);
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(0.1f, 10.0f);
-  for (float& v : img.pixels()) v = u(rng);
+  const ImageF img = NoisyImage(64, 32, 3);
   for (int f = 1; f <= 3; ++f) WriteExr(dir / ("s.000" + std::to_string(f) + ".exr"), img.view(), {});
   const std::string bad = dir / "s.0002.exr";
-  const std::uint64_t at = fs::file_size(bad) * 3 / 4;
-  char byte = 0;
-  std::ifstream(bad, std::ios::binary).seekg(std::streamoff(at)).read(&byte, 1);
-  byte = char(byte ^ 0x04);
-  Patch(bad, at, &byte, 1);
+  FlipBits(bad, fs::file_size(bad) * 3 / 4, 0x04);
   char* text = nullptr;
   std::size_t size = 0;
   std::FILE* out = open_memstream(&text, &size);
