@@ -84,7 +84,8 @@ std::uint32_t ReadU32(HeaderBytes& b, std::uint64_t at) {
 
 // The variable-size values whose own lengths OpenEXR's C++ reader trusts: a preview's width x
 // height (it allocates w x h pixels, then reads: 1.85 GB asked of a 31 KB file the fuzzer
-// found), a string vector's lengths and a channel list's entries must fill the declared size.
+// found), a string vector's lengths and a channel list's entries must fill the declared size
+// exactly (the reader reads by their structure, then goes on from where it stopped).
 void CheckVariableValue(HeaderBytes& b, const std::string& path, int header, const std::string& name, const std::string& type,
                         std::uint64_t at, std::uint64_t n) {
   if (n > 0 && !b.Has(at + n - 1)) Fail("{}: not a readable OpenEXR file: attribute '{}' runs past the end", path, name);
@@ -106,7 +107,11 @@ void CheckVariableValue(HeaderBytes& b, const std::string& path, int header, con
     std::uint64_t i = 0;
     for (;;) {
       if (i >= n) bad("no terminating empty name");
-      if (b.At(at + i) == 0) break;
+      if (b.At(at + i) == 0) {
+        // The reader stops at the terminator: bytes after it would be read as the next attribute.
+        if (i + 1 != n) bad(fmt::format("the list ends at byte {} of its {}", i + 1, n));
+        break;
+      }
       while (i < n && b.At(at + i) != 0) ++i;  // the channel's name
       if (n - i < 1 + 16) bad("a channel's entry is cut off");
       i += 1 + 16;  // its type, pLinear, reserved, x and y sampling
