@@ -23,6 +23,7 @@ function(vbl_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} vbl_cpu_check GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     VBL_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+    VBL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     VBL_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   include(GoogleTest)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

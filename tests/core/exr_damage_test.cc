@@ -163,6 +163,25 @@ TEST(ExrDamage, APreviewLargerThanItsAttributeIsRefused) {
             std::string::npos);
 }
 
+// Every EXR a fuzzing campaign found (fuzz/regressions/exr, fixed since) is refused in well under
+// a second and 100 MB, by the header and info readers alike.
+TEST(ExrDamage, EveryFuzzFindingIsRefusedQuickly) {
+  const fs::path dir = fs::path(VBL_SOURCE_DIR) / "fuzz/regressions/exr";
+  ASSERT_TRUE(fs::is_directory(dir)) << dir;
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string p = entry.path().string();
+    const long rss0 = PeakRssKb();
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_FALSE(test::ErrorOf([&] { ReadExrInfo(p); }).empty()) << p;
+    EXPECT_FALSE(test::ErrorOf([&] { ReadExr(p); }).empty()) << p;
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0) << p;
+    EXPECT_LT(PeakRssKb() - rss0, 100 * 1024) << p;
+    ++files;
+  }
+  EXPECT_GE(files, 6);
+}
+
 // A real file with one line per chunk, then each kind of damage to its offset table or chunks.
 class ChunkDamage : public ::testing::Test {
  protected:
