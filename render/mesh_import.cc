@@ -118,6 +118,7 @@ class Reader {
   template <class T>
   bool Take(T* v, std::size_t count = 1) {
     const std::size_t n = sizeof(T) * count;
+    if (n == 0) return true;  // an empty array's data() may be null: memcpy must not see it
     if (bytes_.size() - at_ < n) return false;
     std::memcpy(v, bytes_.data() + at_, n);
     at_ += n;
