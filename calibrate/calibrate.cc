@@ -333,6 +333,7 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
     c.ball.distance = o.distance_radii;
   }
   c.probe_to_world = RotationY(o.yaw_deg * kPi / 180) * RotationX(o.pitch_deg * kPi / 180);
+  if (!(o.reflectance > 0 && o.reflectance <= 1)) Fail("the ball's reflectance is required (its spec sheet; chrome 0.6-0.8), got {}", o.reflectance);
   c.reflectance = o.reflectance;
   SaveProbeCalibration(probe_out, c);
   return {{"center_px", {fit.cx, fit.cy}},

@@ -34,7 +34,7 @@ struct ProbeOptions {
   std::string camera = "orthographic";
   double distance_radii = 0;
   double yaw_deg = 0, pitch_deg = 0;  // probe camera frame -> world
-  double reflectance = 0.7;
+  double reflectance = 0;  // required: the ball's spec sheet
   int reference_sensor = 0;
 };
 nlohmann::json RunProbe(const CaptureFolder& captures, const std::string& rig_file,

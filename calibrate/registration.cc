@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "calibrate/chessboard.h"
 #include "core/error.h"
 
 namespace vbl::calibrate {
@@ -15,35 +16,14 @@ Corners FindCheckerboard(const ImageU32& raw, double black, int cols, int rows, 
   std::vector<std::uint32_t> sorted(raw.pixels());
   std::nth_element(sorted.begin(), sorted.begin() + sorted.size() * 995 / 1000, sorted.end());
   const double top = std::max(black + 1.0, double(sorted[sorted.size() * 995 / 1000]));
-  cv::Mat gray(raw.height(), raw.width(), CV_32F), gray8;
+  cv::Mat gray(raw.height(), raw.width(), CV_32F);
   for (int y = 0; y < raw.height(); ++y)
     for (int x = 0; x < raw.width(); ++x) gray.at<float>(y, x) = float((raw(x, y) - black) / (top - black));
   // A light blur evens the mosaic's fixed pattern (PRNU) before corner refinement.
   cv::GaussianBlur(gray, gray, cv::Size(3, 3), 0.7);
-  gray.convertTo(gray8, CV_8U, 255.0);
-  std::vector<cv::Point2f> found;
-  const cv::Size size(cols, rows);
-  bool ok = cv::findChessboardCornersSB(gray8, size, found, cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_ACCURACY);
-  if (!ok) {
-    ok = cv::findChessboardCorners(gray8, size, found, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
-  }
-  if (!ok || found.size() != std::size_t(cols * rows)) {
-    Fail("{}: checkerboard of {}x{} inner corners not found", what, cols, rows);
-  }
-  // The refinement's window: a third of the squares' side either way (each corner's four edges,
-  // no neighbouring corner). Every edge pixel adds to the precision: on 60 px squares a 5 px
-  // half-window left 0.1 px of noise per corner, 20 px 0.03 (and the homography over the
-  // frame 0.04-0.06 px -> 0.015-0.025).
-  std::vector<double> steps;
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c + 1 < cols; ++c) {
-      const cv::Point2f d = found[std::size_t(r * cols + c + 1)] - found[std::size_t(r * cols + c)];
-      steps.push_back(std::hypot(d.x, d.y));
-    }
-  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
-  const int half = std::clamp(int(steps[steps.size() / 2] / 3), 3, 30);
-  cv::cornerSubPix(gray, found, cv::Size(half, half), cv::Size(-1, -1),
-                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 100, 1e-4));
+  const auto corners = DetectChessboard(gray, cols, rows);
+  if (!corners) Fail("{}: checkerboard of {}x{} inner corners not found", what, cols, rows);
+  std::vector<cv::Point2f> found = *corners;
   // OpenCV may start from either end of the board: order the corners like the reference
   // (first corner nearest the image's top-left).
   const float d_first = std::hypot(found.front().x, found.front().y);

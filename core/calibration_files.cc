@@ -251,13 +251,64 @@ void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
   WriteTextAtomically(path, j.dump(2) + "\n");
 }
 
+CameraCalibration CameraCalibration::Resolved() const {
+  CameraCalibration c = *this;
+  if (c.fx <= 0) {
+    c.fy = c.fx = 0.5 * c.height / std::tan(c.fov_y_deg * kPi / 360.0);
+    c.cx = 0.5 * c.width - 0.5;
+    c.cy = 0.5 * c.height - 0.5;
+  }
+  c.fov_y_deg = 2.0 * std::atan(0.5 * c.height / c.fy) * 180.0 / kPi;
+  return c;
+}
+
+bool CameraCalibration::distorted() const {
+  for (double k : distortion)
+    if (k != 0) return true;
+  return false;
+}
+
 Vec3 CameraCalibration::PixelDirection(double px, double py) const { return PixelDirections(*this)(px, py); }
 
-PixelDirections::PixelDirections(const CameraCalibration& c) : camera_to_world_(c.camera_to_world) {
-  half_y_ = std::tan(c.fov_y_deg * kPi / 360.0);
-  half_x_ = half_y_ * double(c.width) / c.height;
-  step_x_ = 2.0 * half_x_ / c.width;
-  step_y_ = 2.0 * half_y_ / c.height;
+Point2 CameraCalibration::ProjectCameraDirection(Vec3 d) const {
+  const CameraCalibration c = Resolved();
+  const double x = d.x / -d.z, y = -d.y / -d.z;  // OpenCV's normalised coordinates
+  const double* k = distortion;
+  const double r2 = x * x + y * y;
+  const double s = 1 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
+  const double xd = x * s + 2 * k[2] * x * y + k[3] * (r2 + 2 * x * x);
+  const double yd = y * s + k[2] * (r2 + 2 * y * y) + 2 * k[3] * x * y;
+  return {c.fx * xd + c.cx + 0.5, c.fy * yd + c.cy + 0.5};
+}
+
+PixelDirections::PixelDirections(const CameraCalibration& camera) : camera_to_world_(camera.camera_to_world) {
+  const CameraCalibration c = camera.Resolved();
+  inv_fx_ = 1.0 / c.fx;
+  inv_fy_ = 1.0 / c.fy;
+  cx_ = c.cx;
+  cy_ = c.cy;
+  for (int i = 0; i < 5; ++i) k_[i] = c.distortion[i];
+  distorted_ = c.distorted();
+}
+
+void PixelDirections::Undistort(double* px, double* py) const {
+  // Fixed point of x = (xd - tangential(x)) / radial(x): converges in a few steps for the
+  // distortions real lenses have (a few percent at the corners); capped for safety.
+  const double xd = *px, yd = *py;
+  double x = xd, y = yd;
+  for (int it = 0; it < 40; ++it) {
+    const double r2 = x * x + y * y;
+    const double s = 1 + r2 * (k_[0] + r2 * (k_[1] + r2 * k_[4]));
+    const double dx = 2 * k_[2] * x * y + k_[3] * (r2 + 2 * x * x);
+    const double dy = k_[2] * (r2 + 2 * y * y) + 2 * k_[3] * x * y;
+    const double nx = (xd - dx) / s, ny = (yd - dy) / s;
+    const bool done = std::fabs(nx - x) + std::fabs(ny - y) < 1e-12;
+    x = nx;
+    y = ny;
+    if (done) break;
+  }
+  *px = x;
+  *py = y;
 }
 
 CameraCalibration LoadCameraCalibration(const std::string& path) {
@@ -265,7 +316,27 @@ CameraCalibration LoadCameraCalibration(const std::string& path) {
   ConfigNode& r = file.root();
   CameraCalibration c;
   ReadImageSize(r, &c.width, &c.height);
-  c.fov_y_deg = r.RequiredNumber("fov_y_deg", 0.1, 179);
+  if (r.Has("intrinsics")) {
+    ConfigNode in = r.Object("intrinsics");
+    c.fx = in.RequiredNumber("fx", 1e-3, 1e7);
+    c.fy = in.RequiredNumber("fy", 1e-3, 1e7);
+    c.cx = in.RequiredNumber("cx", -10.0 * c.width, 11.0 * c.width);
+    c.cy = in.RequiredNumber("cy", -10.0 * c.height, 11.0 * c.height);
+    in.Finish();
+    // Written alongside for the first version's readers; the intrinsics decide.
+    r.Allow("fov_y_deg");
+    if (r.Has("distortion")) {
+      const auto k = r.Required<std::vector<double>>("distortion");
+      if (k.size() != 5) r.FailAt("distortion", fmt::format("expected [k1, k2, p1, p2, k3], got {} numbers", k.size()));
+      for (int i = 0; i < 5; ++i) {
+        if (!(std::fabs(k[i]) <= 100)) r.FailAt("distortion", fmt::format("coefficient {} = {:.6g} is not a lens", i, k[i]));
+        c.distortion[i] = k[i];
+      }
+    }
+  } else {
+    c.fov_y_deg = r.RequiredNumber("fov_y_deg", 0.1, 179);
+    if (r.Has("distortion")) r.FailAt("distortion", "needs the intrinsics it belongs to (\"intrinsics\": {fx, fy, cx, cy})");
+  }
   c.camera_to_world = ReadMatrix(r, "camera_to_world");
   const auto pos = r.Optional<std::vector<double>>("position_m", {0, 0, 0});
   if (pos.size() != 3) r.FailAt("position_m", "expected [x, y, z]");
@@ -273,17 +344,45 @@ CameraCalibration LoadCameraCalibration(const std::string& path) {
     c.position_m[i] = pos[i];
     if (!(std::fabs(pos[i]) <= 1e6)) r.FailAt("position_m", fmt::format("{:.6g} m is beyond 1000 km", pos[i]));
   }
+  r.Allow("report");  // the calibration's reprojection errors, for people; not read
   r.Finish();
-  return c;
+  return c.Resolved();
 }
 
-void SaveCameraCalibration(const std::string& path, const CameraCalibration& c) {
-  const nlohmann::json j = {{"schema", "vbl.camera/1"},
-                            {"width", c.width},
-                            {"height", c.height},
-                            {"fov_y_deg", c.fov_y_deg},
-                            {"camera_to_world", RowMajor(c.camera_to_world)},
-                            {"position_m", {c.position_m[0], c.position_m[1], c.position_m[2]}}};
+void SaveCameraCalibration(const std::string& path, const CameraCalibration& camera, const nlohmann::json& report) {
+  const CameraCalibration c = camera.Resolved();
+  nlohmann::json j = {{"schema", "vbl.camera/1"},
+                      {"width", c.width},
+                      {"height", c.height},
+                      {"fov_y_deg", c.fov_y_deg},
+                      {"intrinsics", {{"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx}, {"cy", c.cy}}},
+                      {"distortion", {c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3], c.distortion[4]}},
+                      {"camera_to_world", RowMajor(c.camera_to_world)},
+                      {"position_m", {c.position_m[0], c.position_m[1], c.position_m[2]}}};
+  if (!report.is_null() && !report.empty()) j["report"] = report;
+  WriteTextAtomically(path, j.dump(2) + "\n");
+}
+
+GroundCalibration LoadGroundCalibration(const std::string& path) {
+  ConfigFile file(path, "vbl.ground", 1);
+  ConfigNode& r = file.root();
+  GroundCalibration g;
+  g.height_m = r.Number("height_m", 0, -1e4, 1e4);
+  const auto a = r.Required<std::vector<double>>("albedo");
+  if (a.size() != 3) r.FailAt("albedo", fmt::format("expected [r, g, b], got {} numbers", a.size()));
+  for (int c = 0; c < 3; ++c) {
+    // Above 1 is possible in plate colours (a white balance gain), not beyond a few.
+    if (!(a[c] >= 0 && a[c] <= 4)) r.FailAt("albedo", fmt::format("{:.6g} is not an albedo (0 to 4 in plate colours)", a[c]));
+    g.albedo[c] = a[c];
+  }
+  r.Allow("report");
+  r.Finish();
+  return g;
+}
+
+void SaveGroundCalibration(const std::string& path, const GroundCalibration& g, const nlohmann::json& report) {
+  nlohmann::json j = {{"schema", "vbl.ground/1"}, {"height_m", g.height_m}, {"albedo", {g.albedo[0], g.albedo[1], g.albedo[2]}}};
+  if (!report.is_null() && !report.empty()) j["report"] = report;
   WriteTextAtomically(path, j.dump(2) + "\n");
 }
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/cli.h"
+#include "core/config.h"
 #include "core/info.h"
 #include "core/atomic_file.h"
 #include "core/demo_report.h"
@@ -23,17 +24,38 @@ namespace fs = std::filesystem;
 namespace vbl {
 namespace {
 
-// The demo's shot file: every stage on the fixture's demo shot (the raw frames replayed through
-// the recorder, then merged), the probe facing the plate
-// camera (yaw 90), the colour fitted to the plate, a grey sphere rendered with MIS 4 + 4.
-nlohmann::json DemoShotJson() {
-  return {{"schema", "vbl.shot/1"},
-          {"folder", "shot"},
-          {"calibrate", {{"yaw_deg", 90}}},
-          {"capture", {{"replay", true}}},
-          {"color", {{"camera", "truth/calib/plate_camera.json"}}},
-          {"render", {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}}}};
+// The demo's shot file: the fixture's own (the take as a rig records it, nothing under truth/),
+// with the raw frames replayed through the recorder before the merge and a grey sphere
+// rendered with MIS 4 + 4.
+nlohmann::json DemoShotJson(const std::string& shot_dir) {
+  nlohmann::json j = ParseJsonFile(shot_dir + "/shot.json");
+  j["folder"] = "shot";
+  j["capture"]["replay"] = true;
+  j["render"] = {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}};
+  return j;
 }
+
+// Moves the shot's truth/ aside while the take runs (no stage may read it) and back after,
+// however the run ends.
+class TruthAside {
+ public:
+  explicit TruthAside(const fs::path& shot) : truth_(shot / "truth"), aside_(shot.parent_path() / ".truth-aside") {
+    std::error_code ec;
+    if (fs::exists(aside_) && !fs::exists(truth_)) fs::rename(aside_, truth_, ec);  // an interrupted run's
+    fs::remove_all(aside_, ec);
+    fs::rename(truth_, aside_);
+  }
+  ~TruthAside() {
+    std::error_code ec;
+    fs::rename(aside_, truth_, ec);
+    if (ec) fmt::print(stderr, "demo: could not move {} back to {}: {}\n", aside_.string(), truth_.string(), ec.message());
+  }
+  TruthAside(const TruthAside&) = delete;
+  TruthAside& operator=(const TruthAside&) = delete;
+
+ private:
+  fs::path truth_, aside_;
+};
 
 }  // namespace
 
@@ -63,11 +85,14 @@ int RunDemoCommand(int argc, char** argv) {
       return rc;
     }
     const std::string shot_file = out + "/shot.json";
-    WriteTextAtomically(shot_file, DemoShotJson().dump(2) + "\n");
-    fmt::print("demo: running {} (the same as: vbl run {})\n", shot_file, shot_file);
+    WriteTextAtomically(shot_file, DemoShotJson(out + "/shot").dump(2) + "\n");
+    fmt::print("demo: running {} (the same as: vbl run {}), with shot/truth/ moved aside\n", shot_file, shot_file);
     ShotRunOptions run;
     run.shot_file = shot_file;
-    if (const int rc = RunShot(PlanShot(run), run); rc != 0) return rc;
+    {
+      const TruthAside aside(fs::path(out) / "shot");
+      if (const int rc = RunShot(PlanShot(run), run); rc != 0) return rc;
+    }
     if (check && no_report) Fail("--check needs the report (drop --no-report)");
     DemoReport r;
     if (!no_report) r = WriteDemoReport(out);

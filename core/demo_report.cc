@@ -135,6 +135,12 @@ double RelFrobenius(const Mat3& a, const Mat3& b) {
   return n > 0 ? std::sqrt(d / n) : NAN;
 }
 
+// The angle of a rotation matrix, in degrees.
+double RotationAngleDeg(const Mat3& r) {
+  const double t = (r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2;
+  return std::acos(std::clamp(t, -1.0, 1.0)) * 180 / kPi;
+}
+
 // The first number named `key` anywhere in a JSON tree.
 std::optional<double> FindNumber(const nlohmann::json& j, const std::string& key) {
   if (j.is_object()) {
@@ -152,16 +158,19 @@ std::optional<double> FindNumber(const nlohmann::json& j, const std::string& key
 
 // Relative MSE of `a` against the reference `r` over the pixels where the reference differs from
 // the plate (what the render changed: the object and its shadow); the count of those pixels.
-std::pair<double, int> ChangedPixelsRelMse(const ImageF& a, const ImageF& r, const ImageF& plate) {
+// `scale` (default `r`) gives each pixel's denominator: a converged render, where `r` is noisy.
+std::pair<double, int> ChangedPixelsRelMse(const ImageF& a, const ImageF& r, const ImageF& plate,
+                                           const ImageF* scale = nullptr) {
+  const ImageF& q = scale ? *scale : r;
   double sum = 0;
   int n = 0;
   for (int y = 0; y < r.height(); ++y)
     for (int x = 0; x < r.width(); ++x) {
-      const double lr = Luma(r.view().Pixel(x, y)), lp = Luma(plate.view().Pixel(x, y));
+      const double lr = Luma(q.view().Pixel(x, y)), lp = Luma(plate.view().Pixel(x, y));
       if (!(std::fabs(lr - lp) > 2e-3 * std::max(lp, 1e-3))) continue;
       for (int c = 0; c < 3; ++c) {
         const double d = double(a(x, y, c)) - r(x, y, c);
-        sum += d * d / (double(r(x, y, c)) * r(x, y, c) + 1e-4);
+        sum += d * d / (double(q(x, y, c)) * q(x, y, c) + 1e-4);
       }
       ++n;
     }
@@ -194,27 +203,53 @@ void AddRenderRows(const fs::path& out, const fs::path& shot, const SequencePatt
   const nlohmann::json ren = shot_file.value("render", nlohmann::json::object());
   std::vector<std::string> run_args = {"--estimator", ren.value("estimator", "mis"), "--spp", std::to_string(ren.value("spp", 1))};
   for (const auto& a : ren.value("args", nlohmann::json::array())) run_args.push_back(a.get<std::string>());
-  auto rerun = [&](const std::string& name, std::vector<std::string> settings) {
-    std::vector<std::string> args = {"--shot", shot.string(), "--env", (dir / "env/true.####.exr").string(), "--frames",
+  // The true calibration as a shot's calib/: the plate camera, and the ground from the answers.
+  const fs::path true_shot = dir / "true_calibration";
+  fs::create_directories(true_shot / "calib");
+  fs::copy_file(shot / "truth/calib/plate_camera.json", true_shot / "calib/plate_camera.json",
+                fs::copy_options::overwrite_existing);
+  const nlohmann::json answers = ParseJsonFile((shot / "truth/answers.json").string());
+  GroundCalibration ground;
+  const auto albedo = answers["plate"]["ground"]["albedo"].get<std::vector<double>>();
+  for (int c = 0; c < 3; ++c) ground.albedo[c] = albedo[c];
+  SaveGroundCalibration((true_shot / "calib/ground.json").string(), ground);
+  const std::string plate_pattern = (shot / "plate/plate.####.exr").string();
+  auto rerun = [&](const std::string& name, const fs::path& calibration, const std::string& env, std::vector<std::string> settings) {
+    std::vector<std::string> args = {"--shot", calibration.string(), "--env", env, "--plate", plate_pattern, "--frames",
                                      std::to_string(f), "--out", (dir / name).string(), "--no-previews", "--log-level", "warn"};
     args.insert(args.end(), settings.begin(), settings.end());
     if (RunProcess(*render, args) != 0) Fail("report: vbl-render of the {} frame failed", name);
     return ReadExr((dir / name / fmt::format("comp.{:04d}.exr", f)).string()).pixels;
   };
-  std::vector<std::string> floor_args = run_args;
-  floor_args.insert(floor_args.end(), {"--seed", "7"});
-  const ImageF reference = rerun("reference", {"--estimator", "reference", "--reference-samples", "64", "--spp", "4"});
-  const ImageF floor = rerun("noise", floor_args);
+  auto with_seed = [&](const std::string& seed) {
+    std::vector<std::string> a = run_args;
+    a.insert(a.end(), {"--seed", seed});
+    return a;
+  };
+  const std::string true_env = (dir / "env/true.####.exr").string();
+  const ImageF reference = rerun("reference", true_shot, true_env, {"--estimator", "reference", "--reference-samples", "64", "--spp", "4"});
+  const ImageF floor = rerun("noise", true_shot, true_env, with_seed("7"));
+  const ImageF floor2 = rerun("noise2", true_shot, true_env, with_seed("8"));
   const ImageF run = ReadExr(comp.PathFor(f)).pixels;
   const ImageF plate = ReadExr((shot / fmt::format("plate/plate.{:04d}.exr", f)).string()).pixels;
   const auto [e_run, n] = ChangedPixelsRelMse(run, reference, plate);
   const double e_floor = ChangedPixelsRelMse(floor, reference, plate).first;
   rows->push_back({"render",
-                   fmt::format("composite of frame {} against a reference render of the true maps: relMSE over the {} pixels the "
-                               "render changes (target: twice the {:.3g} of a render of the true maps at the run's settings, its "
-                               "Monte Carlo noise)",
+                   fmt::format("composite of frame {} (everything estimated) against a converged render of the true maps with the "
+                               "true calibration: relMSE over the {} pixels the render changes (target: twice the {:.3g} of a "
+                               "true render at the run's settings, its Monte Carlo noise)",
                                f, n, e_floor),
                    e_run, "", 2 * e_floor});
+  // Against a true render at the run's settings, whose own noise is the floor: two true renders
+  // with different seeds differ by twice one's variance, as the run and a true render would if
+  // nothing estimated were off.
+  const double e_pair = ChangedPixelsRelMse(run, floor, plate, &reference).first;
+  const double e_seeds = ChangedPixelsRelMse(floor2, floor, plate, &reference).first;
+  rows->push_back({"render",
+                   fmt::format("composite of frame {} against a render with the true calibration and maps at the run's settings: "
+                               "relMSE over the same pixels (target: 1.5x the {:.3g} between two such renders with different seeds)",
+                               f, e_seeds),
+                   e_pair, "", 1.5 * e_seeds});
 }
 
 }  // namespace
@@ -267,6 +302,42 @@ DemoReport WriteDemoReport(const std::string& out, const std::string& bench_fold
     const auto c = answers["probe"]["reference_center_px"].get<std::vector<double>>();
     rows.push_back({"calibrate probe", "ball centre", std::hypot(p.ball.cx - c[0], p.ball.cy - c[1]), "px", 0.1 * sp});
     rows.push_back({"calibrate probe", "ball radius", std::fabs(p.ball.radius - answers["probe"]["radius_px"].get<double>()), "px", 0.1 * sp});
+  }
+  // The plate camera, the rig and the ground, against the answers (targets: ISSUE 27's, for the
+  // demo's 1280x720 plate; smaller plates scaled by the pixel ratio's root).
+  if (fs::exists(shot / "calib/plate_camera.json") && answers["plate"].contains("intrinsics")) {
+    const CameraCalibration c = LoadCameraCalibration((shot / "calib/plate_camera.json").string());
+    const auto& t = answers["plate"];
+    const double fx = t["intrinsics"]["fx"].get<double>(), cx = t["intrinsics"]["cx"].get<double>(),
+                 cy = t["intrinsics"]["cy"].get<double>();
+    rows.push_back({"calibrate plate", "focal length fx", 100 * std::fabs(c.fx / fx - 1), "%", 0.1 * sl});
+    rows.push_back({"calibrate plate", "principal point", std::hypot(c.cx - cx, c.cy - cy), "px", 0.5 * sl});
+    const nlohmann::json cj = ParseJsonFile((shot / "calib/plate_camera.json").string());
+    if (auto rms = FindNumber(cj, "reprojection_rms_px")) rows.push_back({"calibrate plate", "views' reprojection RMS", *rms, "px", 0.3 * sl});
+    const auto r = t["camera_to_world"].get<std::vector<double>>();
+    const Mat3 rt = Mat3::FromRowMajor(r.data());
+    rows.push_back({"calibrate plate", "pose: rotation", RotationAngleDeg(Transpose(rt) * c.camera_to_world), "°", 0.05 * sl});
+    const auto pos = t["position_m"].get<std::vector<double>>();
+    rows.push_back({"calibrate plate", "pose: position",
+                    1e3 * std::sqrt(std::pow(c.position_m[0] - pos[0], 2) + std::pow(c.position_m[1] - pos[1], 2) +
+                                    std::pow(c.position_m[2] - pos[2], 2)),
+                    "mm", 5 * sl});
+    if (fs::exists(shot / "calib/probe.json") && answers.contains("rig")) {
+      const ProbeCalibration p = LoadProbeCalibration((shot / "calib/probe.json").string());
+      const auto rr = answers["rig"]["probe_to_plate"].get<std::vector<double>>();
+      const Mat3 fitted = Transpose(c.camera_to_world) * p.probe_to_world;
+      rows.push_back({"calibrate rig", "rotation probe camera -> plate camera",
+                      RotationAngleDeg(Transpose(Mat3::FromRowMajor(rr.data())) * fitted), "°", 0.1 * sp});
+    }
+  }
+  if (fs::exists(shot / "calib/ground.json")) {
+    const GroundCalibration g = LoadGroundCalibration((shot / "calib/ground.json").string());
+    const auto a = answers["plate"]["ground"]["albedo"].get<std::vector<double>>();
+    // In plate colours a ground's colour mixes the channels through the plate's matrix; for a
+    // near-grey ground that is within about a percent of its own albedo, which is compared.
+    double worst = 0;
+    for (int c = 0; c < 3; ++c) worst = std::max(worst, std::fabs(g.albedo[c] / a[c] - 1));
+    rows.push_back({"calibrate ground", "albedo, worst channel", 100 * worst, "%", 3});
   }
   if (fs::exists(shot / "calib/color.json")) {
     const nlohmann::json cj = ParseJsonFile((shot / "calib/color.json").string());

@@ -89,4 +89,22 @@ inline void LatLongBilinear(ImageView<const float> img, Vec3 direction, float* o
   LatLongBilinear(img, uv.u, uv.v, out);
 }
 
+// Irradiance on an upward-facing plane from the upper hemisphere of a lat-long map (per channel,
+// accumulated in double): what an unoccluded ground receives.
+inline Vec3 UpperHemisphereIrradiance(ImageView<const float> env) {
+  double e[3] = {0, 0, 0};
+  const int w = env.width(), h = env.height();
+  for (int y = 0; y < h / 2; ++y) {
+    const double cos_theta = LatLongPixelDirection(0, y, w, h).y;
+    const double weight = LatLongTexelSolidAngle(y, w, h) * cos_theta;
+    double row[3] = {0, 0, 0};
+    for (int x = 0; x < w; ++x) {
+      const float* p = env.Pixel(x, y);
+      for (int c = 0; c < 3; ++c) row[c] += p[c];
+    }
+    for (int c = 0; c < 3; ++c) e[c] += row[c] * weight;
+  }
+  return {float(e[0]), float(e[1]), float(e[2])};
+}
+
 }  // namespace vbl

@@ -25,7 +25,7 @@ namespace fs = std::filesystem;
 namespace vbl {
 
 const std::vector<std::string>& ShotStepNames() {
-  static const std::vector<std::string> names = {"record", "calibrate", "capture", "preprocess", "color", "preprocess-color", "render"};
+  static const std::vector<std::string> names = {"record", "calibrate", "capture", "preprocess", "color", "preprocess-color", "ground", "render"};
   return names;
 }
 
@@ -149,17 +149,48 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
              do_pre = Section(r, "preprocess", &pre), do_col = Section(r, "color", &col),
              do_ren = Section(r, "render", &ren);
 
+  const bool plate_captures = fs::is_directory(folder / "calib" / "plate");
   if (do_cal) {
-    ShotStep s = NewStep("calibrate", "calibrate", "calibrate sensors, registration and the ball");
-    s.args = {"all", "--shot", F, "--yaw-deg", fmt::format("{}", cal->Number("yaw_deg", 0, -360, 360)),
-              "--pitch-deg", fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))};
+    ShotStep s = NewStep("calibrate", "calibrate", "calibrate sensors, registration, the ball, the plate camera and the rig");
+    // What the rig owner knows from the spec sheets: required, never a default that happens to
+    // be right.
+    const double reflectance = cal->RequiredNumber("ball_reflectance", 0.01, 1.0);
+    s.args = {"all", "--shot", F, "--reflectance", fmt::format("{}", reflectance), "--camera-model",
+              cal->Choice("probe_camera", "orthographic", {"orthographic", "perspective"})};
+    if (cal->Has("distance_radii")) s.args.insert(s.args.end(), {"--distance-radii", fmt::format("{}", cal->RequiredNumber("distance_radii", 1.0001, 1e9))});
+    // Without the plate camera's captures the probe's pose comes from yaw and pitch.
+    if (cal->Has("yaw_deg") || cal->Has("pitch_deg")) {
+      s.args.insert(s.args.end(), {"--yaw-deg", fmt::format("{}", cal->Number("yaw_deg", 0, -360, 360)), "--pitch-deg",
+                                   fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))});
+    }
+    if (plate_captures) {
+      ConfigNode chart = cal->Object("ground_chart");
+      s.args.insert(s.args.end(), {"--chart-cols", std::to_string(chart.Integer("cols", 0, 3, 100)), "--chart-rows",
+                                   std::to_string(chart.Integer("rows", 0, 3, 100)), "--chart-square-m",
+                                   fmt::format("{}", chart.RequiredNumber("square_m", 1e-3, 100))});
+      if (cal->Has("view_board")) {
+        ConfigNode board = cal->Object("view_board");
+        s.args.insert(s.args.end(), {"--view-cols", std::to_string(board.Integer("cols", 9, 3, 100)), "--view-rows",
+                                     std::to_string(board.Integer("rows", 6, 3, 100))});
+      }
+    }
+    if (const auto r = cal->Maybe<std::vector<double>>("probe_to_plate")) {
+      if (r->size() != 9) cal->FailAt("probe_to_plate", "expected a rotation, 9 numbers row by row");
+      s.args.push_back("--probe-to-plate");
+      for (double v : *r) s.args.push_back(fmt::format("{}", v));
+    }
     for (const auto& a : ExtraArgs(*cal)) s.args.push_back(a);
     for (const char* sub : {"dark", "flat", "checkerboard", "ball"}) {
       const auto files = FilesUnder(folder / "calib" / sub);
       if (files.empty()) Fail("{}: no calibration captures in calib/{}/ (needed by the calibrate step)", F, sub);
       s.inputs.insert(s.inputs.end(), files.begin(), files.end());
     }
+    for (const char* sub : {"plate", "lights"}) {
+      const auto files = FilesUnder(folder / "calib" / sub);
+      s.inputs.insert(s.inputs.end(), files.begin(), files.end());
+    }
     s.outputs = {F + "/calib/rig.json", F + "/calib/probe.json"};
+    if (plate_captures) s.outputs.push_back(F + "/calib/plate_camera.json");
     plan.steps.push_back(s);
   }
   const std::string rig = F + "/calib/rig.json", probe = F + "/calib/probe.json";
@@ -200,9 +231,11 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
   if (do_col) {
     if (!do_pre) Fail("{}: /color needs the preprocess step (the fit reads its maps without colour)", o.shot_file);
     RequireSequence(plate, "the colour fit's target");
-    const std::string camera_field = col->Optional<std::string>("camera", "truth/calib/plate_camera.json");
+    const std::string camera_field = col->Optional<std::string>("camera", "calib/plate_camera.json");
     const std::string camera = (folder / camera_field).string();
-    if (!fs::exists(camera)) col->FailAt("camera", fmt::format("{}: no such plate camera file", camera));
+    if (!fs::exists(camera) && !(do_cal && plate_captures && camera_field == "calib/plate_camera.json")) {
+      col->FailAt("camera", fmt::format("{}: no such plate camera file (and no calib/plate/ captures for the calibrate step to make it)", camera));
+    }
     ShotStep s = NewStep("color", "calibrate", "fit the colour transform to the plate (Ceres)");
     s.args = {"color", "--env", F + "/env_nocolor/env.####.exr", "--plate", plate, "--camera", camera,
               "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
@@ -217,8 +250,35 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     for (const auto& a : ExtraArgs(*pre)) p.args.push_back(a);
     plan.steps.push_back(p);
   }
+  // The shadow catcher: the user's albedo, or estimated from the plate's ground pixels.
+  std::optional<ConfigNode> gro;
+  const bool do_gro = Section(r, "ground", &gro);
+  const std::string ground_file = F + "/calib/ground.json";
+  const std::string plate_camera = F + "/calib/plate_camera.json";
+  std::optional<std::string> ground_text;
+  if (do_gro) {
+    if (const auto albedo = gro->Maybe<std::vector<double>>("albedo")) {
+      if (albedo->size() != 3) gro->FailAt("albedo", "expected [r, g, b]");
+      for (double a : *albedo)
+        if (!(a >= 0 && a <= 4)) gro->FailAt("albedo", fmt::format("{:.6g} is not an albedo", a));
+      ground_text = nlohmann::json{{"schema", "vbl.ground/1"}, {"height_m", gro->Number("height_m", 0, -1e4, 1e4)},
+                                   {"albedo", *albedo}, {"report", {{"source", "the shot file"}}}}.dump(2) + "\n";
+    } else {
+      ShotStep s = NewStep("ground", "calibrate", "estimate the ground's albedo from the plate and the maps");
+      s.args = frame_args({"ground", "--env", F + "/env/env.####.exr", "--plate", plate, "--camera", plate_camera,
+                           "--ground", ground_file, "--height-m", fmt::format("{}", gro->Number("height_m", 0, -1e4, 1e4))});
+      s.args.erase(std::remove(s.args.begin(), s.args.end(), "--force"), s.args.end());
+      for (const auto& a : ExtraArgs(*gro)) s.args.push_back(a);
+      s.inputs = {plate_camera};
+      s.input_sequences = {F + "/env/env.####.exr", plate};
+      s.outputs = {ground_file};
+      if (!do_pre) RequireSequence(F + "/env/env.####.exr", "the preprocess step is off");
+      plan.steps.push_back(s);
+    }
+  }
   if (do_ren) {
     ShotStep s = NewStep("render", "render", "render the objects lit by the maps and composite them into the plate");
+    if (ground_text) s.generated.emplace_back(ground_file, *ground_text);
     const auto scene = ren->Maybe<std::string>("scene");
     const int spp = ren->Integer("spp", 1, 1, 256);
     if (scene) {
@@ -226,8 +286,12 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       if (!fs::exists(path)) ren->FailAt("scene", fmt::format("{}: no such scene file", path));
       s.args = {"--scene", path, "--env", F + "/env/env.####.exr", "--plate", plate, "--out", F + "/render"};
     } else {
-      if (!fs::exists(F + "/truth/calib/plate_camera.json")) {
-        ren->FailAt("scene", "required: this folder has no truth/calib/plate_camera.json for the default scene");
+      // The default scene: a grey sphere on the shot's ground, seen by its calibrated camera.
+      if (!fs::exists(plate_camera) && !(do_cal && plate_captures)) {
+        ren->FailAt("scene", fmt::format("required: {} is missing (no calib/plate/ captures to calibrate it from) for the default scene", plate_camera));
+      }
+      if (!do_gro && !fs::exists(ground_file)) {
+        ren->FailAt("scene", fmt::format("required: {} is missing and the ground step is off, for the default scene", ground_file));
       }
       s.args = {"--shot", F};
     }

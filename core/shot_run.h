@@ -3,21 +3,32 @@
 //   {"schema": "vbl.shot/1",
 //    "folder": "shot",            the take's folder (relative to the shot file), laid out as a
 //                                 vbl-fixture shot: raw/<sensor>.####.exr, calib/{dark,flat,
-//                                 checkerboard,ball}/, plate/plate.####.exr
+//                                 checkerboard,ball,plate,lights}/, plate/plate.####.exr
 //    "frames": "1-60",            optional; default every frame on disk
-//    "calibrate": {"yaw_deg": 90, "pitch_deg": 0, "args": [...]},
+//    "calibrate": {"ball_reflectance": 0.7,      required: the ball's spec sheet
+//                  "probe_camera": "orthographic" (or "perspective" with "distance_radii"),
+//                  "ground_chart": {"cols": 9, "rows": 6, "square_m": 0.25},  with calib/plate/
+//                  "view_board": {"cols": 9, "rows": 6},  the hand-held board's corners
+//                  "probe_to_plate": [9 numbers],  the rig's rotation when known mechanically
+//                                                  (else fitted from calib/lights/)
+//                  "yaw_deg": 90, "pitch_deg": 0,  the probe's pose where the shot has no
+//                                                  plate camera captures
+//                  "args": [...]},
 //    "capture":   {"replay": false, "args": [...]},
 //    "preprocess": {"args": [...]},
-//    "color":     {"camera": "truth/calib/plate_camera.json", "loss": "cauchy", "args": [...]},
+//    "color":     {"camera": "calib/plate_camera.json", "loss": "cauchy", "args": [...]},
+//    "ground":    {"albedo": [r, g, b], "height_m": 0} (the user's; else estimated, "args": [...]),
 //    "render":    {"scene": "scene.json" (else a grey sphere on the shot's ground),
 //                  "estimator": "mis", "spp": 1, "args": [...]}}
 // A stage set to false is left out (its outputs must then be on disk already); "args" are
 // passed to the stage as they are. Steps, in order (names for --from/--to):
-//   calibrate         sensors, registration, ball              -> calib/{rig,probe}.json
+//   calibrate         sensors, registration, ball, plate camera, rig rotation
+//                                                              -> calib/{rig,probe,plate_camera}.json
 //   capture           merge the raw sensors to HDR             -> hdr/probe.####.exr
 //   preprocess        mirror ball -> lat-long, no colour       -> env_nocolor/env.####.exr
 //   color             Ceres fit of probe -> plate colour       -> calib/color.json
 //   preprocess-color  lat-long with the colour applied         -> env/env.####.exr
+//   ground            the ground's albedo from the plate         -> calib/ground.json
 //   render            objects lit by env/, composited          -> render/comp.####.exr
 // Without "color" the single preprocess step writes env/ directly. Frame stages skip frames that
 // are up to date themselves; the calibration steps are skipped here when a record of their

@@ -23,17 +23,18 @@ namespace vbl::render {
 
 Scene ShotScene(const std::string& shot, float radius) {
   Scene s;
-  s.camera = LoadCameraCalibration(shot + "/truth/calib/plate_camera.json");
-  const nlohmann::json answers = ParseJsonFile(shot + "/truth/answers.json");
+  s.camera = LoadCameraCalibration(shot + "/calib/plate_camera.json");
+  const GroundCalibration ground = LoadGroundCalibration(shot + "/calib/ground.json");
   Ground g;
-  const auto albedo = answers["plate"]["ground"]["albedo"].get<std::vector<double>>();
-  g.albedo = {float(albedo[0]), float(albedo[1]), float(albedo[2])};
+  g.height_m = float(ground.height_m);
+  g.albedo = {float(ground.albedo[0]), float(ground.albedo[1]), float(ground.albedo[2])};
   s.ground = g;
   // 4 m along the camera's view, projected onto the ground.
   Vec3 forward = s.camera.camera_to_world * Vec3{0, 0, -1};
   forward.y = 0;
   forward = Normalize(forward);
-  Mesh sphere = MakeSphere(forward * 4.0f + Vec3{0, radius, 0}, radius);
+  const Vec3 foot{float(s.camera.position_m[0]), g.height_m, float(s.camera.position_m[2])};
+  Mesh sphere = MakeSphere(foot + forward * 4.0f + Vec3{0, radius, 0}, radius);
   sphere.material.kd = {0.7f, 0.7f, 0.7f};
   s.meshes.push_back(std::move(sphere));
   return s;

@@ -30,8 +30,9 @@ struct RenderSequenceOptions {
 
 RunSummary RenderSequence(const RenderSequenceOptions& options);
 
-// The default scene of a vbl-fixture shot: its plate camera, a grey sphere standing on the
-// ground 4 m in front of the camera, and the ground plane (the shot's albedo) as shadow catcher.
+// The default scene of a shot: its calibrated plate camera (calib/plate_camera.json), a grey
+// sphere standing on the ground 4 m in front of the camera, and the ground plane
+// (calib/ground.json: its height and albedo) as shadow catcher.
 Scene ShotScene(const std::string& shot_dir, float sphere_radius = 0.5f);
 
 }  // namespace vbl::render

@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   vbl::CommonOptions common;
   vbl::SetupTool(app, common,
                  {"vbl-capture merge --rig calib/rig.json --raw 'raw/{sensor}.####.exr' --output 'hdr/probe.####.exr'",
-                  "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json (else truth/calib) -> hdr/",
+                  "vbl-capture merge --shot out/demo/shot   # raw/, calib/rig.json -> hdr/",
                   "vbl-capture merge --shot out/demo/shot --method lpa1 --output 'hdr_lpa1/probe.####.exr'",
                   "vbl-capture record --rig rig.json --out raw --groups 300       # sources from the rig file",
                   "vbl-capture record --rig replay_rig.json --out raw2 --full-speed",
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
     }
     if (!shot.empty()) {
       if (o.rig.empty()) {
-        o.rig = std::filesystem::exists(shot + "/calib/rig.json") ? shot + "/calib/rig.json" : shot + "/truth/calib/rig.json";
+        o.rig = shot + "/calib/rig.json";
       }
       if (o.raw.empty()) o.raw = shot + "/raw/{sensor}.####.exr";
       if (o.output.empty()) o.output = shot + "/hdr/probe.####.exr";

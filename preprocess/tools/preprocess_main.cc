@@ -1,5 +1,6 @@
 // vbl-preprocess: mirror-ball HDR frames -> stabilised, colour-matched lat-long environment maps.
 #include <cstdio>
+#include <filesystem>
 
 #include "core/cli.h"
 #include "core/error.h"
@@ -24,7 +25,7 @@ int main(int argc, char** argv) {
   app.add_option("--probe", o.probe_file, "ball calibration (vbl.probe/1)");
   app.add_option("--color", o.color_file, "colour transform to the plate (vbl.color/1)");
   app.add_option("--shot", shot,
-                 "a vbl-fixture shot folder: input truth/probe, calibration truth/calib, output env/");
+                 "a shot folder: input hdr/probe, calibration calib/probe.json (and calib/color.json where it is), output env/");
   app.add_option("--track", o.track_file, "ball track output (default: track.json beside the output)");
   app.add_option("--size", size, "output WxH, W = 2H (default: H = ball diameter in pixels)");
   app.add_flag("--no-stabilise", no_stabilise, "use the calibrated centre for every frame");
@@ -49,9 +50,11 @@ int main(int argc, char** argv) {
   vbl::AddOutputOptions(app, o.out);
   return vbl::RunTool(app, common, argc, argv, [&] {
     if (!shot.empty()) {
-      if (o.input.empty()) o.input = shot + "/truth/probe.####.exr";
-      if (o.probe_file.empty()) o.probe_file = shot + "/truth/calib/probe.json";
-      if (o.color_file.empty() && !no_color) o.color_file = shot + "/truth/calib/color.json";
+      if (o.input.empty()) o.input = shot + "/hdr/probe.####.exr";
+      if (o.probe_file.empty()) o.probe_file = shot + "/calib/probe.json";
+      if (o.color_file.empty() && !no_color && std::filesystem::exists(shot + "/calib/color.json")) {
+        o.color_file = shot + "/calib/color.json";
+      }
       if (o.output.empty()) o.output = shot + "/env/env.####.exr";
     }
     if (!size.empty()) {

@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
     }
     if (!shot.empty()) {
       o.scene = vbl::render::ShotScene(shot);
-      o.scene_hash = vbl::HashFile(shot + "/truth/calib/plate_camera.json");
+      o.scene_hash = vbl::HashBytes(vbl::HashFile(shot + "/calib/plate_camera.json") + vbl::HashFile(shot + "/calib/ground.json"));
       if (o.env.empty()) o.env = shot + "/env/env.####.exr";
       if (o.plate.empty()) o.plate = shot + "/plate/plate.####.exr";
       if (o.out.empty()) o.out = shot + "/render";

@@ -280,6 +280,7 @@ TEST_F(CalibrateTiny, SensorsRegisterProbe) {
   }
   ProbeOptions po;
   po.yaw_deg = 90;
+  po.reflectance = 0.7;
   RunProbe(cap, rig_path, (*dir_) / "probe.json", po);
   const ProbeCalibration probe = LoadProbeCalibration((*dir_) / "probe.json");
   const auto centre = (*answers_)["probe"]["reference_center_px"];

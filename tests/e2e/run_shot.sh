@@ -24,12 +24,17 @@ if [[ -e $work/shot/.vbl-run ]]; then fail "dry run wrote $work/shot/.vbl-run"; 
 [[ -z $(find "$work/shot" -newer "$work/before" -print -quit) ]] || fail "dry run wrote into the shot"
 rm "$work/replay.json" "$work/before"
 
-# 1. The whole take.
-"$bin/vbl" run "$work/shot.json" >"$work/run1.log" 2>&1 || { cat "$work/run1.log"; fail "first run"; }
+# 1. The whole take, with the fixture's answers out of the shot folder: no stage may need them.
+mv "$work/shot/truth" "$work/truth.away"
+"$bin/vbl" run "$work/shot.json" >"$work/run1.log" 2>&1 || { mv "$work/truth.away" "$work/shot/truth"; cat "$work/run1.log"; fail "first run (truth/ moved away)"; }
+mv "$work/truth.away" "$work/shot/truth"
+for f in calib/plate_camera.json calib/ground.json calib/probe.json; do
+  [[ -f $work/shot/$f ]] || fail "$f not written by the run"
+done
 for f in $(seq -f %04g 1 12); do
   [[ -f $work/shot/render/comp.$f.exr ]] || fail "render/comp.$f.exr missing"
 done
-grep -q "6 step(s) ran" "$work/run1.log" || fail "not every step ran"
+grep -q "7 step(s) ran" "$work/run1.log" || fail "not every step ran"
 # ... and the files hold what they should, not only exist: every frame of each sequence intact
 # (its chunks and its checksum, vbl info), the right size, and the composite differs from the
 # plate where the object and its shadow went in (a run that copied the plate would pass a
@@ -93,6 +98,9 @@ cat >"$work/bad_folder.json" <<JSON
 JSON
 expect_error "/folder: .*nowhere: no such folder" "$work/bad_folder.json"
 expect_error "from bogus: not a step" "$work/shot.json" --from bogus
+# The ball's reflectance is the rig owner's to give: no default stands in for it.
+sed 's/"ball_reflectance": 0.7, //' "$work/shot.json" >"$work/no_reflectance.json"
+expect_error "/calibrate/ball_reflectance: .*required" "$work/no_reflectance.json"
 mv "$work/shot/plate" "$work/plate.away"
 expect_error "plate/plate.####.exr: no frames on disk" "$work/shot.json"
 mv "$work/plate.away" "$work/shot/plate"

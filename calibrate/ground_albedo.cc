@@ -1,0 +1,92 @@
+#include "calibrate/ground_albedo.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/calibration_files.h"
+#include "core/envmap.h"
+#include "core/error.h"
+#include "core/exr_read.h"
+#include "core/sanitize.h"
+#include "core/sequence.h"
+
+namespace vbl::calibrate {
+namespace {
+
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+nlohmann::json RunGround(const GroundOptions& o, const std::string& ground_out) {
+  const CameraCalibration camera = LoadCameraCalibration(o.camera);
+  const double height = camera.position_m[1] - o.height_m;
+  if (!(height > 0)) {
+    Fail("{}: the camera is {:.3f} m above the ground plane y = {}: it cannot see the ground", o.camera, height, o.height_m);
+  }
+  const SequencePattern env = SequencePattern::Parse(o.env), plate = SequencePattern::Parse(o.plate);
+  std::vector<int> frames = o.frames.Resolve(env);
+  if (frames.empty()) Fail("{}: no maps on disk", o.env);
+  if (int(frames.size()) > o.max_frames) {
+    std::vector<int> even;
+    for (int i = 0; i < o.max_frames; ++i) even.push_back(frames[std::size_t(i) * (frames.size() - 1) / (o.max_frames - 1)]);
+    frames = even;
+  }
+  // The ground pixels: those whose ray points below the horizon by more than horizon_deg.
+  const PixelDirections dir(camera);
+  const float below = -float(std::sin(o.horizon_deg * kPi / 180));
+  std::vector<std::size_t> ground;
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x)
+      if (dir(x + 0.5, y + 0.5).y < below) ground.push_back(std::size_t(y) * camera.width + x);
+  if (ground.size() < 100) {
+    Fail("{}: the plate camera sees {} ground pixels (at least 100 are needed): no ground to estimate", o.camera,
+         ground.size());
+  }
+  std::vector<double> per_frame[3];
+  for (int f : frames) {
+    const std::string ep = env.PathFor(f), pp = plate.PathFor(f);
+    const ExrImage map = ReadExr(ep);
+    if (map.pixels.width() != 2 * map.pixels.height() || map.pixels.channels() < 3) {
+      Fail("{}: frame {}: not an RGB lat-long map", ep, f);
+    }
+    const Vec3 e = UpperHemisphereIrradiance(map.pixels.view());
+    const ExrImage pl = ReadExr(pp);
+    if (pl.pixels.width() != camera.width || pl.pixels.height() != camera.height || pl.pixels.channels() < 3) {
+      Fail("{}: frame {}: the plate is {}x{}, the camera {}x{}", pp, f, pl.pixels.width(), pl.pixels.height(),
+           camera.width, camera.height);
+    }
+    const double ec[3] = {e.x, e.y, e.z};
+    for (int c = 0; c < 3; ++c) {
+      if (!(ec[c] > 0)) Fail("{}: frame {}: the map's upper hemisphere is black in channel {}: nothing lights the ground", ep, f, c);
+      std::vector<double> ratio;
+      ratio.reserve(ground.size());
+      const float* px = pl.pixels.pixels().data();
+      const int nc = pl.pixels.channels();
+      for (std::size_t i : ground) ratio.push_back(kPi * px[i * nc + c] / ec[c]);
+      per_frame[c].push_back(Median(ratio));
+    }
+  }
+  GroundCalibration g;
+  g.height_m = o.height_m;
+  nlohmann::json spread = nlohmann::json::array();
+  for (int c = 0; c < 3; ++c) {
+    g.albedo[c] = Median(per_frame[c]);
+    std::vector<double> dev;
+    for (double v : per_frame[c]) dev.push_back(std::fabs(v - g.albedo[c]));
+    spread.push_back(Median(dev));
+  }
+  const nlohmann::json report = {{"frames", frames.size()},
+                                 {"ground_pixels", ground.size()},
+                                 {"albedo_spread_over_frames", spread},
+                                 {"method", "median of pi L / E over the plate's ground pixels, median over frames"}};
+  SaveGroundCalibration(ground_out, g, report);
+  return {{"albedo", {g.albedo[0], g.albedo[1], g.albedo[2]}}, {"height_m", g.height_m}, {"report", report}};
+}
+
+}  // namespace vbl::calibrate
