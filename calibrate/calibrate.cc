@@ -17,6 +17,7 @@
 #include "core/calibration_files.h"
 #include "core/error.h"
 #include "core/exr_read.h"
+#include "core/raw_format.h"
 #include "core/sanitize.h"
 #include "core/sequence.h"
 
@@ -191,8 +192,42 @@ CaptureFolder OpenCaptureFolder(const std::string& dir) {
   return c;
 }
 
+// The rig's CFA and bit depth from its frames' own metadata (every dark frame must agree); a
+// rig file written before says the same or the frames are refused. Neither saying it is an
+// error: no default pattern stands in.
+void TakeRawFormat(const CaptureFolder& cap, bool rig_file_existed, const std::string& rig_out, RigCalibration* rig) {
+  RawFormat found;
+  std::string from;
+  for (int k = 0; k < cap.sensors; ++k) {
+    const SequencePattern darks = SequencePattern::Parse((fs::path(cap.dir) / "dark" / (SensorId(k) + ".####.exr")).string());
+    for (int f : darks.FramesOnDisk()) {
+      const std::string path = darks.PathFor(f);
+      const RawFormat r = RawFormatOf(ReadExrInfo(path).parts.at(0), path);
+      if (r.cfa.empty() || r.bits == 0) {
+        if (rig_file_existed) continue;  // the rig file says it
+        Fail("{}: frame {}: no vbl:cfa / vbl:bits: the frame does not say its CFA and bit depth; write them in {} (cfa, bits)",
+             path, f, rig_out);
+      }
+      if (from.empty()) {
+        found = r;
+        from = path;
+      } else if (r.cfa != found.cfa || r.bits != found.bits) {
+        Fail("{}: frame {}: {} {}-bit, but {} is {} {}-bit", path, f, r.cfa, r.bits, from, found.cfa, found.bits);
+      }
+    }
+  }
+  if (from.empty()) return;
+  if (rig_file_existed) {
+    CheckRawFormat(found, *rig, from, 1, rig_out);
+  }
+  rig->cfa = found.cfa;
+  rig->bits = found.bits;
+}
+
 nlohmann::json RunSensors(const CaptureFolder& cap, const std::string& rig_out) {
+  const bool existed = fs::exists(rig_out);
   RigCalibration rig = LoadOrNewRig(rig_out, cap.sensors);
+  TakeRawFormat(cap, existed, rig_out, &rig);
   nlohmann::json report = nlohmann::json::array();
   std::vector<BallCapture> balls;
   for (int k = 0; k < cap.sensors; ++k) {

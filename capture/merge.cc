@@ -10,6 +10,7 @@
 #include "core/calibration_files.h"
 #include "core/content_hash.h"
 #include "core/error.h"
+#include "core/raw_format.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "core/sequence.h"
@@ -77,6 +78,7 @@ RunSummary RunMerge(const MergeOptions& o) {
         if (p.channels.size() != 1 || p.channels[0].type != Imf::UINT) {
           Fail("{}: frame {}: sensor {}: expected one UINT channel of raw data", paths[k], f, rig.sensors[k].id);
         }
+        CheckRawFormat(RawFormatOf(p, paths[k]), rig, paths[k], f, o.rig);
         if (k == 0) width = p.width(), height = p.height();
         if (p.width() != width || p.height() != height) {
           Fail("{}: frame {}: sensor {}: {}x{}, but sensor {} is {}x{}", paths[k], f, rig.sensors[k].id, p.width(),

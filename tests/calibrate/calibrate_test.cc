@@ -225,12 +225,22 @@ TEST(ColorFit, DeltaE2000MatchesPublishedPairs) {
 }
 
 // The sensor, registration and probe modes on a tiny fixture against its answers.
+// The ball's reflectance is given (the spec sheet's), as a user must.
+ProbeOptions Reflectance07() {
+  ProbeOptions o;
+  o.reflectance = 0.7;
+  return o;
+}
+
 class CalibrateTiny : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::ScratchDir("CalibrateTiny");
     nlohmann::json j = fixtures::PresetJson("tiny");
     fixtures::ApplySetting(j, "frames=1");
+    // The colour fit needs sky: the tiny preset's plate looks 12 deg down (for its ground
+    // chart) and sees 8 deg of it; 5 deg down, as the demo's, it sees 15.
+    fixtures::ApplySetting(j, "plate.pitch_deg=-5");
     fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), (*dir_) / "shot", {});
     answers_ = new nlohmann::json(ParseJsonFile((*dir_) / "shot/truth/answers.json"));
   }
@@ -336,7 +346,7 @@ ProbeErrors ProbeModeErrors(int env_width, int env_supersample) {
                  f.rig().Expose(0, radiance.view(), 1.0, fixtures::StreamKind::kBall, 0).view(), {});
     SaveRigCalibration(dir / "rig.json", fixtures::TrueRigCalibration(f));
     const CaptureFolder cap{dir / "calib", f.rig().sensor_count()};
-    const nlohmann::json report = RunProbe(cap, dir / "rig.json", dir / "probe.json", {});
+    const nlohmann::json report = RunProbe(cap, dir / "rig.json", dir / "probe.json", Reflectance07());
     EXPECT_EQ(report["method"], "edge model, green sites");
     const ProbeCalibration p = LoadProbeCalibration(dir / "probe.json");
     edge_sq += std::pow(p.ball.cx - truth.cx, 2) + std::pow(p.ball.cy - truth.cy, 2);
@@ -362,11 +372,11 @@ TEST(CalibrateProbe, BothBallLayoutsAreAnErrorAndTheFixtureRemovesTheStaleOne) {
   std::filesystem::copy_file(dir / "shot/calib/ball/sensor0.0001.exr", single);
   SaveRigCalibration(dir / "rig.json", fixtures::TrueRigCalibration(f));
   const CaptureFolder cap{dir / "shot/calib", f.rig().sensor_count()};
-  EXPECT_NE(test::ErrorOf([&] { RunProbe(cap, dir / "rig.json", dir / "probe.json", {}); }).find("which is the ball? remove one"),
+  EXPECT_NE(test::ErrorOf([&] { RunProbe(cap, dir / "rig.json", dir / "probe.json", Reflectance07()); }).find("which is the ball? remove one"),
             std::string::npos);
   fixtures::WriteShot(f, dir / "shot", {});
   EXPECT_FALSE(std::filesystem::exists(single));
-  EXPECT_NO_THROW(RunProbe(cap, dir / "rig.json", dir / "probe.json", {}));
+  EXPECT_NO_THROW(RunProbe(cap, dir / "rig.json", dir / "probe.json", Reflectance07()));
 }
 
 TEST(CalibrateProbe, FitsALargeBallOnTheMosaicsGreenSites) {

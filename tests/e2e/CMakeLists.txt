@@ -82,7 +82,7 @@ add_test(NAME cli.fixture_via_front COMMAND ${VBL_BIN}/vbl fixture --preset tiny
 
 # vbl-preprocess on a tiny fixture shot, through the front command.
 add_test(NAME cli.preprocess_shot
-  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/pre && ${VBL_BIN}/vbl preprocess --shot ${CMAKE_CURRENT_BINARY_DIR}/pre --size 256x128 && ${VBL_BIN}/vbl info '${CMAKE_CURRENT_BINARY_DIR}/pre/env/env.####.exr'")
+  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=2 --out ${CMAKE_CURRENT_BINARY_DIR}/pre && ${VBL_BIN}/vbl preprocess --input '${CMAKE_CURRENT_BINARY_DIR}/pre/truth/probe.####.exr' --probe ${CMAKE_CURRENT_BINARY_DIR}/pre/truth/calib/probe.json --color ${CMAKE_CURRENT_BINARY_DIR}/pre/truth/calib/color.json --output '${CMAKE_CURRENT_BINARY_DIR}/pre/env/env.####.exr' --size 256x128 && ${VBL_BIN}/vbl info '${CMAKE_CURRENT_BINARY_DIR}/pre/env/env.####.exr'")
 set_tests_properties(cli.preprocess_shot PROPERTIES PASS_REGULAR_EXPRESSION "2 frames on disk.*256 x 128")
 vbl_cli_test(cli.preprocess_help COMMAND ${VBL_BIN}/vbl-preprocess --help PASS "--probe calib/probe.json")
 # Options that size an allocation are bounded before anything is allocated.
@@ -118,7 +118,7 @@ vbl_cli_test(cli.render_bad_source COMMAND ${EXPECT} 2 "--bis-source" -- ${VBL_B
 vbl_cli_test(cli.render_bad_env_sampler COMMAND ${EXPECT} 2 "--env-sampler" -- ${VBL_BIN}/vbl-render --scene s.json --env "e.####.exr" --env-sampler walker)
 # SMC across a short sequence, candidates from the mixture, then a rerun that skips every frame.
 add_test(NAME cli.render_smc_shot
-  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=3 --out ${CMAKE_CURRENT_BINARY_DIR}/smc && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4 && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4")
+  COMMAND sh -c "${VBL_BIN}/vbl fixture --preset tiny --set frames=3 --out ${CMAKE_CURRENT_BINARY_DIR}/smc && mkdir -p ${CMAKE_CURRENT_BINARY_DIR}/smc/calib && cp ${CMAKE_CURRENT_BINARY_DIR}/smc/truth/calib/plate_camera.json ${CMAKE_CURRENT_BINARY_DIR}/smc/calib/ && echo '{\"schema\": \"vbl.ground/1\", \"albedo\": [0.35, 0.33, 0.3]}' > ${CMAKE_CURRENT_BINARY_DIR}/smc/calib/ground.json && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4 && ${VBL_BIN}/vbl render --shot ${CMAKE_CURRENT_BINARY_DIR}/smc --env '${CMAKE_CURRENT_BINARY_DIR}/smc/truth/env.####.exr' --estimator smc --smc-source mix --smc-n 4")
 set_tests_properties(cli.render_smc_shot PROPERTIES PASS_REGULAR_EXPRESSION "3 frames: 0 written, 3 skipped" TIMEOUT 120)
 
 # vbl run: a whole take, its rerun, kill -9 and resume, bad shot files, a failing stage.

@@ -83,7 +83,7 @@ if find "$work/shot" -name '*.vbl-tmp-*' | grep -q .; then fail "temporary files
 
 # 4. Bad input: one clear line, nothing run.
 cat >"$work/bad_field.json" <<JSON
-{"schema": "vbl.shot/1", "folder": "shot", "rendr": {}}
+{"schema": "vbl.shot/1", "folder": "shot", "calibrate": false, "rendr": {}}
 JSON
 expect_error() {  # expect_error REGEX ARGS...: vbl run fails with one line matching REGEX
   local regex=$1 out
