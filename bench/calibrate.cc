@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -13,6 +14,8 @@
 #include "bench/common/bench_report.h"
 #include "calibrate/calibrate.h"
 #include "calibrate/color_fit.h"
+#include "calibrate/plate_camera_fit.h"
+#include "calibrate/rig_rotation.h"
 #include "core/calibration_files.h"
 #include "core/config.h"
 #include "core/exr_read.h"
@@ -97,12 +100,48 @@ int main(int argc, char** argv) {
 
   ProbeOptions po;
   po.yaw_deg = 90;
+  po.reflectance = fixture.params().probe.reflectance;  // the ball's spec sheet
   const double t_probe = Seconds([&] { RunProbe(cap, rig_path, scratch + "/probe.json", po); });
   const ProbeCalibration probe = LoadProbeCalibration(scratch + "/probe.json");
   const auto centre = answers["probe"]["reference_center_px"];
   report.Add("probe", false, params, t_probe,
              {{"center_err_px", std::hypot(probe.ball.cx - centre[0].get<double>(), probe.ball.cy - centre[1].get<double>())},
               {"radius_err_px", std::fabs(probe.ball.radius - answers["probe"]["radius_px"].get<double>())}});
+
+  // The plate camera: OpenCV's calibrateCamera and solvePnP are the tool (vbl-calibrate plate
+  // drives them), so the row is their accuracy on the fixture's captures.
+  PlateOptions plo;
+  plo.views = scratch + "/shot/calib/plate/view.####.exr";
+  plo.ground = scratch + "/shot/calib/plate/ground.exr";
+  plo.chart_square_m = fixture.params().plate.ground_chart_square_m;
+  nlohmann::json plate_report;
+  const double t_plate = Seconds([&] { plate_report = RunPlate(plo, scratch + "/plate_camera.json"); });
+  const CameraCalibration cam = LoadCameraCalibration(scratch + "/plate_camera.json");
+  const auto& tp = answers["plate"];
+  const auto rt = tp["camera_to_world"].get<std::vector<double>>();
+  const Mat3 dr = Transpose(Mat3::FromRowMajor(rt.data())) * cam.camera_to_world;
+  const auto angle = [](const Mat3& r) {
+    return std::acos(std::clamp((r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2, -1.0, 1.0)) * 180 / kPi;
+  };
+  const auto pos = tp["position_m"].get<std::vector<double>>();
+  report.Add("plate-opencv", false, {{"plate", "1280x720"}, {"views", plate_report["views_used"]}}, t_plate,
+             {{"fx_rel_err", std::fabs(cam.fx / tp["intrinsics"]["fx"].get<double>() - 1)},
+              {"principal_point_err_px", std::hypot(cam.cx - tp["intrinsics"]["cx"].get<double>(), cam.cy - tp["intrinsics"]["cy"].get<double>())},
+              {"reprojection_rms_px", plate_report["reprojection_rms_px"]},
+              {"pose_rotation_err_deg", angle(dr)},
+              {"pose_position_err_mm", 1e3 * std::hypot(cam.position_m[0] - pos[0], cam.position_m[1] - pos[1], cam.position_m[2] - pos[2])}});
+  RigRotationOptions rro;
+  rro.lights = scratch + "/shot/calib/lights";
+  rro.rig = rig_path;
+  rro.probe = scratch + "/probe.json";
+  rro.camera = scratch + "/plate_camera.json";
+  nlohmann::json rig_report;
+  const double t_rig = Seconds([&] { rig_report = RunRigRotation(rro); });
+  const auto want = answers["rig"]["probe_to_plate"].get<std::vector<double>>();
+  const auto got = rig_report["probe_to_plate"].get<std::vector<double>>();
+  report.Add("rig-lights", false, {{"lights", rig_report["lights_used"].size()}}, t_rig,
+             {{"rotation_err_deg", angle(Transpose(Mat3::FromRowMajor(want.data())) * Mat3::FromRowMajor(got.data()))},
+              {"residual_rms_deg", rig_report["residual_rms_deg"]}});
 
   // Colour, synthetic: 100k correspondences, 1% noise, 5% outliers.
   const Mat3 m = LoadColorTransform(scratch + "/shot/truth/calib/color.json").matrix;

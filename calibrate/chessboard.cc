@@ -20,29 +20,18 @@ bool Find(const cv::Mat& gray, const cv::Size& size, std::vector<cv::Point2f>* f
 
 }  // namespace
 
-std::optional<std::vector<cv::Point2f>> DetectChessboard(const cv::Mat& gray, int cols, int rows) {
-  std::vector<cv::Point2f> found;
-  const cv::Size size(cols, rows);
-  bool ok = Find(gray, size, &found);
-  // A chart seen at a grazing angle has squares a few pixels tall, below what the detectors'
-  // quad search resolves: found on the image enlarged, refined on the original.
-  for (int scale = 2; !ok && scale <= 4; scale *= 2) {
-    cv::Mat big;
-    cv::resize(gray, big, cv::Size(), scale, scale, cv::INTER_CUBIC);
-    if ((ok = Find(big, size, &found))) {
-      for (cv::Point2f& p : found) p = (p + cv::Point2f(0.5f, 0.5f)) / float(scale) - cv::Point2f(0.5f, 0.5f);
-    }
-  }
-  if (!ok) return std::nullopt;
-  // The refinement's window: a third of the squares' shorter side either way (each corner's
-  // four edges, no neighbouring corner). Every edge pixel adds to the precision: on 60 px
-  // squares a 5 px half-window left 0.1 px of noise per corner, 20 px 0.03. A chart seen at a
-  // grazing angle has short steps down its columns: the shorter direction decides.
+namespace {
+
+// cornerSubPix with a window of a third of the squares' shorter side either way (each corner's
+// four edges, no neighbouring corner). Every edge pixel adds to the precision: on 60 px squares
+// a 5 px half-window left 0.1 px of noise per corner, 20 px 0.03. A chart seen at a grazing
+// angle has short steps down its columns: the shorter direction decides.
+void Refine(const cv::Mat& gray, int cols, int rows, std::vector<cv::Point2f>* found) {
   auto median_step = [&](int dr, int dc) {
     std::vector<double> steps;
     for (int r = 0; r + dr < rows; ++r)
       for (int c = 0; c + dc < cols; ++c) {
-        const cv::Point2f d = found[std::size_t((r + dr) * cols + c + dc)] - found[std::size_t(r * cols + c)];
+        const cv::Point2f d = (*found)[std::size_t((r + dr) * cols + c + dc)] - (*found)[std::size_t(r * cols + c)];
         steps.push_back(std::hypot(d.x, d.y));
       }
     std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
@@ -50,9 +39,33 @@ std::optional<std::vector<cv::Point2f>> DetectChessboard(const cv::Mat& gray, in
   };
   const double step = std::min(median_step(0, 1), median_step(1, 0));
   const int half = std::clamp(int(step / 3), 2, 30);
-  cv::cornerSubPix(gray, found, cv::Size(half, half), cv::Size(-1, -1),
+  cv::cornerSubPix(gray, *found, cv::Size(half, half), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 100, 1e-4));
-  return found;
+}
+
+}  // namespace
+
+std::optional<std::vector<cv::Point2f>> DetectChessboard(const cv::Mat& gray, int cols, int rows) {
+  std::vector<cv::Point2f> found;
+  const cv::Size size(cols, rows);
+  if (Find(gray, size, &found)) {
+    Refine(gray, cols, rows, &found);
+    return found;
+  }
+  // A chart seen at a grazing angle has squares a few pixels tall, below what the detectors'
+  // quad search resolves: found on the image enlarged (bicubic), and refined there too (on the
+  // original, a window that keeps out the neighbours is 2 px: 1 px of error). Enlarged up to
+  // about 2600 px across: beyond, the squares were not too small, and the detector's time grows
+  // with the area (a frame without a board tries every scale).
+  for (int scale = 2; scale <= 4 && gray.cols * scale <= 2600; scale *= 2) {
+    cv::Mat big;
+    cv::resize(gray, big, cv::Size(), scale, scale, cv::INTER_CUBIC);
+    if (!Find(big, size, &found)) continue;
+    Refine(big, cols, rows, &found);
+    for (cv::Point2f& p : found) p = (p + cv::Point2f(0.5f, 0.5f)) / float(scale) - cv::Point2f(0.5f, 0.5f);
+    return found;
+  }
+  return std::nullopt;
 }
 
 cv::Mat GreyForDetection(const float* rgb, int width, int height, int channels) {

@@ -61,6 +61,7 @@ nlohmann::json FitGroundPose(const float* rgb, int channels, const PlateOptions&
   struct Candidate {
     cv::Vec3d rvec, tvec;
     double rms = 0, dark = 0;
+    int dropped = 0;
   };
   std::vector<Candidate> kept;
   for (int flip = 0; flip < 4; ++flip) {
@@ -79,11 +80,29 @@ nlohmann::json FitGroundPose(const float* rgb, int channels, const PlateOptions&
     cv::Rodrigues(cand.rvec, rot);
     const cv::Vec3d centre = -(rot.t() * cand.tvec);
     if (centre[1] <= 0) continue;  // below the chart: a mirrored numbering
-    std::vector<cv::Point2d> back;
-    cv::projectPoints(object, cand.rvec, cand.tvec, k, dist, back);
-    double ss = 0;
-    for (std::size_t i = 0; i < back.size(); ++i) ss += std::pow(back[i].x - image[i].x, 2) + std::pow(back[i].y - image[i].y, 2);
-    cand.rms = std::sqrt(ss / double(back.size()));
+    // A corner the detector misplaced (far squares a few pixels tall: a few px off, measured)
+    // stands out of the others' fit: dropped while one is beyond 4x the median and 0.5 px, up
+    // to a quarter of them, and the pose refitted.
+    for (;;) {
+      std::vector<cv::Point2d> back;
+      cv::projectPoints(object, cand.rvec, cand.tvec, k, dist, back);
+      std::vector<double> res(back.size());
+      double ss = 0;
+      for (std::size_t i = 0; i < back.size(); ++i) {
+        res[i] = std::hypot(back[i].x - image[i].x, back[i].y - image[i].y);
+        ss += res[i] * res[i];
+      }
+      cand.rms = std::sqrt(ss / double(back.size()));
+      std::vector<double> sorted = res;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      const std::size_t worst = std::size_t(std::max_element(res.begin(), res.end()) - res.begin());
+      if (res[worst] <= std::max(4 * median, 0.5) || 4 * (cand.dropped + 1) > o.chart_cols * o.chart_rows) break;
+      object.erase(object.begin() + long(worst));
+      image.erase(image.begin() + long(worst));
+      ++cand.dropped;
+      cv::solvePnPRefineLM(object, image, k, dist, cand.rvec, cand.tvec);
+    }
     const std::vector<cv::Point3d> outer = {{-0.5 * s, 0, -0.5 * s},
                                             {(o.chart_cols - 0.5) * s, 0, (o.chart_rows - 0.5) * s}};
     std::vector<cv::Point2d> q;
@@ -119,7 +138,10 @@ nlohmann::json FitGroundPose(const float* rgb, int channels, const PlateOptions&
     for (int j = 0; j < 3; ++j) camera->camera_to_world.m[i][j] = c2w(i, j);
     camera->position_m[i] = centre[i];
   }
-  return {{"ground_chart_rms_px", best->rms}, {"ground_chart_viewing_angle_deg", angle}};
+  if (best->dropped > 0) spdlog::warn("{}: {} of the ground chart's corners stood out of the pose's fit and were left out", what, best->dropped);
+  return {{"ground_chart_rms_px", best->rms},
+          {"ground_chart_corners_left_out", best->dropped},
+          {"ground_chart_viewing_angle_deg", angle}};
 }
 
 nlohmann::json RunPlate(const PlateOptions& o, const std::string& camera_out) {

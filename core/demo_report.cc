@@ -338,6 +338,24 @@ DemoReport WriteDemoReport(const std::string& out, const std::string& bench_fold
     double worst = 0;
     for (int c = 0; c < 3; ++c) worst = std::max(worst, std::fabs(g.albedo[c] / a[c] - 1));
     rows.push_back({"calibrate ground", "albedo, worst channel", 100 * worst, "%", 3});
+    // The albedo is pi L / E with E the maps' upper-hemisphere irradiance: where the maps miss
+    // light (a sun that clipped every sensor) it reads high by as much. This row shows E against
+    // the truth's, through the true plate transform, at the middle frame.
+    const SequencePattern env = SequencePattern::Parse((shot / "env/env.####.exr").string());
+    const SequencePattern truth_env = SequencePattern::Parse((shot / "truth/env.####.exr").string());
+    const std::vector<int> fr = env.FramesOnDisk();
+    if (!fr.empty() && fs::exists(truth_env.PathFor(fr[fr.size() / 2])) && fs::exists(shot / "truth/calib/color.json")) {
+      const int f = fr[fr.size() / 2];
+      const ColorTransform pc = LoadColorTransform((shot / "truth/calib/color.json").string());
+      ImageF t = ReadExr(truth_env.PathFor(f)).pixels;
+      for (int y = 0; y < t.height(); ++y)
+        for (int x = 0; x < t.width(); ++x) pc.Apply(t.view().Pixel(x, y));
+      const Vec3 et = UpperHemisphereIrradiance(t.view());
+      const Vec3 ee = UpperHemisphereIrradiance(ReadExr(env.PathFor(f)).pixels.view());
+      const double e_worst = std::max({std::fabs(ee.x / et.x - 1), std::fabs(ee.y / et.y - 1), std::fabs(ee.z / et.z - 1)});
+      rows.push_back({"preprocess + color", fmt::format("maps' upper-hemisphere irradiance (what lights the ground), frame {}, worst channel", f),
+                      100 * e_worst, "%", 3});
+    }
   }
   if (fs::exists(shot / "calib/color.json")) {
     const nlohmann::json cj = ParseJsonFile((shot / "calib/color.json").string());

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <random>
 
+#include "calibrate/chessboard.h"
 #include "calibrate/plate_camera_fit.h"
 #include "calibrate/rig_rotation.h"
 #include "core/calibration_files.h"
@@ -13,6 +14,8 @@
 #include "core/exr_write.h"
 #include "core/math.h"
 #include "fixtures/fixture.h"
+#include "fixtures/environment.h"
+#include "fixtures/plate_calibration.h"
 #include "tests/test_util.h"
 
 namespace fs = std::filesystem;
@@ -147,6 +150,91 @@ TEST_F(PlateCalibration, RigRotationFromTheLights) {
   const nlohmann::json r2 = RunRigRotation(o);
   ASSERT_EQ(r2["lights_left_out"].size(), 1u);
   EXPECT_EQ(r2["lights_left_out"][0]["frame"], 1);
+}
+
+}  // namespace
+}  // namespace vbl::calibrate
+
+namespace vbl::calibrate {
+namespace {
+
+// The corners found in a rendered view land on the board's corners projected through the lens:
+// no offset between the fixture's pixel convention and OpenCV's (a half-pixel slip would bias
+// the principal point by as much), and little scatter.
+TEST(PlateViews, DetectedCornersLandOnTheirProjections) {
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  j["plate"]["width"] = 1280;
+  j["plate"]["height"] = 720;
+  j["plate"]["chart_cols"] = 9;
+  j["plate"]["chart_rows"] = 6;
+  const fixtures::FixtureParams p = fixtures::FromJson(j, "test");
+  const fixtures::PlateCamera plate(p);
+  CameraCalibration local = plate.camera();
+  local.camera_to_world = Mat3();
+  double sx = 0, sy = 0, ss = 0;
+  int n = 0;
+  for (int view = 0; view < 6; ++view) {
+    const fixtures::BoardPose pose = fixtures::CheckerboardViewPose(p, plate, view);
+    const ImageF img = fixtures::RenderCheckerboardView(p, plate, view);
+    const auto found = DetectChessboard(GreyForDetection(img.pixels().data(), img.width(), img.height(), 3), 9, 6);
+    ASSERT_TRUE(found) << "view " << view;
+    for (const cv::Point2f& c : *found) {
+      // The nearest projected corner (OpenCV may number from either end).
+      double best = 1e9, bx = 0, by = 0;
+      for (int r = 0; r < 6; ++r)
+        for (int col = 0; col < 9; ++col) {
+          const Vec3 q = pose.origin + pose.rotation * Vec3{float(col * 0.05), float(r * 0.05), 0};
+          const Point2 px = local.ProjectCameraDirection(q);
+          const double dx = c.x - (px.x - 0.5), dy = c.y - (px.y - 0.5);  // OpenCV's convention
+          if (dx * dx + dy * dy < best) best = dx * dx + dy * dy, bx = dx, by = dy;
+        }
+      sx += bx;
+      sy += by;
+      ss += best;
+      ++n;
+    }
+  }
+  const double mx = sx / n, my = sy / n, rms = std::sqrt(ss / n);
+  EXPECT_LT(std::fabs(mx), 0.02) << "mean offset x " << mx << " rms " << rms;
+  EXPECT_LT(std::fabs(my), 0.02) << "mean offset y " << my << " rms " << rms;
+  EXPECT_LT(rms, 0.1);
+}
+
+}  // namespace
+}  // namespace vbl::calibrate
+
+namespace vbl::calibrate {
+namespace {
+
+// The ground chart's corners, found in the tiny preset's 320x180 plate (squares 5-8 px tall at
+// a grazing angle), against the true corners projected through the true lens: most within a
+// tenth of a pixel, a few of the far ones misplaced by pixels (measured: 2 of 28, 3.5 and 5.6
+// px) — what the pose fit's outlier rejection is for.
+TEST(PlateViews, GroundChartCornersLandOnTheirProjections) {
+  const fixtures::FixtureParams p = fixtures::FromJson(fixtures::PresetJson("tiny"), "test");
+  const fixtures::PlateCamera plate(p);
+  const fixtures::Environment env(p);
+  const ImageF img = fixtures::RenderGroundChartView(plate, p, env.Frame(0).view());
+  const fixtures::ChartPattern& chart = plate.ground_chart();
+  const auto found = DetectChessboard(GreyForDetection(img.pixels().data(), img.width(), img.height(), 3), chart.cols, chart.rows);
+  ASSERT_TRUE(found);
+  const CameraCalibration& cam = plate.camera();
+  const Vec3 eye{float(cam.position_m[0]), float(cam.position_m[1]), float(cam.position_m[2])};
+  std::vector<double> err;
+  for (const cv::Point2f& c : *found) {
+    double best = 1e9;
+    for (int r = 0; r < chart.rows; ++r)
+      for (int col = 0; col < chart.cols; ++col) {
+        const Vec3 w{float(col * chart.square), 0, float(r * chart.square)};
+        const Point2 px = cam.ProjectCameraDirection(Transpose(cam.camera_to_world) * (w - eye));
+        best = std::min(best, std::hypot(c.x - (px.x - 0.5), c.y - (px.y - 0.5)));
+      }
+    err.push_back(best);
+  }
+  std::sort(err.begin(), err.end());
+  EXPECT_LT(err[err.size() / 2], 0.15);
+  EXPECT_LT(err[err.size() * 8 / 10], 0.3);
+  EXPECT_LE(std::count_if(err.begin(), err.end(), [](double e) { return e > 1; }), long(err.size() / 10));
 }
 
 }  // namespace
