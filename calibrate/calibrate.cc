@@ -326,13 +326,23 @@ nlohmann::json RunProbe(const CaptureFolder& cap, const std::string& rig_file,
   // Fine: the edge fit (core/ball_finder.h), twice, re-centred on the first answer.
   TrackerOptions t;
   t.search_px = 12;
+  t.prior_px = 4;  // the departure scan starts 12 px out: the Hough guess is a few pixels off
   t.edge_model = false;  // a mosaic's luminance carries the CFA across the edge (ball_edge_fit.h)
+  // The flat-inside rule alone first: on a mosaic's luminance the departure rule's rays were
+  // measured 0.5 px off on the tiny fixture's 100 px ball (0.06 with flat insides only); where
+  // too few rays have a flat inside (a real rim), the departure rule joins in.
+  t.departure = 0;
   BallFit fit = FindBall(lum.view(), guess, t);
+  if (!fit.found) {
+    t.departure = TrackerOptions{}.departure;
+    fit = FindBall(lum.view(), guess, t);
+  }
   if (fit.found) {
     guess.cx = fit.cx;
     guess.cy = fit.cy;
     guess.radius = fit.radius;
     t.search_px = 4;
+    t.prior_px = 1.3;
     fit = FindBall(lum.view(), guess, t);
   }
   if (!fit.found) Fail("{}: the ball's edge was not found: {}", path, fit.why);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace vbl {
 namespace {
@@ -78,6 +79,84 @@ Circle GeometricFit(const std::vector<Point2>& pts, Circle c) {
   return c;
 }
 
+// The edge along one ray's log-luminance profile (samples 1..n, `step` px apart, outward; the
+// expected edge at sample `expected`) as the first departure from the background: scanning
+// inward from outside, the silhouette is where the profile first leaves the level just outside
+// it (1-3 px beyond) — past the ball the camera sees a smooth background, and at the rim the
+// reflection starts at the reflectance times what is seen just past it, so the profile leaves
+// that level there whatever the rim reflects beyond (trees, buildings, a sky gradient up to the
+// silhouette): no flat inside is needed. The edge is where the profile crosses halfway to its
+// value a pixel further in. A departure smaller than `tolerance` (in log-luminance) is not
+// seen: a rim whose reflection happens to match the background shows no edge on that ray.
+std::optional<double> EdgeByDeparture(const std::vector<double>& profile, int n, double step, double expected,
+                                      double tolerance, double prior_px) {
+  const int near = int(std::lround(1.0 / step)), far = int(std::lround(3.0 / step));
+  // Scan inward from the outermost position with a background window, but not further than
+  // 3 prior widths beyond the expected edge (a background can have texture of its own).
+  const int start = std::min(n - far, int(std::lround(expected + 3 * prior_px / step)));
+  std::vector<double> out;
+  for (int k = start; k >= 2 + near; --k) {
+    out.clear();
+    for (int j = k + near; j <= std::min(n, k + far); ++j) out.push_back(profile[std::size_t(j)]);
+    const double level_out = Median(out);
+    if (std::fabs(profile[std::size_t(k)] - level_out) <= tolerance) continue;
+    // Departed at k: the edge lies between k + near (background) and k.
+    const double level_in = profile[std::size_t(k - near)];
+    const double target = 0.5 * (level_out + level_in);
+    for (int j = k + near; j > k - near; --j) {
+      const double a = profile[std::size_t(j)], b = profile[std::size_t(j - 1)];
+      if ((a - target) * (b - target) <= 0 && a != b) return j - (a - target) / (a - b);
+    }
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+// The first tracker's rule along one ray (profile indices as EdgeByDeparture): the strongest
+// step, then the half-way crossing between the background beyond it and the ball 1.5 px
+// inside, on rays whose inside is flat over 1.5 to 3 px.
+std::optional<double> EdgeByFlatInside(const std::vector<double>& profile, int n, double step, const TrackerOptions& o) {
+    int best = -1;
+    double best_g = o.min_step * step * 2;  // central difference over two steps
+    for (int i = 1; i <= n; ++i) {
+      const double g = std::fabs(profile[std::size_t(i + 1)] - profile[std::size_t(i - 1)]);
+      if (g > best_g) {
+        best_g = g;
+        best = i;
+      }
+    }
+    if (best < 2 || best > n - 1) return std::nullopt;
+    // The strongest step says roughly where the edge is; the edge itself is where the profile
+    // crosses halfway between the background outside (its median beyond the step) and the ball
+    // 1.5 px inside, scanning inward from the background: unlike the gradient's peak, this does
+    // not move with the reflection's own gradient inside the rim. What remains is the rim's
+    // crowded content within the last pixel, a bias of a few tenths of a pixel on a small ball
+    // that is the same from frame to frame (see RelativeTrack).
+    const int inside = std::max(0, best - int(1.5 / step));
+    std::vector<double> outside;
+    for (int i = best + int(1.5 / step); i <= n; ++i) outside.push_back(profile[std::size_t(i)]);
+    if (outside.size() < 3 || inside < 1) return std::nullopt;
+    const double level_out = Median(outside);
+    const double level_in = profile[std::size_t(inside)];
+    // Where the reflection still changes just inside the rim, the half-way point moves with it:
+    // keep rays whose inside is flat over the last 1.5 to 3 px.
+    const int deeper = std::max(0, best - int(3.0 / step));
+    if (o.flat_inside > 0 && std::fabs(profile[std::size_t(deeper)] - level_in) > o.flat_inside) return std::nullopt;
+    const double half = 0.5 * (level_out + level_in);
+    int cross = -1;
+    for (int i = best + int(1.5 / step); i > inside; --i) {
+      const double a = profile[std::size_t(i)], b = profile[std::size_t(i - 1)];
+      if ((a - half) * (b - half) <= 0 && a != b) {
+        cross = i;
+        break;
+      }
+    }
+    if (cross < 0) return std::nullopt;
+    const double pa = profile[std::size_t(cross)], pb = profile[std::size_t(cross - 1)];
+    const double frac = (pa - half) / (pa - pb);  // from sample `cross` toward `cross - 1`
+    return cross - frac;  // in profile indices
+}
+
 }  // namespace
 
 BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
@@ -105,45 +184,12 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
       profile[std::size_t(i + 1)] =
           std::log(std::max(double(Luminance(probe, initial.cx + s * ux, initial.cy + s * uy)), floor));
     }
-    int best = -1;
-    double best_g = o.min_step * step * 2;  // central difference over two steps
-    for (int i = 1; i <= n; ++i) {
-      const double g = std::fabs(profile[std::size_t(i + 1)] - profile[std::size_t(i - 1)]);
-      if (g > best_g) {
-        best_g = g;
-        best = i;
-      }
-    }
-    if (best < 2 || best > n - 1) continue;
-    // The strongest step says roughly where the edge is; the edge itself is where the profile
-    // crosses halfway between the background outside (its median beyond the step) and the ball
-    // 1.5 px inside, scanning inward from the background: unlike the gradient's peak, this does
-    // not move with the reflection's own gradient inside the rim. What remains is the rim's
-    // crowded content within the last pixel, a bias of a few tenths of a pixel on a small ball
-    // that is the same from frame to frame (see RelativeTrack).
-    const int inside = std::max(0, best - int(1.5 / step));
-    std::vector<double> outside;
-    for (int i = best + int(1.5 / step); i <= n; ++i) outside.push_back(profile[std::size_t(i)]);
-    if (outside.size() < 3 || inside < 1) continue;
-    const double level_out = Median(outside);
-    const double level_in = profile[std::size_t(inside)];
-    // Where the reflection still changes just inside the rim, the half-way point moves with it:
-    // keep rays whose inside is flat over the last 1.5 to 3 px.
-    const int deeper = std::max(0, best - int(3.0 / step));
-    if (o.flat_inside > 0 && std::fabs(profile[std::size_t(deeper)] - level_in) > o.flat_inside) continue;
-    const double half = 0.5 * (level_out + level_in);
-    int cross = -1;
-    for (int i = best + int(1.5 / step); i > inside; --i) {
-      const double a = profile[std::size_t(i)], b = profile[std::size_t(i - 1)];
-      if ((a - half) * (b - half) <= 0 && a != b) {
-        cross = i;
-        break;
-      }
-    }
-    if (cross < 0) continue;
-    const double pa = profile[std::size_t(cross)], pb = profile[std::size_t(cross - 1)];
-    const double frac = (pa - half) / (pa - pb);  // from sample `cross` toward `cross - 1`
-    const double s = initial.radius - o.search_px + (cross - 1 - frac) * step;
+    // A flat inside gives the least biased edge; where the rim's reflection changes (real
+    // rims), the first departure from the background.
+    std::optional<double> e = EdgeByFlatInside(profile, n, step, o);
+    if (!e && o.departure > 0) e = EdgeByDeparture(profile, n, step, 1 + o.search_px / step, o.departure, o.prior_px);
+    if (!e) continue;
+    const double s = initial.radius - o.search_px + (*e - 1) * step;
     edges.push_back({initial.cx + s * ux, initial.cy + s * uy});
   }
   if (edges.size() < std::size_t(std::max(8.0, o.min_fraction * o.rays))) {

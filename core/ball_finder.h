@@ -28,6 +28,13 @@ struct TrackerOptions {
   double min_step = 0.05;     // smallest log-luminance step per pixel that counts as an edge
   double min_fraction = 0.3;  // of rays that must find an edge
   double flat_inside = 0.1;   // largest log-luminance change 1.5-3 px inside a usable edge (0: off)
+  // > 0: each ray's edge is its first departure from the background by more than this (in
+  // log-luminance), scanning inward — past the ball the camera sees a smooth background, and at
+  // the rim the reflection starts at the reflectance times it, whatever the rim reflects
+  // beyond, so no ray needs a flat inside (real rims: trees, buildings, sky gradients up to the
+  // silhouette). 0: the strongest step with a flat inside (the first tracker).
+  double departure = 0.1;
+  double prior_px = 2;  // the departure scan starts 3 of these outside the expected edge
   bool edge_model = true;     // refine with the edge model (ball_edge_fit.h) ...
   double edge_model_min_radius_px = 260;  // ... on balls this large (where it holds)
   // Not empty ("RGGB", ...): the probe was demosaiced bilinearly from a mosaic of this pattern

@@ -25,6 +25,8 @@ nlohmann::json TrackerKey(const TrackerOptions& o, const std::string& probe_hash
           {"min_step", o.min_step},
           {"min_fraction", o.min_fraction},
           {"flat_inside", o.flat_inside},
+          {"departure", o.departure},
+          {"prior_px", o.prior_px},
           {"edge_model", o.edge_model},
           {"edge_model_min_radius_px", o.edge_model_min_radius_px},
           {"demosaiced_cfa", o.demosaiced_cfa}};

@@ -595,7 +595,9 @@ TEST_F(PreprocessRun, RerunsReuseTheFitsOfUnchangedFrames) {
   probe.pixels(0, 0, 0) += 1e-3f;  // a corner far from the ball: the same fit, another hash
   WriteExr(frame2, probe.pixels.view(), Metadata{});
   RunPreprocess(o_);
-  EXPECT_NEAR(center_used(1), cx1, 0.01);
+  // The repair interpolates frame 1 between its neighbours (one edited, one refitted): within
+  // the 100 px ball's frame-to-frame tracking noise (0.017 px measured with the departure rule).
+  EXPECT_NEAR(center_used(1), cx1, 0.025);
   EXPECT_NEAR(center_used(0), first["frames"][0]["center_px"][0].get<double>() + 0.25, 1e-9);
   // Other tracker options: every frame again.
   o_.tracker.rays = 300;
