@@ -23,8 +23,67 @@ double Median(std::vector<double> v) {
 
 }  // namespace
 
+namespace {
+
+// The albedo against the ground chart's white squares (see the header).
+nlohmann::json GroundFromChart(const GroundOptions& o, const CameraCalibration& camera, const std::string& ground_out) {
+  if (!(o.chart_white > 0 && o.chart_white <= 1)) Fail("the ground chart's white reflectance is required (its spec sheet), got {}", o.chart_white);
+  if (!(o.chart_square_m > 0)) Fail("the ground chart's square size is required with --chart");
+  const ExrImage img = ReadExr(o.chart);
+  if (img.pixels.width() != camera.width || img.pixels.height() != camera.height || img.pixels.channels() < 3) {
+    Fail("{}: {}x{}, but the plate camera is {}x{}", o.chart, img.pixels.width(), img.pixels.height(), camera.width, camera.height);
+  }
+  const PixelDirections dir(camera);
+  const double ox = camera.position_m[0], oy = camera.position_m[1] - o.height_m, oz = camera.position_m[2];
+  const double s = o.chart_square_m;
+  std::vector<double> white[3], ground[3];
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      const Vec3 d = dir(x + 0.5, y + 0.5);
+      if (!(d.y < 0)) continue;
+      const double t = -oy / d.y;
+      const double u = ox + t * d.x, v = oz + t * d.z;  // on the ground, chart coordinates
+      const double fu = u / s + 1, fv = v / s + 1;     // square indices (0..cols, 0..rows)
+      const int a = int(std::floor(fu)), b = int(std::floor(fv));
+      const float* p = img.pixels.view().Pixel(x, y);
+      const bool in_chart = a >= 0 && a <= o.chart_cols && b >= 0 && b <= o.chart_rows;
+      if (in_chart) {
+        const double iu = fu - a, iv = fv - b;
+        if ((a + b) % 2 == 1 && iu > 0.2 && iu < 0.8 && iv > 0.2 && iv < 0.8)
+          for (int c = 0; c < 3; ++c) white[c].push_back(p[c]);
+        continue;
+      }
+      // The ground: beyond the margin (one square) by another square, within 3 m of the chart.
+      const double du = std::max({-fu, fu - (o.chart_cols + 1), 0.0}), dv = std::max({-fv, fv - (o.chart_rows + 1), 0.0});
+      const double gap = std::max(du, dv);
+      if (gap < 2 || gap * s > 3 + 2 * s) continue;
+      for (int c = 0; c < 3; ++c) ground[c].push_back(p[c]);
+    }
+  if (white[0].size() < 50 || ground[0].size() < 50) {
+    Fail("{}: {} white-square and {} ground pixels seen around the chart (50 of each are needed)", o.chart, white[0].size(),
+         ground[0].size());
+  }
+  GroundCalibration g;
+  g.height_m = o.height_m;
+  for (int c = 0; c < 3; ++c) {
+    const double w = Median(white[c]);
+    if (!(w > 0)) Fail("{}: the chart's white squares are black in channel {}", o.chart, c);
+    g.albedo[c] = o.chart_white * Median(ground[c]) / w;
+  }
+  const nlohmann::json report = {{"method", "the ground against the ground chart's white squares"},
+                                 {"chart", o.chart},
+                                 {"white_reflectance", o.chart_white},
+                                 {"white_pixels", white[0].size()},
+                                 {"ground_pixels", ground[0].size()}};
+  SaveGroundCalibration(ground_out, g, report);
+  return {{"albedo", {g.albedo[0], g.albedo[1], g.albedo[2]}}, {"height_m", g.height_m}, {"report", report}};
+}
+
+}  // namespace
+
 nlohmann::json RunGround(const GroundOptions& o, const std::string& ground_out) {
   const CameraCalibration camera = LoadCameraCalibration(o.camera);
+  if (!o.chart.empty()) return GroundFromChart(o, camera, ground_out);
   const double height = camera.position_m[1] - o.height_m;
   if (!(height > 0)) {
     Fail("{}: the camera is {:.3f} m above the ground plane y = {}: it cannot see the ground", o.camera, height, o.height_m);

@@ -5,6 +5,13 @@
 // the median over ground pixels of pi L_c / E_c; the result is the median over frames, with the
 // frames' spread (median absolute deviation) reported. Pixels within `horizon_deg` of the horizon
 // are left out (their ground is far and the plate's lines there are thin).
+// That estimate carries the maps' own error (a sun that clipped every sensor leaves the maps'
+// irradiance low, and the albedo high by as much). Where the shot has the ground chart's image
+// (calib/plate/ground.exr), the albedo is measured against the chart instead: its white squares
+// (of known reflectance, the chart's spec) lie on the same ground under the same sky, so
+// albedo_c = white x median(ground pixels)_c / median(white-square pixels)_c, independent of
+// the maps; the pixels are placed through the calibrated camera (squares' insides, 20% in from
+// their edges; ground from one square beyond the chart's margin out to 3 m).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -23,6 +30,12 @@ struct GroundOptions {
   double horizon_deg = 2;
   int max_frames = 12; // spread evenly over the take
   FrameOptions frames;
+  // The ground chart (plate_camera_fit.h's world): its image, corners, square, white's
+  // reflectance. Empty chart: the maps' estimate.
+  std::string chart;
+  int chart_cols = 9, chart_rows = 6;
+  double chart_square_m = 0;
+  double chart_white = 0;  // required with `chart`: the spec sheet's
 };
 
 nlohmann::json RunGround(const GroundOptions& options, const std::string& ground_out);

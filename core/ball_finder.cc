@@ -174,7 +174,7 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
   const double floor = std::max(1e-12, 1e-4 * mean / count);
   const double step = 0.25;
   const int n = int(2 * o.search_px / step) + 1;
-  std::vector<Point2> edges;
+  std::vector<Point2> edges, departed;
   std::vector<double> profile(std::size_t(n) + 2);
   for (int k = 0; k < o.rays; ++k) {
     const double a = 2 * kPi * (k + 0.5) / o.rays;
@@ -186,12 +186,20 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
     }
     // A flat inside gives the least biased edge; where the rim's reflection changes (real
     // rims), the first departure from the background.
-    std::optional<double> e = EdgeByFlatInside(profile, n, step, o);
-    if (!e && o.departure > 0) e = EdgeByDeparture(profile, n, step, 1 + o.search_px / step, o.departure, o.prior_px);
+    const std::optional<double> flat = EdgeByFlatInside(profile, n, step, o);
+    const std::optional<double> e =
+        flat ? flat : o.departure > 0 ? EdgeByDeparture(profile, n, step, 1 + o.search_px / step, o.departure, o.prior_px)
+                                      : std::nullopt;
     if (!e) continue;
     const double s = initial.radius - o.search_px + (*e - 1) * step;
-    edges.push_back({initial.cx + s * ux, initial.cy + s * uy});
+    (flat ? edges : departed).push_back({initial.cx + s * ux, initial.cy + s * uy});
   }
+  // Where enough rays have a flat inside (the first tracker's rule holds), those alone: the
+  // edge model keeps the annulus of the circle it starts from, and theirs is the least biased
+  // (measured on the fixtures' yaw-90 sky: 0.082 px with the departures mixed in).
+  std::vector<Point2> all = edges;
+  all.insert(all.end(), departed.begin(), departed.end());
+  if (edges.size() < std::size_t(std::max(8.0, o.min_fraction * o.rays))) edges.insert(edges.end(), departed.begin(), departed.end());
   if (edges.size() < std::size_t(std::max(8.0, o.min_fraction * o.rays))) {
     fit.why = fmt::format("only {} of {} rays found the ball's edge", edges.size(), o.rays);
     return fit;
@@ -217,6 +225,11 @@ BallFit FindBall(ImageView<const float> probe, const MirrorBall& initial,
   fit.cy = c.cy;
   fit.radius = c.r;
   fit.edge_points = int(edges.size());
+  // The rays that found the ball's edge: by either rule, on the fitted circle (within 3 of its
+  // residuals' sigmas, and a pixel: the departure rule's edges sit a few tenths off on a
+  // textured rim, a wrong step pixels off).
+  const double tol = std::max(1.0, 3 * std::sqrt(ss / edges.size()));
+  for (const auto& p : all) fit.rays_found += std::fabs(std::hypot(p.x - c.cx, p.y - c.cy) - c.r) <= tol;
   fit.rms_px = std::sqrt(ss / edges.size());
   if (!(std::fabs(c.r - initial.radius) < o.search_px) ||
       std::hypot(c.cx - initial.cx, c.cy - initial.cy) > o.search_px) {

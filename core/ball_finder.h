@@ -47,6 +47,7 @@ struct BallFit {
   bool found = false;
   double cx = 0, cy = 0, radius = 0;
   int edge_points = 0;  // used in the final fit
+  int rays_found = 0;   // rays whose edge (by either rule) lies on the fitted circle
   double rms_px = 0;    // of their geometric residuals
   bool edge_model = false;  // the answer is the edge model's
   double rim_ratio = 0;     // its inside / outside ratio at the rim

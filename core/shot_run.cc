@@ -150,6 +150,12 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
              do_ren = Section(r, "render", &ren);
 
   const bool plate_captures = fs::is_directory(folder / "calib" / "plate");
+  // The ground chart's spec: its corners, square and white's reflectance (the ground step
+  // measures the ground's albedo against it).
+  struct {
+    int cols = 0, rows = 0;
+    double square_m = 0, white = 0;
+  } chart;
   if (do_cal) {
     ShotStep s = NewStep("calibrate", "calibrate", "calibrate sensors, registration, the ball, the plate camera and the rig");
     // What the rig owner knows from the spec sheets: required, never a default that happens to
@@ -164,10 +170,13 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
                                    fmt::format("{}", cal->Number("pitch_deg", 0, -90, 90))});
     }
     if (plate_captures) {
-      ConfigNode chart = cal->Object("ground_chart");
-      s.args.insert(s.args.end(), {"--chart-cols", std::to_string(chart.Integer("cols", 0, 3, 100)), "--chart-rows",
-                                   std::to_string(chart.Integer("rows", 0, 3, 100)), "--chart-square-m",
-                                   fmt::format("{}", chart.RequiredNumber("square_m", 1e-3, 100))});
+      ConfigNode gc = cal->Object("ground_chart");
+      chart.cols = gc.Integer("cols", 9, 3, 100);
+      chart.rows = gc.Integer("rows", 6, 3, 100);
+      chart.square_m = gc.RequiredNumber("square_m", 1e-3, 100);
+      chart.white = gc.RequiredNumber("white_reflectance", 0.01, 1.0);
+      s.args.insert(s.args.end(), {"--chart-cols", std::to_string(chart.cols), "--chart-rows", std::to_string(chart.rows),
+                                   "--chart-square-m", fmt::format("{}", chart.square_m)});
       if (cal->Has("view_board")) {
         ConfigNode board = cal->Object("view_board");
         s.args.insert(s.args.end(), {"--view-cols", std::to_string(board.Integer("cols", 9, 3, 100)), "--view-rows",
@@ -268,8 +277,16 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
       s.args = frame_args({"ground", "--env", F + "/env/env.####.exr", "--plate", plate, "--camera", plate_camera,
                            "--ground", ground_file, "--height-m", fmt::format("{}", gro->Number("height_m", 0, -1e4, 1e4))});
       s.args.erase(std::remove(s.args.begin(), s.args.end(), "--force"), s.args.end());
+      const std::string chart_image = F + "/calib/plate/ground.exr";
+      if (chart.white > 0 && fs::exists(chart_image)) {
+        s.what = "measure the ground's albedo against the ground chart's white squares";
+        s.args.insert(s.args.end(), {"--chart", chart_image, "--chart-cols", std::to_string(chart.cols), "--chart-rows",
+                                     std::to_string(chart.rows), "--chart-square-m", fmt::format("{}", chart.square_m),
+                                     "--chart-white", fmt::format("{}", chart.white)});
+      }
       for (const auto& a : ExtraArgs(*gro)) s.args.push_back(a);
       s.inputs = {plate_camera};
+      if (chart.white > 0 && fs::exists(chart_image)) s.inputs.push_back(chart_image);
       s.input_sequences = {F + "/env/env.####.exr", plate};
       s.outputs = {ground_file};
       if (!do_pre) RequireSequence(F + "/env/env.####.exr", "the preprocess step is off");

@@ -86,6 +86,12 @@ int main(int argc, char** argv) {
   ground_cmd->add_option("--camera", gro.camera, "plate camera (vbl.camera/1)")->required();
   ground_cmd->add_option("--ground", ground, "ground file to write")->capture_default_str();
   ground_cmd->add_option("--height-m", gro.height_m, "the ground plane's height (the chart's plane is 0)")->capture_default_str();
+  ground_cmd->add_option("--chart", gro.chart, "the ground chart's image: measure the albedo against its white squares");
+  ground_cmd->add_option("--chart-cols", gro.chart_cols, "the ground chart's inner corners across")->capture_default_str();
+  ground_cmd->add_option("--chart-rows", gro.chart_rows, "the ground chart's inner corners down")->capture_default_str();
+  ground_cmd->add_option("--chart-square-m", gro.chart_square_m, "the ground chart's square side in metres");
+  ground_cmd->add_option("--chart-white", gro.chart_white, "the reflectance of the chart's white squares (its spec sheet)")
+      ->check(CLI::Range(0.01, 1.0));
   ground_cmd->add_option("--max-frames", gro.max_frames, "frames used, spread over the take")->check(CLI::Range(1, 100000))->capture_default_str();
   vbl::AddFrameOptions(*ground_cmd, gro.frames);
   for (auto* c : {sensors, registration, probe_cmd}) {

@@ -39,6 +39,7 @@ class PlateCalibration : public ::testing::Test {
     j["plate"]["width"] = 960;
     j["plate"]["height"] = 540;
     j["plate"]["principal_offset_px"] = {4.5, -3.0};
+    j["plate"]["views"] = 10;
     fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), (*dir_) / "shot", {});
     answers_ = new nlohmann::json(ParseJsonFile((*dir_) / "shot/truth/answers.json"));
   }

@@ -8,7 +8,7 @@ make_tiny_shot() {
   grep -q '"ball_reflectance": 0.7' "$work/shot/shot.json" || { echo "make_tiny_shot: the fixture's shot.json changed"; return 1; }
   cat >"$work/shot.json" <<JSON
 {"schema": "vbl.shot/1", "folder": "shot",
- "calibrate": {"ball_reflectance": 0.7, "ground_chart": {"cols": 7, "rows": 4, "square_m": 0.4},
+ "calibrate": {"ball_reflectance": 0.7, "ground_chart": {"cols": 7, "rows": 4, "square_m": 0.4, "white_reflectance": 0.9},
                "view_board": {"cols": 7, "rows": 4}},
  "render": {"spp": 1, "args": ["--mis-brdf", "2", "--mis-light", "2"]}}
 JSON

@@ -40,8 +40,8 @@ TEST_P(RealRims, TheFinderFindsTheEdgeOnMostRaysAndTheCentre) {
   start.radius += 0.7;
   TrackerOptions o;
   const BallFit fit = FindBall(probe.view(), start, o);
-  std::printf("%s yaw %.0f: found %d, %d of %d rays, centre error %.3f px, radius error %.3f px, edge model %d (%s)\n",
-              GetParam().map, GetParam().yaw_deg, fit.found, fit.edge_points, o.rays,
+  std::printf("%s yaw %.0f: found %d, the edge on %d of %d rays (%d fitted), centre error %.3f px, radius error %.3f px, edge model %d (%s)\n",
+              GetParam().map, GetParam().yaw_deg, fit.found, fit.rays_found, o.rays, fit.edge_points,
               std::hypot(fit.cx - ball.cx, fit.cy - ball.cy), fit.radius - ball.radius, fit.edge_model, fit.why.c_str());
   {  // the rays' circle alone, for the log: what the edge model starts from
     TrackerOptions r = o;
@@ -50,7 +50,7 @@ TEST_P(RealRims, TheFinderFindsTheEdgeOnMostRaysAndTheCentre) {
     std::printf("  rays only: centre error %.3f px, radius error %.3f, rms %.3f\n", std::hypot(rays.cx - ball.cx, rays.cy - ball.cy), rays.radius - ball.radius, rays.rms_px);
   }
   ASSERT_TRUE(fit.found) << fit.why;
-  EXPECT_GE(fit.edge_points, int(0.8 * o.rays));
+  EXPECT_GE(fit.rays_found, int(0.8 * o.rays));
   EXPECT_LT(std::hypot(fit.cx - ball.cx, fit.cy - ball.cy), GetParam().centre_px);
 }
 
