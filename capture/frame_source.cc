@@ -47,6 +47,7 @@ class ReplaySource : public FrameSource {
       if (p.width() != width_ || p.height() != height_) {
         Fail("{}: frame {}: {}x{}, but the replay's first frame is {}x{}", path, f, p.width(), p.height(), width_, height_);
       }
+      out->format = RawFormatOf(p, path);  // the recorded frame's own, passed on
     };
     ExrImage img = ReadExr(path, ro);
     out->sensor = sensor_;
@@ -113,6 +114,9 @@ class AravisSource : public FrameSource {
     check(("pixel format " + q.pixel_format).c_str());
     format_ = arv_camera_get_pixel_format(camera_, &err);
     check("pixel format");
+    // The CFA and bit depth as the camera names its PixelFormat (BayerRG12: RGGB, 12 bits).
+    if (const char* name = arv_camera_get_pixel_format_as_string(camera_, &err)) raw_format_ = RawFormatOfPixelFormat(name);
+    check("pixel format name");
     if (q.roi[2] > 0 && q.roi[3] > 0) {
       arv_camera_set_region(camera_, q.roi[0], q.roi[1], q.roi[2], q.roi[3], &err);
       check("region of interest");
@@ -181,6 +185,7 @@ class AravisSource : public FrameSource {
     out->frame_id = arv_buffer_get_frame_id(buf);
     out->timestamp_ns = arv_buffer_get_timestamp(buf);
     out->complete = arv_buffer_get_status(buf) == ARV_BUFFER_STATUS_SUCCESS;
+    out->format = raw_format_;
     // A failed buffer has no image part to ask about: it is kept as an empty, incomplete frame.
     const int w = out->complete ? arv_buffer_get_image_width(buf) : 0;
     const int h = out->complete ? arv_buffer_get_image_height(buf) : 0;
@@ -254,6 +259,7 @@ class AravisSource : public FrameSource {
   ArvCamera* camera_ = nullptr;
   ArvStream* stream_ = nullptr;
   ArvPixelFormat format_ = 0;
+  RawFormat raw_format_;
   bool software_trigger_ = false;
   std::atomic<bool> lost_{false};
   FakeCameraFill fill_;

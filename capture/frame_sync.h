@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/image.h"
+#include "core/raw_format.h"
 
 namespace vbl::capture {
 
@@ -23,6 +24,7 @@ struct SensorFrame {
   std::uint64_t timestamp_ns = 0;  // 0: unknown (no timestamp check)
   bool complete = true;            // false: the buffer lost packets or timed out
   ImageU32 pixels;
+  RawFormat format;                // what the camera says of its CFA and bit depth (may be empty)
 };
 
 struct FrameGroup {

@@ -144,6 +144,10 @@ RecordResult RunRecord(const RecordOptions& o) {
             m.timecode_frame = frame;
             m.extra["vbl:sensor"] = rig.sensors[std::size_t(k)].id;
             m.extra["vbl:colorspace"] = "camera-native";
+            // The CFA and bit depth as the camera (or the replayed frame) states them, for the
+            // merge to check against rig.json.
+            if (!f.format.cfa.empty()) m.extra["vbl:cfa"] = f.format.cfa;
+            if (f.format.bits > 0) m.extra["vbl:bits"] = std::to_string(f.format.bits);
             m.params = {{"frame_id", f.frame_id}, {"timestamp_ns", f.timestamp_ns}, {"source", sources[std::size_t(k)]->description()}};
             WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m,
                          compression);

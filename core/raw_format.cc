@@ -1,6 +1,8 @@
 #include "core/raw_format.h"
 
 #include <algorithm>
+#include <cctype>
+#include <utility>
 
 #include "core/bayer.h"
 #include "core/error.h"
@@ -24,6 +26,27 @@ RawFormat RawFormatOf(const ExrPartInfo& part, const std::string& path) {
       f.bits = bits;
     }
   }
+  return f;
+}
+
+RawFormat RawFormatOfPixelFormat(const std::string& name) {
+  RawFormat f;
+  static const std::pair<const char*, const char*> kBayer[] = {{"BayerRG", "RGGB"}, {"BayerGR", "GRBG"}, {"BayerGB", "GBRG"}, {"BayerBG", "BGGR"}};
+  std::string rest;
+  for (const auto& [prefix, cfa] : kBayer) {
+    if (name.rfind(prefix, 0) == 0) {
+      f.cfa = cfa;
+      rest = name.substr(std::string(prefix).size());
+    }
+  }
+  if (f.cfa.empty()) {
+    if (name.rfind("Mono", 0) != 0) return {};
+    rest = name.substr(4);
+  }
+  std::size_t digits = 0;
+  while (digits < rest.size() && std::isdigit(static_cast<unsigned char>(rest[digits]))) ++digits;
+  const int bits = digits > 0 && digits <= 2 ? std::stoi(rest.substr(0, digits)) : 0;
+  f.bits = bits >= 8 && bits <= 32 ? bits : 0;
   return f;
 }
 

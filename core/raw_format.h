@@ -20,6 +20,10 @@ struct RawFormat {
 // (8 to 32) is an error naming `path`.
 RawFormat RawFormatOf(const ExrPartInfo& part, const std::string& path);
 
+// From a GenICam pixel format name (PFNC: "BayerRG12" -> RGGB, 12 bits; "BayerGB10p" -> GBRG,
+// 10; "Mono16" -> no CFA, 16); an unknown name says nothing.
+RawFormat RawFormatOfPixelFormat(const std::string& name);
+
 // Throws when `frame` states a CFA or bit depth other than the rig file's.
 void CheckRawFormat(const RawFormat& frame, const RigCalibration& rig, const std::string& path, int frame_number,
                     const std::string& rig_file);

@@ -9,6 +9,7 @@
 #include "core/simd.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
+#include "core/raw_format.h"
 #include "fixtures/fixture.h"
 #include "fixtures/random.h"
 #include "tests/test_util.h"
@@ -375,6 +376,40 @@ TEST(Merge, ARawFrameBeyondTheRigsBitDepthIsNamed) {
   EXPECT_NE(e.find("sensor1.0001.exr: frame 1: sensor sensor1: raw value 40000 is beyond the rig's 12-bit range"),
             std::string::npos) << e;
   EXPECT_FALSE(std::filesystem::exists(dir / "hdr/probe.0001.exr"));
+}
+
+// A raw frame saying another CFA than the rig file's is refused with a line naming both, before
+// anything is written (the rig's guess would swap red and blue).
+TEST(Merge, ARawFrameWhoseCfaDisagreesWithTheRigIsRefused) {
+  test::ScratchDir dir;
+  nlohmann::json j = fixtures::PresetJson("tiny");
+  fixtures::ApplySetting(j, "frames=1");
+  fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
+  const std::string raw2 = dir / "shot/raw/sensor2.0001.exr";
+  ExrImage img = ReadExr(raw2);
+  Metadata m;
+  m.extra["vbl:cfa"] = "BGGR";
+  m.extra["vbl:bits"] = "12";
+  WriteExrUint(raw2, img.uint_pixels.view(), m);
+  MergeOptions o;
+  o.rig = dir / "shot/truth/calib/rig.json";
+  o.raw = dir / "shot/raw/{sensor}.####.exr";
+  o.output = dir / "hdr/probe.####.exr";
+  const std::string e = test::ErrorOf([&] { RunMerge(o); });
+  EXPECT_NE(e.find("sensor2.0001.exr: frame 1: the frame's CFA is BGGR (vbl:cfa) but " + o.rig + " says RGGB"), std::string::npos) << e;
+  EXPECT_FALSE(std::filesystem::exists(dir / "hdr/probe.0001.exr"));
+}
+
+TEST(RawFormat, FromGenICamPixelFormats) {
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerRG12").cfa, "RGGB");
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerRG12").bits, 12);
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerGB10p").cfa, "GBRG");
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerGB10p").bits, 10);
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerBG16").cfa, "BGGR");
+  EXPECT_EQ(RawFormatOfPixelFormat("BayerGR8").cfa, "GRBG");
+  EXPECT_EQ(RawFormatOfPixelFormat("Mono16").cfa, "");
+  EXPECT_EQ(RawFormatOfPixelFormat("Mono16").bits, 16);
+  EXPECT_EQ(RawFormatOfPixelFormat("RGB8Packed").bits, 0);
 }
 
 }  // namespace

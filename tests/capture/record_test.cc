@@ -12,6 +12,7 @@
 #include "core/calibration_files.h"
 #include "core/config.h"
 #include "core/exr_read.h"
+#include "core/raw_format.h"
 #include "fixtures/fixture.h"
 #include "fixtures/fixture_params.h"
 #include "tests/test_util.h"
@@ -157,6 +158,10 @@ TEST(Record, ReplayWritesEveryGroupLosslessly) {
       const ExrImage a = ReadExr(r.dir / ("shot/raw/" + name)), b = ReadExr(r.dir / ("raw/" + name));
       ASSERT_TRUE(b.is_uint) << name;
       EXPECT_EQ(a.uint_pixels.pixels(), b.uint_pixels.pixels()) << name;
+      // The replayed frame's CFA and bit depth are passed on, for the merge to check.
+      const RawFormat fa = RawFormatOf(a.part, name), fb = RawFormatOf(b.part, name);
+      EXPECT_EQ(fb.cfa, "RGGB") << name;
+      EXPECT_EQ(fb.bits, fa.bits) << name;
     }
   EXPECT_TRUE(std::filesystem::exists(r.dir / "raw/record.json"));
 }
