@@ -298,6 +298,7 @@ class V4l2Source : public FrameSource {
     out->timestamp_ns = f.timestamp_ns;
     out->complete = f.complete;
     out->pixels = std::move(f.pixels);
+    out->format = V4l2Camera::RawFormatOfFourcc(camera_->fourcc());
     return true;
   }
   void Stop() override { camera_->Stop(); }

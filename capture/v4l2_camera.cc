@@ -83,6 +83,26 @@ int RawBytes(std::uint32_t f) {
 
 std::shared_ptr<V4l2Ops> SystemV4l2Ops() { return std::make_shared<SystemOps>(); }
 
+RawFormat V4l2Camera::RawFormatOfFourcc(std::uint32_t f) {
+  switch (f) {
+    case V4L2_PIX_FMT_SRGGB8: return {"RGGB", 8};
+    case V4L2_PIX_FMT_SBGGR8: return {"BGGR", 8};
+    case V4L2_PIX_FMT_SGRBG8: return {"GRBG", 8};
+    case V4L2_PIX_FMT_SGBRG8: return {"GBRG", 8};
+    case V4L2_PIX_FMT_SRGGB12: return {"RGGB", 12};
+    case V4L2_PIX_FMT_SBGGR12: return {"BGGR", 12};
+    case V4L2_PIX_FMT_SGRBG12: return {"GRBG", 12};
+    case V4L2_PIX_FMT_SGBRG12: return {"GBRG", 12};
+    case V4L2_PIX_FMT_SRGGB16: return {"RGGB", 16};
+    case V4L2_PIX_FMT_SBGGR16: return {"BGGR", 16};
+    case V4L2_PIX_FMT_SGRBG16: return {"GRBG", 16};
+    case V4L2_PIX_FMT_SGBRG16: return {"GBRG", 16};
+    case V4L2_PIX_FMT_GREY: return {"", 8};
+    case V4L2_PIX_FMT_Y16: return {"", 16};
+    default: return {};  // converted (YUYV, MJPEG): no mosaic to speak of
+  }
+}
+
 std::string V4l2Camera::FourccName(std::uint32_t f) {
   std::string s;
   for (int i = 0; i < 4; ++i) s += char((f >> (8 * i)) & 0xff);

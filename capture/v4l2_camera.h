@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/image.h"
+#include "core/raw_format.h"
 
 struct v4lconvert_data;  // libv4lconvert's converter (global namespace)
 
@@ -74,6 +75,8 @@ class V4l2Camera {
   // True once the device went away (ENODEV: unplugged, driver unbound): no frame will come.
   bool gone() const { return gone_; }
   static std::string FourccName(std::uint32_t fourcc);
+  // The CFA and bit depth a raw fourcc states (SRGGB12: RGGB, 12 bits); empty for converted ones.
+  static RawFormat RawFormatOfFourcc(std::uint32_t fourcc);
 
  private:
   std::shared_ptr<V4l2Ops> ops_;

@@ -253,6 +253,17 @@ TEST(V4l2, RawFormatsAreKeptAsTheyAre) {
   EXPECT_EQ(f.pixels(5, 3, 0), 1000u + 7u + 5u);
 }
 
+// What the negotiated fourcc says of the mosaic and its depth, for the recorder to write.
+TEST(V4l2, RawFourccsStateTheirCfaAndBits) {
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_SRGGB12).cfa, "RGGB");
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_SRGGB12).bits, 12);
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_SGBRG8).cfa, "GBRG");
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_SBGGR16).cfa, "BGGR");
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_Y16).cfa, "");
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_Y16).bits, 16);
+  EXPECT_EQ(V4l2Camera::RawFormatOfFourcc(V4L2_PIX_FMT_YUYV).bits, 0);
+}
+
 TEST(V4l2, AbsentAndUnsuitableDevicesAreNamed) {
   auto dev = std::make_shared<FakeUvc>();
   EXPECT_NE(test::ErrorOf([&] { V4l2Camera(dev, "/dev/video5", {}); }).find("v4l2:/dev/video5: cannot open: No such file"),
