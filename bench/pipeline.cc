@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "bench/common/bench_report.h"
+#include "core/config.h"
 #include "core/shot_run.h"
 #include "core/tool_paths.h"
 
@@ -39,12 +40,12 @@ int main(int argc, char** argv) {
   }
   const double fixture_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   report.Add("fixture", false, params, fixture_s, {{"ms_per_frame", 1e3 * fixture_s / frames}});
-  std::ofstream(scratch + "/shot.json") << nlohmann::json{
-      {"schema", "vbl.shot/1"},
-      {"folder", "shot"},
-      {"calibrate", {{"yaw_deg", 90}}},
-      {"color", {{"camera", "truth/calib/plate_camera.json"}}},
-      {"render", {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}}}}.dump(2);
+  // The fixture's own shot file (what the rig owner knows, nothing under truth/), rendering a
+  // grey sphere with MIS 4 + 4.
+  nlohmann::json shot = ParseJsonFile(scratch + "/shot/shot.json");
+  shot["folder"] = "shot";
+  shot["render"] = {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}};
+  std::ofstream(scratch + "/shot.json") << shot.dump(2);
   ShotRunOptions o;
   o.shot_file = scratch + "/shot.json";
   o.force = true;
