@@ -172,6 +172,9 @@ int main(int argc, char** argv) {
         Print("plate", RunPlate(plo, cam_out), cam_out);
       }
       if (!probe_to_plate.empty()) rro.probe_to_plate = vbl::Mat3::FromRowMajor(probe_to_plate.data());
+      if (rro.probe_to_plate && !fs::exists(cam_out)) {
+        vbl::Fail("--probe-to-plate: {} is missing (no calib/plate/ captures): the probe's pose needs the plate camera's", cam_out);
+      }
       if ((rro.probe_to_plate || fs::is_directory(shot + "/calib/lights")) && fs::exists(cam_out)) {
         rro.lights = shot + "/calib/lights";
         rro.rig = out_rig;
