@@ -151,13 +151,6 @@ std::optional<ProbeLight> BallLight(const std::string& lights, int frame, const 
   return std::nullopt;
 }
 
-std::vector<double> RowMajorList(const Mat3& m) {
-  std::vector<double> r;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) r.push_back(m.m[i][j]);
-  return r;
-}
-
 }  // namespace
 
 Mat3 FitRotation(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<double>& w) {
@@ -249,7 +242,7 @@ nlohmann::json RunRigRotation(const RigRotationOptions& o) {
     report["residual_max_deg"] = *std::max_element(residual.begin(), residual.end());
   }
   probe.probe_to_world = camera.camera_to_world * probe_to_plate;
-  report["probe_to_plate"] = RowMajorList(probe_to_plate);
+  report["probe_to_plate"] = RowMajor(probe_to_plate);
   SaveProbeCalibration(o.probe, probe);
   return report;
 }

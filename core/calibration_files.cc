@@ -63,13 +63,6 @@ Mat3 ReadHomography(ConfigNode& node, const std::string& key) {
   return h;
 }
 
-std::vector<double> RowMajor(const Mat3& m) {
-  std::vector<double> v;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) v.push_back(m.m[i][j]);
-  return v;
-}
-
 }  // namespace
 
 ProbeCalibration LoadProbeCalibration(const std::string& path) {

@@ -1,8 +1,8 @@
 // The calibration files calibrate writes and the other stages read, one reader and writer each:
 //   calib/probe.json  (vbl.probe/1)  the mirror ball in the probe image and the rig pose
 //   calib/color.json  (vbl.color/1)  the probe -> plate colour transform
-// The fixtures write the true ones to truth/calib/, for the report and tests to compare with; no
-// stage reads them.
+// The fixtures write the true ones beside their answers, for the report and tests to compare
+// with; no stage reads them.
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <vector>
 
 #include "core/math.h"
 
@@ -97,6 +98,14 @@ VBL_HD inline Point2 ApplyHomography(const Mat3& h, double x, double y) {
   const double iw = w != 0 ? 1.0 / w : 0.0;
   return {(h.m[0][0] * x + h.m[0][1] * y + h.m[0][2]) * iw,
           (h.m[1][0] * x + h.m[1][1] * y + h.m[1][2]) * iw};
+}
+
+// The matrix row by row (the files' layout); FromRowMajor's inverse.
+inline std::vector<double> RowMajor(const Mat3& m) {
+  std::vector<double> v;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) v.push_back(m.m[i][j]);
+  return v;
 }
 
 }  // namespace vbl
