@@ -16,10 +16,6 @@
 namespace vbl::calibrate {
 namespace {
 
-// An edge-on chart pins the pose poorly: beyond this angle between the chart's normal and the
-// line of sight to it, the pose is refused.
-constexpr double kMaxViewingAngleDeg = 84;
-
 cv::Mat ReadGrey(const std::string& path, int* width, int* height, std::vector<float>* rgb, int* channels) {
   ExrReadOptions o;
   o.check_header = [&](const ExrPartInfo& p) {
@@ -124,10 +120,10 @@ nlohmann::json FitGroundPose(const float* rgb, int channels, const PlateOptions&
   const cv::Vec3d mid(0.5 * (o.chart_cols - 1) * s, 0, 0.5 * (o.chart_rows - 1) * s);
   const cv::Vec3d sight = centre - mid;
   const double angle = std::acos(std::clamp(sight[1] / cv::norm(sight), -1.0, 1.0)) * 180 / kPi;
-  if (angle > kMaxViewingAngleDeg) {
+  if (angle > o.max_viewing_angle_deg) {
     Fail("{}: the ground chart is seen edge-on ({:.1f} deg from its normal, more than {}): its pose is ill-conditioned; "
          "lay it nearer the camera or raise the camera",
-         what, angle, kMaxViewingAngleDeg);
+         what, angle, o.max_viewing_angle_deg);
   }
   // A right lens and chart fit to a few tenths of a pixel (a chart a few pixels tall, at a
   // grazing angle, to about one); beyond 2 px the lens or the chart's numbers are wrong.

@@ -28,6 +28,9 @@ struct PlateOptions {
   double chart_square_m = 0;          // the ground chart's square (required: the world's scale)
   int min_views = 5;
   bool fit_k3 = true;                 // false: k3 held at 0 (few views, a long lens)
+  // A chart seen more edge-on than this (the angle between its normal and the line of sight to
+  // its centre) pins the pose poorly: refused.
+  double max_viewing_angle_deg = 84;
 };
 
 nlohmann::json RunPlate(const PlateOptions& options, const std::string& camera_out);

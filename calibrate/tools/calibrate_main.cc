@@ -69,6 +69,8 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1e-3, 100.0));
     c->add_option("--min-views", plo.min_views, "fewest usable views")->check(CLI::Range(3, 1000))->capture_default_str();
     c->add_flag("!--no-k3", plo.fit_k3, "hold the distortion's k3 at 0");
+    c->add_option("--max-viewing-angle-deg", plo.max_viewing_angle_deg,
+                  "refuse a ground chart seen more edge-on than this")->check(CLI::Range(10.0, 89.0))->capture_default_str();
   }
   plate_cmd->add_option("--views", plo.views, "checkerboard views (sequence)")->capture_default_str();
   plate_cmd->add_option("--ground", plo.ground, "the ground chart's image")->capture_default_str();

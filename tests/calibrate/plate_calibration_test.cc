@@ -104,6 +104,17 @@ TEST_F(PlateCalibration, AViewWithoutTheBoardIsNamedAndLeftOut) {
   EXPECT_FALSE(fs::exists(scratch / "cam3.json"));
 }
 
+// A chart seen too near edge-on is refused, naming the file and the angle (the tiny chart is seen
+// 70 deg from its normal; the bound is lowered to 60 to see the refusal), nothing written.
+TEST_F(PlateCalibration, AnEdgeOnGroundChartIsRefused) {
+  PlateOptions o = Options();
+  o.max_viewing_angle_deg = 60;
+  const std::string e = test::ErrorOf([&] { RunPlate(o, (*dir_) / "edge_on.json"); });
+  EXPECT_NE(e.find("ground.exr: the ground chart is seen edge-on ("), std::string::npos) << e;
+  EXPECT_NE(e.find("more than 60): its pose is ill-conditioned"), std::string::npos) << e;
+  EXPECT_FALSE(fs::exists((*dir_) / "edge_on.json"));
+}
+
 TEST(FitRotation, RecoversARotationFromNoisyDirections) {
   std::mt19937 rng(3);
   std::normal_distribution<double> z(0, 1);
