@@ -26,7 +26,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Try([&] { vbl::LoadRigCalibration(path); });
   Try([&] { vbl::LoadProbeCalibration(path); });
   Try([&] { vbl::LoadColorTransform(path); });
-  Try([&] { vbl::LoadCameraCalibration(path); });
+  Try([&] {
+    // The lens model over the frame, with whatever the file's intrinsics and distortion are.
+    const vbl::CameraCalibration c = vbl::LoadCameraCalibration(path);
+    const vbl::PixelDirections directions(c);
+    for (double t : {0.0, 0.5, 1.0}) (void)directions(t * c.width, t * c.height);
+  });
+  Try([&] { vbl::LoadGroundCalibration(path); });
   Try([&] { vbl::render::LoadScene(path); });
   Try([&] {
     vbl::ShotRunOptions o;
