@@ -357,21 +357,27 @@ TEST(Merge, IncompleteGroupsAreCountedNotMerged) {
   EXPECT_EQ(RunMerge(o).skipped, 1);
 }
 
-// A raw frame of another bit depth (16-bit values for a 12-bit rig) fails, naming file, frame
-// and sensor; nothing is written for it.
-TEST(Merge, ARawFrameBeyondTheRigsBitDepthIsNamed) {
-  test::ScratchDir dir;
+// A one-frame tiny shot in `dir`, and the merge of its raw frames with the true rig.
+MergeOptions OneFrameShot(const test::ScratchDir& dir) {
   nlohmann::json j = fixtures::PresetJson("tiny");
   fixtures::ApplySetting(j, "frames=1");
   fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
-  const std::string raw1 = dir / "shot/raw/sensor1.0001.exr";
-  ExrImage img = ReadExr(raw1);
-  img.uint_pixels(5, 5) = 40000;
-  WriteExrUint(raw1, img.uint_pixels.view(), {});
   MergeOptions o;
   o.rig = dir / "shot/truth/calib/rig.json";
   o.raw = dir / "shot/raw/{sensor}.####.exr";
   o.output = dir / "hdr/probe.####.exr";
+  return o;
+}
+
+// A raw frame of another bit depth (16-bit values for a 12-bit rig) fails, naming file, frame
+// and sensor; nothing is written for it.
+TEST(Merge, ARawFrameBeyondTheRigsBitDepthIsNamed) {
+  test::ScratchDir dir;
+  const MergeOptions o = OneFrameShot(dir);
+  const std::string raw1 = dir / "shot/raw/sensor1.0001.exr";
+  ExrImage img = ReadExr(raw1);
+  img.uint_pixels(5, 5) = 40000;
+  WriteExrUint(raw1, img.uint_pixels.view(), {});
   const std::string e = test::ErrorOf([&] { RunMerge(o); });
   EXPECT_NE(e.find("sensor1.0001.exr: frame 1: sensor sensor1: raw value 40000 is beyond the rig's 12-bit range"),
             std::string::npos) << e;
@@ -382,19 +388,13 @@ TEST(Merge, ARawFrameBeyondTheRigsBitDepthIsNamed) {
 // anything is written (the rig's guess would swap red and blue).
 TEST(Merge, ARawFrameWhoseCfaDisagreesWithTheRigIsRefused) {
   test::ScratchDir dir;
-  nlohmann::json j = fixtures::PresetJson("tiny");
-  fixtures::ApplySetting(j, "frames=1");
-  fixtures::WriteShot(fixtures::Fixture(fixtures::FromJson(j, "test")), dir / "shot", {});
+  const MergeOptions o = OneFrameShot(dir);
   const std::string raw2 = dir / "shot/raw/sensor2.0001.exr";
   ExrImage img = ReadExr(raw2);
   Metadata m;
   m.extra["vbl:cfa"] = "BGGR";
   m.extra["vbl:bits"] = "12";
   WriteExrUint(raw2, img.uint_pixels.view(), m);
-  MergeOptions o;
-  o.rig = dir / "shot/truth/calib/rig.json";
-  o.raw = dir / "shot/raw/{sensor}.####.exr";
-  o.output = dir / "hdr/probe.####.exr";
   const std::string e = test::ErrorOf([&] { RunMerge(o); });
   EXPECT_NE(e.find("sensor2.0001.exr: frame 1: the frame's CFA is BGGR (vbl:cfa) but " + o.rig + " says RGGB"), std::string::npos) << e;
   EXPECT_FALSE(std::filesystem::exists(dir / "hdr/probe.0001.exr"));
