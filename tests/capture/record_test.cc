@@ -307,6 +307,10 @@ TEST(Record, AravisFakeCameraFramesArriveIntact) {
     const std::string path = (dir / "raw") + "/sensor0.000" + std::to_string(f) + ".exr";
     if (!std::filesystem::exists(path)) continue;
     const ExrImage e = ReadExr(path);
+    // The camera's PixelFormat (Mono16: no mosaic named, 16 bits) goes to the frame's metadata.
+    const RawFormat format = RawFormatOf(e.part, path);
+    EXPECT_EQ(format.cfa, "") << path;
+    EXPECT_EQ(format.bits, 16) << path;
     ASSERT_EQ(e.uint_pixels.width(), images[0].width());
     int which = -1;
     for (int t = 0; t < 4; ++t)
