@@ -396,6 +396,10 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
   const SequencePattern env = SequencePattern::Parse(o.env);
   const SequencePattern plate = SequencePattern::Parse(o.plate);
   const FramePlan plan = PlanFrames(plate, o.frames.Resolve(plate), o.frames.policy());
+  const std::optional<CameraTrack> track = o.camera_track.Load();
+  if (track) {
+    for (const FrameSource& f : plan.frames) track->At(f.frame);  // every frame there, before any work
+  }
   std::vector<Correspondence> all;
   for (const FrameSource& f : plan.frames) {
     const std::string env_path = env.PathFor(f.frame);
@@ -419,7 +423,8 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
     };
     const ExrImage e = rgb(env_path, "map", true, 0, 0);
     const ExrImage p = rgb(f.path, "plate", false, camera.width, camera.height);
-    auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), camera, o.correspondences);
+    const CameraCalibration frame_camera = track ? CameraAtPose(camera, track->At(f.frame)) : camera;
+    auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), frame_camera, o.correspondences);
     all.insert(all.end(), c.begin(), c.end());
   }
   if (o.max_correspondences > 0 && all.size() > o.max_correspondences) {

@@ -13,6 +13,7 @@
 
 #include "calibrate/color_fit.h"
 #include "core/cli.h"
+#include "core/track_options.h"
 
 namespace vbl::calibrate {
 
@@ -43,7 +44,8 @@ nlohmann::json RunProbe(const CaptureFolder& captures, const std::string& rig_fi
 struct ColorOptions {
   std::string env;     // lat-long sequence without a colour transform
   std::string plate;   // plate sequence
-  std::string camera;  // plate camera (vbl.camera/1)
+  std::string camera;  // plate camera (vbl.camera/1): the lens, and the pose without a track
+  TrackOptions camera_track;  // a moving camera: each frame's pose
   FrameOptions frames;
   CorrespondenceOptions correspondences;
   ColorFitOptions fit;

@@ -31,7 +31,9 @@ nlohmann::json DemoShotJson(const std::string& shot_dir) {
   nlohmann::json j = ParseJsonFile(shot_dir + "/shot.json");
   j["folder"] = "shot";
   j["capture"]["replay"] = true;
+  const nlohmann::json scene = j["render"].value("scene", nlohmann::json());
   j["render"] = {{"estimator", "mis"}, {"spp", 1}, {"args", {"--mis-brdf", "4", "--mis-light", "4"}}};
+  if (scene.is_string()) j["render"]["scene"] = "shot/" + scene.get<std::string>();  // the shot file is one folder up
   return j;
 }
 
@@ -67,8 +69,8 @@ int RunDemoCommand(int argc, char** argv) {
   SetupTool(app, common, {"vbl demo", "vbl demo --out /tmp/vbl-demo"});
   app.add_option("--out", out, "folder for the demo shot and every stage's output")
       ->capture_default_str();
-  app.add_option("--preset", preset, "fixture preset of the shot (tiny: a quick check)")
-      ->check(CLI::IsMember({"tiny", "demo", "camera"}))
+  app.add_option("--preset", preset, "fixture preset of the shot (tiny: a quick check; tiny-moving, demo-moving: a rig that dollies and pans)")
+      ->check(CLI::IsMember({"tiny", "demo", "camera", "tiny-moving", "demo-moving"}))
       ->capture_default_str();
   bool no_report = false, check = false;
   app.add_flag("--no-report", no_report, "skip report.html");

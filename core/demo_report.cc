@@ -1,5 +1,7 @@
 #include "core/demo_report.h"
 
+#include "core/demo_report_track.h"
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -118,12 +120,7 @@ std::string SvgCurve(const std::string& title, const std::vector<std::pair<int, 
   return s;
 }
 
-struct Row {
-  std::string stage, quantity;
-  double value;
-  std::string unit;
-  double target;  // NaN: no target
-};
+using Row = ReportRow;
 
 double RelFrobenius(const Mat3& a, const Mat3& b) {
   double d = 0, n = 0;
@@ -135,11 +132,7 @@ double RelFrobenius(const Mat3& a, const Mat3& b) {
   return n > 0 ? std::sqrt(d / n) : NAN;
 }
 
-// The angle of a rotation matrix, in degrees.
-double RotationAngleDeg(const Mat3& r) {
-  const double t = (r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2;
-  return std::acos(std::clamp(t, -1.0, 1.0)) * 180 / kPi;
-}
+double RotationAngleDeg(const Mat3& r) { return RotationAngle(r) * 180 / kPi; }
 
 // The first number named `key` anywhere in a JSON tree.
 std::optional<double> FindNumber(const nlohmann::json& j, const std::string& key) {
@@ -203,20 +196,12 @@ void AddRenderRows(const fs::path& out, const fs::path& shot, const SequencePatt
   const nlohmann::json ren = shot_file.value("render", nlohmann::json::object());
   std::vector<std::string> run_args = {"--estimator", ren.value("estimator", "mis"), "--spp", std::to_string(ren.value("spp", 1))};
   for (const auto& a : ren.value("args", nlohmann::json::array())) run_args.push_back(a.get<std::string>());
-  // The true calibration as a shot's calib/: the plate camera, and the ground from the answers.
-  const fs::path true_shot = dir / "true_calibration";
-  fs::create_directories(true_shot / "calib");
-  fs::copy_file(shot / "truth/calib/plate_camera.json", true_shot / "calib/plate_camera.json",
-                fs::copy_options::overwrite_existing);
-  const nlohmann::json answers = ParseJsonFile((shot / "truth/answers.json").string());
-  GroundCalibration ground;
-  const auto albedo = answers["plate"]["ground"]["albedo"].get<std::vector<double>>();
-  for (int c = 0; c < 3; ++c) ground.albedo[c] = albedo[c];
-  SaveGroundCalibration((true_shot / "calib/ground.json").string(), ground);
+  const std::vector<std::string> true_scene = TrueSceneArgs(out, shot, dir / "true_calibration");
   const std::string plate_pattern = (shot / "plate/plate.####.exr").string();
-  auto rerun = [&](const std::string& name, const fs::path& calibration, const std::string& env, std::vector<std::string> settings) {
-    std::vector<std::string> args = {"--shot", calibration.string(), "--env", env, "--plate", plate_pattern, "--frames",
-                                     std::to_string(f), "--out", (dir / name).string(), "--no-previews", "--log-level", "warn"};
+  auto rerun = [&](const std::string& name, const std::string& env, std::vector<std::string> settings) {
+    std::vector<std::string> args = {"--env", env, "--plate", plate_pattern, "--frames", std::to_string(f), "--out",
+                                     (dir / name).string(), "--no-previews", "--log-level", "warn"};
+    args.insert(args.end(), true_scene.begin(), true_scene.end());
     args.insert(args.end(), settings.begin(), settings.end());
     if (RunProcess(*render, args) != 0) Fail("report: vbl-render of the {} frame failed", name);
     return ReadExr((dir / name / fmt::format("comp.{:04d}.exr", f)).string()).pixels;
@@ -227,9 +212,9 @@ void AddRenderRows(const fs::path& out, const fs::path& shot, const SequencePatt
     return a;
   };
   const std::string true_env = (dir / "env/true.####.exr").string();
-  const ImageF reference = rerun("reference", true_shot, true_env, {"--estimator", "reference", "--reference-samples", "64", "--spp", "4"});
-  const ImageF floor = rerun("noise", true_shot, true_env, with_seed("7"));
-  const ImageF floor2 = rerun("noise2", true_shot, true_env, with_seed("8"));
+  const ImageF reference = rerun("reference", true_env, {"--estimator", "reference", "--reference-samples", "64", "--spp", "4"});
+  const ImageF floor = rerun("noise", true_env, with_seed("7"));
+  const ImageF floor2 = rerun("noise2", true_env, with_seed("8"));
   const ImageF run = ReadExr(comp.PathFor(f)).pixels;
   const ImageF plate = ReadExr((shot / fmt::format("plate/plate.{:04d}.exr", f)).string()).pixels;
   const auto [e_run, n] = ChangedPixelsRelMse(run, reference, plate);
@@ -427,6 +412,7 @@ DemoReport WriteDemoReport(const std::string& out, const std::string& bench_fold
     rows.push_back({"preprocess + color", "lat-long map's scale: |median ratio of map to truth - 1|, median frame", 100 * k[k.size() / 2], "%", 2 * sl});
   }
   AddRenderRows(fs::path(out), shot, truth, plate_color, &rows);
+  AddTrackRows(fs::path(out), shot, answers, sp, &rows);
 
   // Images: probe, map and truth, composite at the first, middle and last frame.
   std::string images;

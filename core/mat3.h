@@ -101,6 +101,12 @@ VBL_HD inline Point2 ApplyHomography(const Mat3& h, double x, double y) {
 }
 
 // The matrix row by row (the files' layout); FromRowMajor's inverse.
+// The angle of a rotation matrix, in radians.
+VBL_HD inline double RotationAngle(const Mat3& r) {
+  const double t = (r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2;
+  return std::acos(t < -1 ? -1.0 : (t > 1 ? 1.0 : t));
+}
+
 inline std::vector<double> RowMajor(const Mat3& m) {
   std::vector<double> v;
   for (int i = 0; i < 3; ++i)

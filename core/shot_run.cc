@@ -1,5 +1,7 @@
 #include "core/shot_run.h"
 
+#include "core/camera_track.h"
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -228,12 +230,39 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     RequireSequence(F + "/hdr/probe.####.exr", "the capture step is off");
   }
   const std::string plate = F + "/plate/plate.####.exr";
+  // A moving rig: the plate camera's track (the matchmove's), for the maps (the probe turns
+  // with the rig) and the render.
+  std::vector<std::string> track_args;
+  if (r.Has("track")) {
+    ConfigNode t = r.Object("track");
+    const std::string file = (folder / t.Required<std::string>("file")).string();
+    if (!fs::is_regular_file(file)) t.FailAt("file", fmt::format("{}: no such camera track", file));
+    track_args = {"--camera-track", file};
+    const std::string order = t.Optional<std::string>("rotation_order", "ZXY");
+    try {
+      track_args.insert(track_args.end(), {"--rotation-order", RotationOrderName(ParseRotationOrder(order))});
+    } catch (const Error& e) {
+      t.FailAt("rotation_order", e.what());
+    }
+    if (t.Has("fps")) track_args.insert(track_args.end(), {"--track-fps", fmt::format("{}", t.Number("fps", 0, 1e-3, 1000))});
+    if (t.Has("start_frame")) {
+      track_args.insert(track_args.end(), {"--track-start-frame", std::to_string(t.Integer("start_frame", 1, -1000000, 1000000))});
+    }
+    if (t.Has("camera")) track_args.insert(track_args.end(), {"--track-camera", t.Required<std::string>("camera")});
+  }
+  // preprocess: the probe's rotation per frame from the track and the rig's rotation.
+  auto preprocess_track = [&](std::vector<std::string> a) {
+    if (track_args.empty()) return a;
+    a.insert(a.end(), track_args.begin(), track_args.end());
+    a.insert(a.end(), {"--plate-camera", F + "/calib/plate_camera.json"});
+    return a;
+  };
   if (do_pre) {
     if (!do_cal && !fs::exists(probe)) Fail("{}: missing (the calibrate step is off)", probe);
     const std::string out = do_col ? F + "/env_nocolor/env.####.exr" : F + "/env/env.####.exr";
     ShotStep s = NewStep("preprocess", "preprocess",
                          do_col ? "mirror ball to lat-long, no colour yet (for the colour fit)" : "mirror ball to lat-long");
-    s.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--no-color", "--output", out});
+    s.args = preprocess_track(frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--no-color", "--output", out}));
     for (const auto& a : ExtraArgs(*pre)) s.args.push_back(a);
     plan.steps.push_back(s);
   }
@@ -248,14 +277,16 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     ShotStep s = NewStep("color", "calibrate", "fit the colour transform to the plate (Ceres)");
     s.args = {"color", "--env", F + "/env_nocolor/env.####.exr", "--plate", plate, "--camera", camera,
               "--color", F + "/calib/color.json", "--loss", col->Choice("loss", "cauchy", {"cauchy", "huber", "none"})};
+    s.args.insert(s.args.end(), track_args.begin(), track_args.end());
     for (const auto& a : ExtraArgs(*col)) s.args.push_back(a);
     s.inputs = {camera};
+    if (!track_args.empty()) s.inputs.push_back(track_args[1]);
     s.input_sequences = {F + "/env_nocolor/env.####.exr", plate};
     s.outputs = {F + "/calib/color.json"};
     plan.steps.push_back(s);
     ShotStep p = NewStep("preprocess-color", "preprocess", "mirror ball to colour-matched lat-long maps");
-    p.args = frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--color", F + "/calib/color.json",
-                         "--output", F + "/env/env.####.exr"});
+    p.args = preprocess_track(frame_args({"--input", F + "/hdr/probe.####.exr", "--probe", probe, "--color",
+                                          F + "/calib/color.json", "--output", F + "/env/env.####.exr"}));
     for (const auto& a : ExtraArgs(*pre)) p.args.push_back(a);
     plan.steps.push_back(p);
   }
@@ -315,6 +346,7 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     s.args.insert(s.args.end(), {"--estimator", ren->Choice("estimator", "mis", {"mis", "brdf", "env", "bis", "smc", "reference"}),
                                  "--spp", std::to_string(spp)});
     s.args = frame_args(s.args);
+    s.args.insert(s.args.end(), track_args.begin(), track_args.end());
     for (const auto& a : ExtraArgs(*ren)) s.args.push_back(a);
     if (!do_pre) RequireSequence(F + "/env/env.####.exr", "the preprocess step is off");
     plan.steps.push_back(s);

@@ -1,6 +1,7 @@
 #include "preprocess/preprocess.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include <fcntl.h>
@@ -90,6 +91,9 @@ void ValidateOptions(const PreprocessOptions& o) {
     Fail("--size {}x{}: a lat-long map is twice as wide as high", o.width, o.height);
   }
   CheckMapSize(o.width, o.height, "--size");
+  if (!o.camera_track.path.empty() && o.plate_camera.empty()) {
+    Fail("--camera-track needs --plate-camera (calib/plate_camera.json: the pose the rig's rotation was calibrated at)");
+  }
 }
 
 RunSummary RunPreprocess(const PreprocessOptions& o) {
@@ -106,6 +110,17 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   const int width = 2 * height;
   CheckMapSize(width, height, "the map size from the ball's diameter (give --size)");
   const ExrWriteOptions exr = o.out.ExrOptions();
+  // The probe's rotation at each frame: fixed, or following the plate camera's track.
+  const std::optional<CameraTrack> camera_track = o.camera_track.Load();
+  Mat3 probe_to_plate;
+  if (camera_track) {
+    const CameraCalibration plate_camera = LoadCameraCalibration(o.plate_camera);
+    probe_to_plate = Transpose(plate_camera.camera_to_world) * cal.probe_to_world;
+    for (const FrameSource& f : plan.frames) camera_track->At(f.frame);  // every frame there, before any work
+  }
+  auto probe_to_world = [&](int frame) {
+    return camera_track ? camera_track->At(frame).camera_to_world * probe_to_plate : cal.probe_to_world;
+  };
 
   // 1. The track (stabilisation): every frame, before any output, so repairs can look ahead.
   // Fits of frames tracked before (same content, calibration and tracker) come from the track
@@ -178,18 +193,28 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
   // 2-4. Lat-long, hidden region, colour.
   // The remap tables, built when the first frame needs writing (a rerun with every frame up to
   // date builds nothing).
+  // A moving rig's tables are rebuilt when the rotation changes (every frame of a pan).
   std::optional<LatLongRemap> remap;
-  auto tables = [&]() -> const LatLongRemap& {
-    if (!remap) {
-      remap.emplace(cal, width, height, o.max_taps_per_axis);
-      spdlog::info("remap tables {}x{}: {:.2f} taps per texel (at most {}), built in {:.0f} ms", width, height,
-                   remap->stats().mean_taps, remap->stats().max_taps, remap->stats().build_ms);
+  ProbeCalibration remap_cal;
+  int builds = 0;
+  double build_ms = 0;
+  auto tables = [&](const ProbeCalibration& frame_cal) -> const LatLongRemap& {
+    if (!remap || RowMajor(remap_cal.probe_to_world) != RowMajor(frame_cal.probe_to_world)) {
+      remap.emplace(frame_cal, width, height, o.max_taps_per_axis);
+      remap_cal = frame_cal;
+      build_ms += remap->stats().build_ms;
+      if (builds++ == 0) {
+        spdlog::info("remap tables {}x{}: {:.2f} taps per texel (at most {}), built in {:.0f} ms", width, height,
+                     remap->stats().mean_taps, remap->stats().max_taps, remap->stats().build_ms);
+      }
     }
     return *remap;
   };
   const nlohmann::json calib_hashes = {
       {"probe", HashFile(o.probe_file)},
-      {"color", o.color_file.empty() ? std::string("none") : HashFile(o.color_file)}};
+      {"color", o.color_file.empty() ? std::string("none") : HashFile(o.color_file)},
+      {"camera_track", o.camera_track.Key()},
+      {"plate_camera", camera_track ? HashFile(o.plate_camera) : std::string("none")}};
   Progress progress("vbl-preprocess", long(plan.frames.size()));
   for (std::size_t i = 0; i < plan.frames.size(); ++i) {
     const FrameSource& f = plan.frames[i];
@@ -205,6 +230,9 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
         {"color", !o.color_file.empty()},
         {"pixel_type", o.out.pixel_type},
         {"compression", CompressionName(exr.compression)}};
+    ProbeCalibration frame_cal = cal;
+    frame_cal.probe_to_world = probe_to_world(f.frame);
+    if (camera_track) params["probe_to_world"] = RowMajor(frame_cal.probe_to_world);
     if (f.held) params["held_from"] = f.source_frame;
     const nlohmann::json inputs = {{"frame", frame_hashes[i]}, {"calibration", calib_hashes}};
     if (!NeedsWrite(out_path, params, inputs, o.out.force)) {
@@ -221,8 +249,8 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
       probe = ReadProbe(f.path, cal, f.frame, &summary.input_sanitized);
     }
     ImageF env(width, height, 3);
-    tables().Apply(probe.view(), track[i].cx, track[i].cy, env.view());
-    if (o.blur_hidden) BlurHiddenRegion(env.view(), cal, o.hidden);
+    tables(frame_cal).Apply(probe.view(), track[i].cx, track[i].cy, env.view());
+    if (o.blur_hidden) BlurHiddenRegion(env.view(), frame_cal, o.hidden);
     if (!color.identity()) {
       for (std::size_t p = 0; p < env.pixel_count(); ++p) color.Apply(env.data() + 3 * p);
     }
@@ -232,12 +260,14 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     meta.params = params;
     meta.inputs = inputs;
     meta.extra["vbl:color_transform"] = o.color_file.empty() ? "none" : o.color_file;
+    meta.extra["vbl:probe_to_world"] = fmt::format("{:.9g}", fmt::join(RowMajor(frame_cal.probe_to_world), " "));
     const ExrWriteReport report = WriteExr(out_path, env.view(), meta, exr);
     summary.output_sanitized += report.sanitized;
     ++summary.written;
     progress.Advance();
   }
   progress.Finish();
+  if (builds > 1) spdlog::info("remap tables built {} times (the rig turned), {:.0f} ms each", builds, build_ms / builds);
   return summary;
 }
 

@@ -1,7 +1,5 @@
 # vbl_render: environment-map sampling, materials and estimators (header-only, shared with a
 # future CUDA back end) and the CPU renderer on Embree; vbl-render.
-pkg_check_modules(ASSIMP QUIET IMPORTED_TARGET assimp)
-vbl_require(ASSIMP_FOUND libassimp-dev)
 vbl_add_library(vbl_render
   SOURCES cpu/embree_scene.cc cpu/render_frame.cc mesh_import.cc render_sequence.cc scene.cc
   DEPS vbl_core embree PkgConfig::ASSIMP TBB::tbb)

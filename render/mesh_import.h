@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "core/isolated_child.h"
+
 namespace vbl::render {
 
 struct ImportedMesh {
@@ -19,13 +21,10 @@ struct ImportedMesh {
   std::vector<std::uint32_t> indices;  // 3 per triangle, each < the vertex count
 };
 
-struct MeshImportLimits {
-  // The child is killed past this; 0: 5 s + 2 s per MiB of file (assimp reads tens of MB/s, and
-  // loops for ever on some damaged headers: a PLY whose header ends "end_heade7", found by
-  // fuzz/mesh_fuzz, held vbl-render for the whole of the 120 s this limit once was).
-  double seconds = 0;
-  std::uint64_t memory_bytes = 0;     // its address space beyond the parent's; 0: max(2 GiB, 64 x the file), at most 16 GiB
-};
+// The child's limits (core/isolated_child.h): by default 5 s + 2 s per MiB of file (assimp reads
+// tens of MB/s, and loops for ever on some damaged headers: a PLY whose header ends
+// "end_heade7", found by fuzz/mesh_fuzz) and max(2 GiB, 64 x the file) of memory.
+using MeshImportLimits = ChildLimits;
 
 // Throws vbl::Error "<path>: ..." for an unreadable, damaged or unsupported file.
 ImportedMesh ImportMesh(const std::string& path, const MeshImportLimits& limits = {});

@@ -75,8 +75,15 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   const SequencePattern comp = SequencePattern::Parse(o.out + "/comp.####.exr");
   const std::optional<SequencePattern> plate =
       o.plate.empty() ? std::nullopt : std::optional<SequencePattern>(SequencePattern::Parse(o.plate));
-  const EmbreeScene rt(o.scene);
+  // The scene at each frame: the camera on its track, the animated meshes at their keys. Every
+  // frame's camera is checked before the first is rendered (a frame the track lacks is named).
+  Scene posed = o.scene;
+  for (const FrameSource& f : plan.frames) posed.CameraAt(f.frame);
+  if (!plan.frames.empty()) posed.PoseMeshes(plan.frames.front().frame);
+  EmbreeScene rt(posed, o.bvh_update);
   spdlog::info("Embree BVH of {} mesh(es) built in {:.1f} ms", o.scene.meshes.size(), 1e3 * rt.build_seconds());
+  double bvh_update_s = 0;
+  int bvh_updates = 0;
   const RenderOptions& r = o.render;
   if (r.estimator == Estimator::kSmc && r.smc.reinit_ratio > 0) {
     spdlog::warn("--smc-reinit {}: redrawing a point whose own estimate jumped biases SMC low under moving light "
@@ -128,6 +135,11 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     }
     nlohmann::json frame_params = params;
     frame_params["frame"] = f.frame;
+    if (o.scene.track) {
+      const CameraCalibration c = o.scene.CameraAt(f.frame);
+      frame_params["camera"] = {{"position_m", {c.position_m[0], c.position_m[1], c.position_m[2]}},
+                                {"camera_to_world", RowMajor(c.camera_to_world)}, {"fy", c.fy}};
+    }
     const std::string out_path = plate ? comp.PathFor(f.frame) : beauty.PathFor(f.frame);
     if (!NeedsWrite(out_path, frame_params, inputs, o.output.force)) {
       ++summary.skipped;
@@ -169,10 +181,15 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       summary.input_sanitized += plate_bad;
       plate_img = std::move(plate_exr.pixels);
     }
+    posed.camera = o.scene.CameraAt(f.frame);
+    if (posed.PoseMeshes(f.frame)) {
+      bvh_update_s += rt.Update();
+      ++bvh_updates;
+    }
     EnvFrame env_frame{map.pixels.view(), tables.sampling(),
                        prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>(),
                        per_normal ? &cosine : nullptr};
-    const FrameLayers layers = RenderFrame(o.scene, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
+    const FrameLayers layers = RenderFrame(posed, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
                                            o.render, f.frame, &smc);
     rays += layers.shadow_rays;
     if (layers.shaded_pixels == 0 && !warned_empty) {
@@ -203,6 +220,10 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   }
   progress.Finish();
   if (o.previews && plate && !plan.frames.empty()) WritePreviewMovie(o.out, plan.frames.front().frame);
+  if (bvh_updates > 0) {
+    spdlog::info("animated meshes: BVH {} {} time(s), {:.2f} ms each", o.bvh_update == BvhUpdate::kRefit ? "refitted" : "rebuilt",
+                 bvh_updates, 1e3 * bvh_update_s / bvh_updates);
+  }
   if (tables_built > 0) {
     const std::string later = tables_built > 1 ? fmt::format(", then {:.1f} ms each", table_ms / (tables_built - 1)) : "";
     spdlog::info("map tables built {} time(s): the first in {:.1f} ms (allocating them){}; {:.1f} M shadow rays traced",

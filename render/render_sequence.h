@@ -3,7 +3,9 @@
 //   <out>/beauty.####.exr   RGBA object layer        <out>/shadow.####.exr  ground difference
 //   <out>/comp.####.exr     the composite             <out>/preview/comp.####.png (sRGB)
 //   <out>/preview/comp.mp4  all previews as H.264 (where ffmpeg is installed)
-// Frames whose vbl:params and vbl:inputs match are skipped.
+// Frames whose vbl:params and vbl:inputs match are skipped. A tracked camera and animated meshes
+// are posed at each frame (the BVH refitted); a frame the track lacks fails the run before any
+// frame is rendered.
 #pragma once
 
 #include <string>
@@ -23,6 +25,7 @@ struct RenderSequenceOptions {
   std::string out;         // output folder
   bool previews = true;
   RenderOptions render;
+  BvhUpdate bvh_update = BvhUpdate::kRefit;  // for animated meshes
   EnvSamplerKind env_sampler = EnvSamplerKind::kCdf;  // which tables the map gets
   FrameOptions frames;
   OutputOptions output;

@@ -3,6 +3,9 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <Eigen/Geometry>
+
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -66,16 +69,17 @@ Mesh MakeSphere(Vec3 centre, float radius, int segments) {
   return m;
 }
 
-Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate_y_deg) {
+namespace {
+
+Mesh LoadMeshWith(const std::string& path, const ObjectTransform& x) {
   if (!fs::is_regular_file(path)) Fail("{}: no such mesh file", path);
   const ImportedMesh in = ImportMesh(path);  // in a child process: a damaged file cannot crash us
   Mesh m;
   m.name = fs::path(path).filename().string();
-  const Mat3 r = RotationY(rotate_y_deg * kPi / 180);
   for (std::size_t i = 0; i + 2 < in.positions.size(); i += 3) {
     const Vec3 p{in.positions[i], in.positions[i + 1], in.positions[i + 2]};
-    m.positions.push_back(r * (p * scale) + translate);
-    m.normals.push_back(Normalize(r * Vec3{in.normals[i], in.normals[i + 1], in.normals[i + 2]}));
+    m.positions.push_back(x.Apply(p));
+    m.normals.push_back(Normalize(x.rotation * Vec3{in.normals[i], in.normals[i + 1], in.normals[i + 2]}));
   }
   m.indices.assign(in.indices.begin(), in.indices.end());
   DropDegenerate(m);
@@ -85,21 +89,144 @@ Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate
   return m;
 }
 
+Vec3 ReadVec3(ConfigNode& node, const std::string& key, Vec3 fallback) {
+  const auto t = node.Optional<std::vector<double>>(key, {fallback.x, fallback.y, fallback.z});
+  if (t.size() != 3) node.FailAt(key, "expected [x, y, z]");
+  return {float(t[0]), float(t[1]), float(t[2])};
+}
+
+// translate, scale and rotate (or rotate_y_deg) of an object or a keyframe.
+ObjectTransform ReadTransform(ConfigNode& o) {
+  ObjectTransform x;
+  x.translate = ReadVec3(o, "translate", {});
+  x.scale = o.Number("scale", 1, 1e-9, 1e9);
+  if (o.Has("rotate") && o.Has("rotate_y_deg")) o.FailAt("rotate", "give rotate or rotate_y_deg, not both");
+  if (o.Has("rotate")) {
+    ConfigNode r = o.Object("rotate");
+    const Vec3 axis = ReadVec3(r, "axis", {0, 1, 0});
+    const double len = std::sqrt(double(Dot(axis, axis)));
+    if (!(len > 1e-9)) r.FailAt("axis", "the axis has no length");
+    const double deg = r.Number("deg", 0, -1e6, 1e6);
+    const Eigen::Matrix3d m =
+        Eigen::AngleAxisd(deg * kPi / 180, Eigen::Vector3d(axis.x, axis.y, axis.z) / len).toRotationMatrix();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) x.rotation.m[i][j] = m(i, j);
+  } else {
+    x.rotation = RotationY(o.Number("rotate_y_deg", 0, -360, 360) * kPi / 180);
+  }
+  return x;
+}
+
+Eigen::Quaterniond QuaternionOf(const Mat3& r) {
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m(i, j) = r.m[i][j];
+  return Eigen::Quaterniond(m);
+}
+
+}  // namespace
+
+Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate_y_deg) {
+  ObjectTransform x;
+  x.translate = translate;
+  x.scale = scale;
+  x.rotation = RotationY(rotate_y_deg * kPi / 180);
+  return LoadMeshWith(path, x);
+}
+
+ObjectTransform Mesh::TransformAt(int frame) const {
+  if (keys.empty()) return {};
+  if (frame <= keys.front().frame) return keys.front().transform;
+  if (frame >= keys.back().frame) return keys.back().transform;
+  const auto next = std::upper_bound(keys.begin(), keys.end(), frame,
+                                     [](int f, const Keyframe& k) { return f < k.frame; });
+  const Keyframe& a = *(next - 1);
+  const Keyframe& b = *next;
+  const double u = double(frame - a.frame) / double(b.frame - a.frame);
+  ObjectTransform x;
+  x.translate = a.transform.translate + (b.transform.translate - a.transform.translate) * float(u);
+  x.scale = a.transform.scale + (b.transform.scale - a.transform.scale) * u;
+  const Eigen::Matrix3d r = QuaternionOf(a.transform.rotation).slerp(u, QuaternionOf(b.transform.rotation)).toRotationMatrix();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) x.rotation.m[i][j] = r(i, j);
+  return x;
+}
+
+bool Scene::animated() const {
+  return track.has_value() || std::any_of(meshes.begin(), meshes.end(), [](const Mesh& m) { return m.animated(); });
+}
+
+CameraCalibration Scene::CameraAt(int frame) const {
+  return track ? CameraAtPose(camera, track->At(frame)) : camera;
+}
+
+bool Scene::PoseMeshes(int frame) {
+  bool moved = false;
+  for (Mesh& m : meshes) {
+    if (!m.animated()) continue;
+    const ObjectTransform x = m.TransformAt(frame);
+    for (std::size_t i = 0; i < m.rest_positions.size(); ++i) {
+      m.positions[i] = x.Apply(m.rest_positions[i]);
+      m.normals[i] = Normalize(x.rotation * m.rest_normals[i]);
+    }
+    moved = true;
+  }
+  return moved;
+}
+
+CameraTrack LoadTrackSection(ConfigNode& t, const std::string& folder) {
+  const std::string file = t.Required<std::string>("file");
+  const std::string path = fs::path(file).is_absolute() ? file : (fs::path(folder) / file).string();
+  TrackReadOptions o;
+  o.rotation_order = ParseRotationOrder(t.Optional<std::string>("rotation_order", "ZXY"));
+  o.fps = t.Number("fps", 0, 0, 1000);
+  o.start_frame = t.Integer("start_frame", 1, -1000000, 1000000);
+  o.camera = t.Optional<std::string>("camera", "");
+  return LoadCameraTrack(path, o);
+}
+
 Scene LoadScene(const std::string& path) {
   ConfigFile file(path, "vbl.scene", 1);
   ConfigNode& r = file.root();
   const fs::path folder = fs::path(path).parent_path();
   auto resolve = [&](const std::string& p) { return fs::path(p).is_absolute() ? p : (folder / p).string(); };
   Scene scene;
-  scene.camera = LoadCameraCalibration(resolve(r.Required<std::string>("camera")));
+  scene.inputs.push_back(path);
+  const std::string camera = resolve(r.Required<std::string>("camera"));
+  scene.camera = LoadCameraCalibration(camera);
+  scene.inputs.push_back(camera);
+  if (r.Has("track")) {
+    ConfigNode t = r.Object("track");
+    scene.track = LoadTrackSection(t, folder.string());
+    scene.inputs.push_back(scene.track->source);
+  }
   for (ConfigNode& o : r.Array("objects")) {
     const std::string mesh = o.Required<std::string>("mesh");
-    const auto t = o.Optional<std::vector<double>>("translate", {0, 0, 0});
-    if (t.size() != 3) o.FailAt("translate", "expected [x, y, z]");
-    const Vec3 translate{float(t[0]), float(t[1]), float(t[2])};
-    Mesh m = mesh == "sphere" ? MakeSphere(translate, float(o.Number("radius", 0.5, 1e-6, 1e6)))
-                              : LoadMesh(resolve(mesh), translate, float(o.Number("scale", 1, 1e-9, 1e9)),
-                                         float(o.Number("rotate_y_deg", 0, -360, 360)));
+    std::vector<Keyframe> keys;
+    if (o.Has("keyframes")) {
+      for (const char* still : {"translate", "scale", "rotate", "rotate_y_deg"}) {
+        if (o.Has(still)) o.FailAt(still, "an object with keyframes takes its transform from them");
+      }
+      for (ConfigNode& k : o.Array("keyframes")) {
+        Keyframe key;
+        key.frame = k.Integer("frame", 0, -1000000, 1000000);
+        if (!k.Has("frame")) k.FailAt("frame", "every keyframe needs its frame");
+        key.transform = ReadTransform(k);
+        if (!keys.empty() && key.frame <= keys.back().frame) k.FailAt("frame", "keyframes must be in increasing frame order");
+        keys.push_back(key);
+      }
+      if (keys.empty()) o.FailAt("keyframes", "an empty list (give a still transform instead)");
+    }
+    const ObjectTransform still = keys.empty() ? ReadTransform(o) : ObjectTransform{};
+    Mesh m = mesh == "sphere"
+                 ? MakeSphere(still.translate, float(o.Number("radius", 0.5, 1e-6, 1e6) * still.scale))
+                 : LoadMeshWith(resolve(mesh), still);
+    if (mesh != "sphere") scene.inputs.push_back(resolve(mesh));
+    if (!keys.empty()) {
+      m.rest_positions = m.positions;
+      m.rest_normals = m.normals;
+      m.keys = std::move(keys);
+    }
     if (o.Has("material")) {
       ConfigNode mat = o.Object("material");
       const std::string kind = mat.Choice("kind", "lambert", {"lambert", "modified-phong", "blinn-phong", "ggx"});
@@ -117,12 +244,22 @@ Scene LoadScene(const std::string& path) {
   if (r.Has("ground")) {
     ConfigNode g = r.Object("ground");
     Ground ground;
-    ground.height_m = float(g.Number("height_m", 0, -1e6, 1e6));
-    ground.albedo = ReadColor(g, "albedo", ground.albedo);
+    if (g.Has("file")) {
+      if (g.Has("height_m") || g.Has("albedo")) g.FailAt("file", "give the file or height_m and albedo, not both");
+      const std::string f = resolve(g.Required<std::string>("file"));
+      const GroundCalibration c = LoadGroundCalibration(f);
+      ground.height_m = float(c.height_m);
+      ground.albedo = {float(c.albedo[0]), float(c.albedo[1]), float(c.albedo[2])};
+      scene.inputs.push_back(f);
+    } else {
+      ground.height_m = float(g.Number("height_m", 0, -1e6, 1e6));
+      ground.albedo = ReadColor(g, "albedo", ground.albedo);
+    }
     scene.ground = ground;
   }
   r.Finish();
   if (scene.meshes.empty()) Fail("{}: /objects: the scene has no objects", path);
+  if (scene.animated()) scene.PoseMeshes(scene.track && !scene.track->empty() ? scene.track->frames.begin()->first : 0);
   return scene;
 }
 

@@ -119,6 +119,7 @@ int main(int argc, char** argv) {
   color_cmd->add_option("--plate", co.plate, "plate sequence")->required();
   color_cmd->add_option("--camera", co.camera, "plate camera (vbl.camera/1)")->required();
   color_cmd->add_option("--color", color, "colour transform to write")->capture_default_str();
+  vbl::AddTrackOptions(*color_cmd, co.camera_track);
   color_cmd->add_option("--loss", loss, "robust loss: cauchy, huber or none")
       ->check(CLI::IsMember({"cauchy", "huber", "none"}))->capture_default_str();
   color_cmd->add_option("--loss-scale", co.fit.loss_scale, "loss scale relative to the plate's mean")->capture_default_str();

@@ -4,6 +4,7 @@
 
 #include "core/cli.h"
 #include "core/error.h"
+#include "core/track_options.h"
 #include "preprocess/preprocess.h"
 
 int main(int argc, char** argv) {
@@ -27,6 +28,8 @@ int main(int argc, char** argv) {
   app.add_option("--shot", shot,
                  "a shot folder: input hdr/probe, calibration calib/probe.json (and calib/color.json where it is), output env/");
   app.add_option("--track", o.track_file, "ball track output (default: track.json beside the output)");
+  vbl::AddTrackOptions(app, o.camera_track);
+  app.add_option("--plate-camera", o.plate_camera, "with --camera-track: the plate camera's calibration (vbl.camera/1)");
   app.add_option("--size", size, "output WxH, W = 2H (default: H = ball diameter in pixels)");
   app.add_flag("--no-stabilise", no_stabilise, "use the calibrated centre for every frame");
   bool no_color = false;
@@ -52,6 +55,7 @@ int main(int argc, char** argv) {
     if (!shot.empty()) {
       if (o.input.empty()) o.input = shot + "/hdr/probe.####.exr";
       if (o.probe_file.empty()) o.probe_file = shot + "/calib/probe.json";
+      if (o.plate_camera.empty() && !o.camera_track.path.empty()) o.plate_camera = shot + "/calib/plate_camera.json";
       if (o.color_file.empty() && !no_color && std::filesystem::exists(shot + "/calib/color.json")) {
         o.color_file = shot + "/calib/color.json";
       }

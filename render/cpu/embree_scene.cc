@@ -17,15 +17,16 @@ void OnEmbreeError(void*, RTCError code, const char* message) {
 
 }  // namespace
 
-EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
+EmbreeScene::EmbreeScene(const Scene& scene, BvhUpdate update) : scene_(scene) {
   const auto t0 = std::chrono::steady_clock::now();
   device_ = rtcNewDevice(nullptr);
   if (!device_) Fail("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));
   rtcSetDeviceErrorFunction(device_, OnEmbreeError, nullptr);
   rtc_ = rtcNewScene(device_);
   rtcSetSceneBuildQuality(rtc_, RTC_BUILD_QUALITY_HIGH);
-  auto add = [&](const std::vector<Vec3>& p, const std::vector<unsigned>& idx, unsigned id) {
+  auto add = [&](const std::vector<Vec3>& p, const std::vector<unsigned>& idx, unsigned id, bool animated) {
     RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    if (animated) rtcSetGeometryBuildQuality(g, update == BvhUpdate::kRefit ? RTC_BUILD_QUALITY_REFIT : RTC_BUILD_QUALITY_MEDIUM);
     auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), p.size()));
     for (std::size_t i = 0; i < p.size(); ++i) {
       v[3 * i] = p[i].x;
@@ -36,15 +37,20 @@ EmbreeScene::EmbreeScene(const Scene& scene) : scene_(scene) {
     std::copy(idx.begin(), idx.end(), t);
     rtcCommitGeometry(g);
     rtcAttachGeometryByID(rtc_, g, id);
-    rtcReleaseGeometry(g);
+    return std::pair{g, v};
   };
-  for (std::size_t i = 0; i < scene.meshes.size(); ++i) add(scene.meshes[i].positions, scene.meshes[i].indices, unsigned(i));
+  for (std::size_t i = 0; i < scene.meshes.size(); ++i) {
+    const auto [g, v] = add(scene.meshes[i].positions, scene.meshes[i].indices, unsigned(i), scene.meshes[i].animated());
+    geometries_.push_back(g);
+    vertices_.push_back(v);
+  }
   BoundMeshes(scene.meshes);
   if (scene.ground) {
     has_ground_ = true;
     ground_y_ = scene.ground->height_m;
     const float y = scene.ground->height_m, s = 1e4f;
-    add({{-s, y, -s}, {s, y, -s}, {s, y, s}, {-s, y, s}}, {0, 2, 1, 0, 3, 2}, unsigned(scene.meshes.size()));
+    rtcReleaseGeometry(
+        add({{-s, y, -s}, {s, y, -s}, {s, y, s}, {-s, y, s}}, {0, 2, 1, 0, 3, 2}, unsigned(scene.meshes.size()), false).first);
   }
   rtcCommitScene(rtc_);
   build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -77,7 +83,30 @@ void EmbreeScene::BoundMeshes(const std::vector<Mesh>& meshes) {
   bound_radius2_ = std::isfinite(r * r) ? r * r : INFINITY;
 }
 
+double EmbreeScene::Update() {
+  const auto t0 = std::chrono::steady_clock::now();
+  bool any = false;
+  for (std::size_t i = 0; i < scene_.meshes.size(); ++i) {
+    const Mesh& m = scene_.meshes[i];
+    if (!m.animated()) continue;
+    float* v = vertices_[i];
+    for (std::size_t k = 0; k < m.positions.size(); ++k) {
+      v[3 * k] = m.positions[k].x;
+      v[3 * k + 1] = m.positions[k].y;
+      v[3 * k + 2] = m.positions[k].z;
+    }
+    rtcUpdateGeometryBuffer(geometries_[i], RTC_BUFFER_TYPE_VERTEX, 0);
+    rtcCommitGeometry(geometries_[i]);
+    any = true;
+  }
+  if (!any) return 0;
+  rtcCommitScene(rtc_);
+  BoundMeshes(scene_.meshes);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 EmbreeScene::~EmbreeScene() {
+  for (RTCGeometry g : geometries_) rtcReleaseGeometry(g);
   if (rtc_) rtcReleaseScene(rtc_);
   if (device_) rtcReleaseDevice(device_);
 }

@@ -1,14 +1,21 @@
 // The scene in Embree 3: one triangle geometry per mesh (geometry id = mesh index) and, for the
-// ground, a large quad of two triangles (id = meshes.size()); BVH built once (static geometry).
+// ground, a large quad of two triangles (id = meshes.size()); the BVH built once, and for an
+// animated mesh refitted (RTC_BUILD_QUALITY_REFIT: the topology is fixed, so rigid motion
+// keeps the tree and moves its boxes) or rebuilt after its vertices move (Update).
 // Closest hits for camera rays, occlusion tests for shadow rays; the ground can be left out of a
 // query so the shadow catcher's unshadowed term sees only the ground.
 #pragma once
 
 #include <embree3/rtcore.h>
 
+#include <vector>
+
 #include "render/scene.h"
 
 namespace vbl::render {
+
+// How an animated mesh's BVH follows its vertices (bench_render's moving rows compare them).
+enum class BvhUpdate { kRefit, kRebuild };
 
 struct Hit {
   bool hit = false;
@@ -19,7 +26,7 @@ struct Hit {
 
 class EmbreeScene {
  public:
-  explicit EmbreeScene(const Scene& scene);
+  explicit EmbreeScene(const Scene& scene, BvhUpdate update = BvhUpdate::kRefit);
   ~EmbreeScene();
   EmbreeScene(const EmbreeScene&) = delete;
   EmbreeScene& operator=(const EmbreeScene&) = delete;
@@ -51,6 +58,9 @@ class EmbreeScene {
   }
   int ground_id() const { return int(scene_.meshes.size()); }
   double build_seconds() const { return build_seconds_; }
+  // After the scene's animated meshes moved (Scene::PoseMeshes): their vertices copied in, the
+  // BVH refitted or rebuilt, the bounds redone. Returns the seconds it took.
+  double Update();
   RTCScene handle() const { return rtc_; }  // for benchmarks of raw Embree throughput
 
  private:
@@ -65,6 +75,8 @@ class EmbreeScene {
   float ground_y_ = 0;
   RTCDevice device_ = nullptr;
   RTCScene rtc_ = nullptr;
+  std::vector<RTCGeometry> geometries_;  // per mesh (held)
+  std::vector<float*> vertices_;         // their vertex buffers
   double build_seconds_ = 0;
 };
 

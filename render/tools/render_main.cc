@@ -4,6 +4,7 @@
 #include "core/cli.h"
 #include "core/content_hash.h"
 #include "core/error.h"
+#include "core/track_options.h"
 #include "render/render_sequence.h"
 
 int main(int argc, char** argv) {
@@ -19,9 +20,12 @@ int main(int argc, char** argv) {
                   "vbl-render --shot out/demo/shot          # a grey sphere on the shot's ground",
                   "vbl-render --shot shot --estimator bis --bis-m 400 --bis-n 20 --spp 1",
                   "vbl-render --shot shot --estimator smc --smc-n 8 --smc-k 3     # particles across frames",
-                  "vbl-render --shot shot --target-error 0.02 --max-rounds 32   # adaptive per pixel"});
+                  "vbl-render --shot shot --target-error 0.02 --max-rounds 32   # adaptive per pixel",
+                  "vbl-render --shot shot --camera-track shot/track/plate.chan  # a moving camera (Nuke ZXY)"});
   app.add_option("--scene", scene_file, "scene file (vbl.scene/1)");
   app.add_option("--shot", shot, "a vbl-fixture shot: its camera, env/, plate/; output render/");
+  vbl::TrackOptions track;
+  vbl::AddTrackOptions(app, track);
   app.add_option("--env", o.env, "lat-long sequence");
   app.add_option("--plate", o.plate, "plate sequence to composite into");
   app.add_option("--out", o.out, "output folder");
@@ -107,8 +111,13 @@ int main(int argc, char** argv) {
     } else {
       if (scene_file.empty()) vbl::Fail("--scene or --shot is required");
       o.scene = vbl::render::LoadScene(scene_file);
-      o.scene_hash = vbl::HashFile(scene_file);
     }
+    if (auto t = track.Load()) o.scene.track = std::move(*t);  // overrides the scene file's
+    if (scene_file.empty()) o.scene.inputs.insert(o.scene.inputs.begin(), o.scene_hash);
+    // What defines the scene: its files' content (and the track's).
+    std::string hashes = track.Key();
+    for (const std::string& f : o.scene.inputs) hashes += f == o.scene_hash ? f : vbl::HashFile(f);
+    o.scene_hash = vbl::HashBytes(hashes);
     if (o.env.empty()) vbl::Fail("--env is required (the lat-long sequence)");
     const vbl::RunSummary s = vbl::render::RenderSequence(o);
     s.Print("vbl-render");
