@@ -101,10 +101,12 @@ VBL_HD inline Point2 ApplyHomography(const Mat3& h, double x, double y) {
 }
 
 // The matrix row by row (the files' layout); FromRowMajor's inverse.
-// The angle of a rotation matrix, in radians.
+// The angle of a rotation matrix, in radians: atan2 of its sine (from the skew part) and cosine
+// (from the trace), accurate for small angles where acos of the trace alone loses half the digits.
 VBL_HD inline double RotationAngle(const Mat3& r) {
-  const double t = (r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2;
-  return std::acos(t < -1 ? -1.0 : (t > 1 ? 1.0 : t));
+  const double c = (r.m[0][0] + r.m[1][1] + r.m[2][2] - 1) / 2;
+  const double x = r.m[2][1] - r.m[1][2], y = r.m[0][2] - r.m[2][0], z = r.m[1][0] - r.m[0][1];
+  return std::atan2(0.5 * std::sqrt(x * x + y * y + z * z), c);
 }
 
 inline std::vector<double> RowMajor(const Mat3& m) {

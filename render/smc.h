@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "render/direct_light.h"
+#include "render/scene.h"
 
 namespace vbl::render {
 
@@ -64,6 +65,8 @@ struct SmcParams {
 struct SmcStats {
   std::int64_t initialised = 0;  // drawn fresh by BIS (first frame, reinit, moved point)
   std::int64_t reinit_ratio = 0; // of those: because Z_t / Z_{t-1} jumped or all weight was lost
+  std::int64_t carried = 0;      // points whose surface point was found again in the previous frame
+  std::int64_t lost = 0;         // points not found there (newly visible, or moved too far): drawn afresh
   std::int64_t resampled = 0;    // resampling steps (ESS below the threshold)
   std::int64_t moves = 0, accepted = 0;
   double min_ess_fraction = 1;   // lowest ESS / N seen
@@ -74,37 +77,78 @@ struct SmcPoint {
   Vec3* dir;
   float* weight;
   float* z;
-  Vec3* key;          // where the point was (a change reinitialises)
+  Vec3* key;          // the surface point it tracks (world, at the field's frame)
+  Vec3* normal;       // its shading normal and view direction there: the target g_{t-1}'s
+  Vec3* wo;
+  int* geometry;      // the mesh (or ground) it lies on
   std::uint8_t* valid;
 };
 
-// The state of every shading point of an image (pixel x camera sample), flat arrays.
+// The state of every shading point of an image (pixel x camera sample), flat arrays, for this
+// frame and the one before: a point's particles follow the surface point it saw (the renderer
+// finds it again in the previous frame by projecting it with the previous camera, the paper's
+// "back projecting shading points to the image plane in the next frame"), so the field keeps the
+// previous frame's camera and the meshes' transforms too.
 class SmcField {
  public:
   void Reset(std::size_t points, int particles) {
     particles_ = particles;
-    dir_.assign(points * std::size_t(particles), Vec3{});
-    weight_.assign(points * std::size_t(particles), 0.0f);
-    z_.assign(points, 0.0f);
-    key_.assign(points, Vec3{});
-    valid_.assign(points, 0);
+    for (Buffer* b : {&cur_, &prev_}) b->Reset(points, particles);
     last_frame = kNoFrame;
   }
-  std::size_t size() const { return z_.size(); }
+  std::size_t size() const { return cur_.z.size(); }
   int particles() const { return particles_; }
-  SmcPoint Point(std::size_t i) {
-    const std::size_t o = i * std::size_t(particles_);
-    return {&dir_[o], &weight_[o], &z_[i], &key_[i], &valid_[i]};
+  SmcPoint Point(std::size_t i) { return cur_.Point(i, particles_); }
+  SmcPoint Previous(std::size_t i) { return prev_.Point(i, particles_); }
+  // Starts a frame: the current state becomes the previous one (with its camera and transforms),
+  // and every current point is invalid until shaded.
+  void BeginFrame(const CameraCalibration& camera, std::vector<ObjectTransform> transforms) {
+    std::swap(cur_, prev_);
+    std::fill(cur_.valid.begin(), cur_.valid.end(), std::uint8_t(0));
+    previous_camera = camera_;
+    previous_transforms = std::move(transforms_);
+    camera_ = camera.Resolved();
+    transforms_ = std::move(transforms);
+  }
+  // Point i of this frame takes the particles of point j of the previous frame.
+  void Carry(std::size_t j, std::size_t i) {
+    const std::size_t n = std::size_t(particles_);
+    std::copy_n(&prev_.dir[j * n], n, &cur_.dir[i * n]);
+    std::copy_n(&prev_.weight[j * n], n, &cur_.weight[i * n]);
+    cur_.z[i] = prev_.z[j];
+    cur_.valid[i] = prev_.valid[j];
   }
   static constexpr int kNoFrame = -2147483647;
-  int last_frame = kNoFrame;  // the frame the state describes
+  int last_frame = kNoFrame;  // the frame the current state describes
+  CameraCalibration previous_camera;
+  std::vector<ObjectTransform> previous_transforms;  // per mesh
 
  private:
+  struct Buffer {
+    std::vector<Vec3> dir;
+    std::vector<float> weight, z;
+    std::vector<Vec3> key, normal, wo;
+    std::vector<int> geometry;
+    std::vector<std::uint8_t> valid;
+    void Reset(std::size_t points, int particles) {
+      dir.assign(points * std::size_t(particles), Vec3{});
+      weight.assign(points * std::size_t(particles), 0.0f);
+      z.assign(points, 0.0f);
+      key.assign(points, Vec3{});
+      normal.assign(points, Vec3{});
+      wo.assign(points, Vec3{});
+      geometry.assign(points, -1);
+      valid.assign(points, 0);
+    }
+    SmcPoint Point(std::size_t i, int particles) {
+      const std::size_t o = i * std::size_t(particles);
+      return {&dir[o], &weight[o], &z[i], &key[i], &normal[i], &wo[i], &geometry[i], &valid[i]};
+    }
+  };
   int particles_ = 0;
-  std::vector<Vec3> dir_;
-  std::vector<float> weight_, z_;
-  std::vector<Vec3> key_;
-  std::vector<std::uint8_t> valid_;
+  Buffer cur_, prev_;
+  CameraCalibration camera_;
+  std::vector<ObjectTransform> transforms_;
 };
 
 // The share of frame t's light (luminance x sin theta) in texels more than `ratio` times brighter
@@ -206,13 +250,13 @@ inline void TexelsOf(const Vec3* d, int n, int w, int h, std::size_t* out) {
   for (int i = 0; i < n; i += kBatchMathMax) EnvTexelIndices(d + i, std::min(kBatchMathMax, n - i), w, h, out + i);
 }
 
-// The target at t-1 (from `prev`), q's density and the integrand at t (one read of map t's
-// texel, or its record) at n directions. Every texel is computed and requested before any is
+// The target at t-1 (from `prev`, at the point's previous shading geometry `sp_prev`), q's
+// density and the integrand at t (one read of map t's texel, or its record) at n directions. Every texel is computed and requested before any is
 // read: they are random cache misses, and one direction at a time they followed each other
 // (most of Propagate's time in perf).
-inline void EvaluateParticles(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
-                              const Proposal& q, const Vec3* d, int n, float* g_prev, float* density,
-                              Vec3* value) {
+inline void EvaluateParticles(const ShadingPoint& sp, const ShadingPoint& sp_prev, ImageView<const float> map,
+                              ImageView<const float> prev, const Proposal& q, const Vec3* d, int n, float* g_prev,
+                              float* density, Vec3* value) {
   std::size_t texel[kMaxSmcParticles], prev_texel[kMaxSmcParticles];
   TexelsOf(d, n, map.width(), map.height(), texel);
   const bool same_size = prev.width() == map.width() && prev.height() == map.height();
@@ -223,7 +267,7 @@ inline void EvaluateParticles(const ShadingPoint& sp, ImageView<const float> map
     VBL_PREFETCH(MapTexel(prev, at_prev[i]));
   }
   for (int i = 0; i < n; ++i) {
-    g_prev[i] = Luminance(Integrand(sp, prev, d[i], at_prev[i]));
+    g_prev[i] = Luminance(Integrand(sp_prev, prev, d[i], at_prev[i]));
     density[i] = q.Evaluate(sp, map, d[i], texel[i], &value[i]);
   }
 }
@@ -231,12 +275,13 @@ inline void EvaluateParticles(const ShadingPoint& sp, ImageView<const float> map
 // Frame t-1 -> t, leaving each particle's integrand L f cos at t in value[] (the estimate's, so
 // that it is not evaluated again); false when the state must be reinitialised.
 template <class Rng>
-bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev, const Proposal& q,
-               SmcPoint s, const SmcParams& p, Rng&& rng, SmcStats* stats, Vec3* v) {
+bool Propagate(const ShadingPoint& sp, const ShadingPoint& sp_prev, ImageView<const float> map,
+               ImageView<const float> prev, const Proposal& q, SmcPoint s, const SmcParams& p, Rng&& rng,
+               SmcStats* stats, Vec3* v) {
   const int n = p.particles, k_steps = std::max(1, p.intermediate);
   // g at t-1 and t, and q's density, per particle; g_t and q from one read of the texel.
   float gp[kMaxSmcParticles], gc[kMaxSmcParticles], qx[kMaxSmcParticles];
-  EvaluateParticles(sp, map, prev, q, s.dir, n, gp, qx, v);
+  EvaluateParticles(sp, sp_prev, map, prev, q, s.dir, n, gp, qx, v);
   for (int i = 0; i < n; ++i) gc[i] = Luminance(v[i]);
   const double z_prev = *s.z;
   double z = z_prev;
@@ -291,7 +336,7 @@ bool Propagate(const ShadingPoint& sp, ImageView<const float> map, ImageView<con
     }
     float gpy[kMaxSmcParticles], qy[kMaxSmcParticles];
     Vec3 vy[kMaxSmcParticles];
-    EvaluateParticles(sp, map, prev, q, y, n, gpy, qy, vy);
+    EvaluateParticles(sp, sp_prev, map, prev, q, y, n, gpy, qy, vy);
     for (int i = 0; i < n; ++i) {
       const Vec3 x = s.dir[i];
       if (stats) ++stats->moves;
@@ -326,15 +371,17 @@ struct SmcResult {
 };
 
 // Frame t at one shading point. `prev` is map t-1 (empty, or `reinit`, draws afresh); `env`, the
-// tables of map t, serves candidates from the map (SmcParams::source).
+// tables of map t, serves candidates from the map (SmcParams::source). `previous`: the point's
+// shading geometry at t-1 where it moved (the particles' target then); null: the same as `sp`.
 template <class Visible, class Rng>
 SmcResult EstimateDirectSmc(const ShadingPoint& sp, ImageView<const float> map, ImageView<const float> prev,
                             SmcPoint s, const SmcParams& p, bool reinit, Visible&& visible, Rng&& rng,
-                            SmcStats* stats = nullptr, int* shadow_rays = nullptr, EnvSampling env = {}) {
+                            SmcStats* stats = nullptr, int* shadow_rays = nullptr, EnvSampling env = {},
+                            const ShadingPoint* previous = nullptr) {
   const Proposal q{p.source, env, p.points};
   Vec3 v[kMaxSmcParticles];  // each particle's L f cos at t, from Propagate or Initialise
   bool fresh = reinit || !*s.valid || prev.empty();
-  if (!fresh && !smc_detail::Propagate(sp, map, prev, q, s, p, rng, stats, v)) {
+  if (!fresh && !smc_detail::Propagate(sp, previous ? *previous : sp, map, prev, q, s, p, rng, stats, v)) {
     fresh = true;
     if (stats) ++stats->reinit_ratio;
   }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "render/cpu/smc_reprojection.h"
 #include "render/random.h"
 
 namespace vbl::render {
@@ -67,6 +68,8 @@ struct PendingPixel {
 };
 
 void AddStats(SmcStats& a, const SmcStats& b) {
+  a.carried += b.carried;
+  a.lost += b.lost;
   a.initialised += b.initialised;
   a.reinit_ratio += b.reinit_ratio;
   a.resampled += b.resampled;
@@ -107,13 +110,22 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
 
   // SMC's state follows the frames; a gap, a new size or light that moved or appeared starts over.
   bool smc_reinit_all = false;
+  std::vector<ObjectTransform> transforms;  // the meshes' at this frame
   if (use_smc) {
     const std::size_t points = std::size_t(w) * h * n * n;
     if (smc->size() != points || smc->particles() != o.smc.particles) smc->Reset(points, o.smc.particles);
     smc_reinit_all = env.prev.empty() || smc->last_frame != frame - 1 ||
                      ChangedLightFraction(env.prev, env.map, o.smc.light_change_ratio) > o.smc.new_light_fraction;
+    for (const Mesh& m : scene.meshes) transforms.push_back(m.TransformAt(frame));
+    smc->BeginFrame(cam, transforms);
+    smc_reinit_all = smc_reinit_all || smc->previous_transforms.size() != scene.meshes.size();
     smc->last_frame = frame;
   }
+  // Where a camera sample's surface point was in the previous frame: moved back by its mesh's
+  // motion, projected with the previous camera onto the sample grid; the sample there if it saw
+  // the same surface (the same mesh, within 1.5 sample footprints, a normal within 25 degrees).
+  const SmcReprojection reproject =
+      use_smc && !smc_reinit_all ? SmcReprojection(scene, *smc, transforms, w, h, n, o.smc_follow_points) : SmcReprojection();
   MisCounts mis = o.mis;
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
@@ -178,12 +190,20 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       sp.material = scene.meshes[std::size_t(hit.geometry)].material;
     }
     if (use_smc) {
+      ShadingPoint before = sp;  // the surface point at t-1: the particles' target there
+      bool carried = false;
+      if (const std::optional<std::size_t> j = reproject.Find(hit, point, *smc, &before.normal, &before.wo)) {
+        smc->Carry(*j, point);
+        carried = true;
+      }
+      ++(carried ? stats.carried : stats.lost);
       SmcPoint state = smc->Point(point);
-      const Vec3 moved = hit.position - *state.key;
-      const bool reinit = smc_reinit_all || Dot(moved, moved) > 1e-10f * (1 + Dot(hit.position, hit.position));
       *state.key = hit.position;
-      const SmcResult r =
-          EstimateDirectSmc(sp, map, env.prev, state, o.smc, reinit, visible, rng, &stats, &rays, sampler);
+      *state.normal = sp.normal;
+      *state.wo = sp.wo;
+      *state.geometry = hit.geometry;
+      const SmcResult r = EstimateDirectSmc(sp, map, env.prev, state, o.smc, !carried, visible, rng, &stats, &rays,
+                                            sampler, carried ? &before : nullptr);
       (ground ? s.with : s.object) = r.visible;
       s.without = ground ? r.unoccluded : Vec3{};
       return;

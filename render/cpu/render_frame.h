@@ -55,6 +55,10 @@ struct RenderOptions {
   // as the reference always does. With share_map_draws, one camera sample a pixel and one round,
   // they come from the bins' shared draws (render/env_bin_pools.h), else each point's own.
   bool cosine_map_draws = true;
+  // SMC: a camera sample's particles follow the surface point it saw when the camera or the
+  // object moves (render/cpu/smc_reprojection.h); false: only a point that stayed put in its
+  // sample keeps them (every point of a moving camera is drawn afresh).
+  bool smc_follow_points = true;
 };
 
 struct FrameLayers {

@@ -1,1 +1,1 @@
-vbl_add_test(vbl_preprocess_tests SOURCES preprocess_test.cc real_rims_test.cc track_file_test.cc DEPS vbl_preprocess vbl_fixtures opencv_core opencv_imgproc)
+vbl_add_test(vbl_preprocess_tests SOURCES moving_maps_test.cc preprocess_test.cc real_rims_test.cc track_file_test.cc DEPS vbl_preprocess vbl_fixtures opencv_core opencv_imgproc)

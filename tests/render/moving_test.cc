@@ -211,6 +211,68 @@ TEST(MovingTake, TheObjectStaysFixedInTheWorldUnderTheTrackersSolve) {
   EXPECT_GT(worst_unmoved, 1.5);
 }
 
+// SMC along the moving take: with the points followed, the ground's camera samples carry their
+// particles from frame to frame, and the estimate of the last frame agrees with MIS at that pose;
+// without following, every point starts afresh.
+TEST(MovingTake, SmcParticlesFollowTheSurfacePointsTheySaw) {
+  const fixtures::Fixture f = MovingFixture();
+  const Scene moving = MovingScene(f);
+  const ImageF env = f.TruthEnv(0);
+  EnvTables tables;
+  tables.Build(env.view());
+  const EnvFrame frame_env{env.view(), tables.sampling(), env.view()};
+  for (bool follow : {true, false}) {
+    SCOPED_TRACE(follow);
+    RenderOptions o;
+    o.estimator = Estimator::kSmc;
+    o.smc.source = CandidateSource::kMix;
+    o.smc_follow_points = follow;
+    SmcField field;
+    Scene posed = moving;
+    posed.camera = moving.CameraAt(1);
+    EmbreeScene rt(posed);
+    FrameLayers last;
+    std::int64_t carried = 0, shaded = 0;
+    for (int frame = 1; frame <= f.frame_count(); ++frame) {
+      posed.camera = moving.CameraAt(frame);
+      if (posed.PoseMeshes(frame)) rt.Update();
+      last = RenderFrame(posed, rt, frame == 1 ? EnvFrame{env.view(), tables.sampling(), {}} : frame_env, {}, o, frame, &field);
+      if (frame > 1) {
+        carried += last.smc.carried;
+        shaded += last.smc.carried + last.smc.lost;
+      }
+    }
+    if (!follow) {
+      EXPECT_EQ(carried, 0);  // the camera moved: no sample saw the same point twice
+      continue;
+    }
+    // The ground's samples carry theirs; the rolling sphere's points turn 23 degrees a frame,
+    // past what particles bridge, and start afresh (they would bias SMC 16% low in four frames).
+    EXPECT_GT(double(carried) / double(shaded), 0.75) << carried << " of " << shaded;
+    // Against MIS at frame 5's pose (many samples): the mean over the sphere within 4 standard
+    // errors of the pixel differences.
+    const Scene still = StillAt(moving, f.frame_count());
+    const EmbreeScene rt_still(still);
+    RenderOptions ref;
+    ref.mis.bsdf = ref.mis.light = 64;
+    const FrameLayers r = RenderFrame(still, rt_still, EnvFrame{env.view(), tables.sampling(), {}}, {}, ref, 7);
+    double sum = 0, sum2 = 0, mean_ref = 0;
+    int n = 0;
+    for (int y = 0; y < r.object.height(); ++y)
+      for (int x = 0; x < r.object.width(); ++x) {
+        if (!(r.object(x, y, 3) == 1 && last.object(x, y, 3) == 1)) continue;
+        const double d = double(last.object(x, y, 1)) - r.object(x, y, 1);
+        sum += d;
+        sum2 += d * d;
+        mean_ref += r.object(x, y, 1);
+        ++n;
+      }
+    ASSERT_GT(n, 500);
+    const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+    EXPECT_LT(std::fabs(mean), 4 * sd / std::sqrt(double(n))) << "SMC " << mean << " off MIS's " << mean_ref / n;
+  }
+}
+
 TEST(MovingTake, AFrameTheTrackLacksFailsTheRunBeforeAnyFrameIsWritten) {
   test::ScratchDir dir;
   const fixtures::Fixture f = MovingFixture();
