@@ -24,7 +24,9 @@
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "core/image_io.h"
+#include "core/atomic_file.h"
 #include "fixtures/fixture.h"
+#include "fixtures/track_files.h"
 #include "render/cpu/embree_scene.h"
 #include "render/cpu/render_frame.h"
 #include "render/random.h"
@@ -424,6 +426,115 @@ for spp in [{spp}]:
                      fmt::arg("out", out_prefix));
 }
 
+// The still twin of `moving` at `frame`: the camera and the objects where they are then.
+Scene StillAt(const Scene& moving, int frame) {
+  Scene s = moving;
+  s.camera = moving.CameraAt(frame);
+  s.track.reset();
+  s.PoseMeshes(frame);
+  for (Mesh& m : s.meshes) {
+    m.keys.clear();
+    m.rest_positions.clear();
+    m.rest_normals.clear();
+  }
+  return s;
+}
+
+// The moving take: demo-moving's rig (dolly 1 m, pan 15 degrees) at the bench's resolution, a
+// sphere rolling on the ground, the sun map; every frame posed (camera on the track, the
+// sphere's BVH refitted or rebuilt) and rendered, against the same frames with the camera and
+// the sphere held at the last frame's pose. Rows carry "camera": "moving" / "static"; the
+// error is the last frame's against a reference at its pose. SMC runs with its particles
+// following the surface points and without (every point drawn afresh when the camera moves).
+void MovingCameraRows(bench::Report& report, const RenderOptions& base, const std::vector<std::string>& methods,
+                      int w, int h, const ImageF& map, int reference_samples, int frames, const std::string& scratch) {
+  nlohmann::json j = fixtures::PresetJson("demo-moving");
+  j["frames"] = frames;
+  j["plate"]["width"] = w;
+  j["plate"]["height"] = h;
+  j["plate"]["principal_offset_px"] = {0.0, 0.0};
+  const fixtures::Fixture fx(fixtures::FromJson(j, "bench"));
+  const fs::path dir = fs::path(scratch) / "moving";
+  fs::create_directories(dir / "calib");
+  SaveCameraCalibration((dir / "calib/plate_camera.json").string(), fx.plate_camera().camera());
+  GroundCalibration ground;
+  ground.albedo[0] = 0.35, ground.albedo[1] = 0.33, ground.albedo[2] = 0.30;
+  SaveGroundCalibration((dir / "calib/ground.json").string(), ground);
+  WriteTextAtomically((dir / "scene.json").string(), fixtures::RollingSphereScene(fx).dump(2));
+  Scene moving = LoadScene((dir / "scene.json").string());
+  moving.track = fixtures::TruePlateTrack(fx);
+  const int first = fx.params().frame_number(0), last = fx.params().frame_number(frames - 1);
+  const Scene still = StillAt(moving, last);
+  EnvCdfSampler sampler(map.view());
+  EnvCosineTables cosine(map.view(), &sampler.texel_weights());
+  RenderOptions ref_o = base;
+  ref_o.estimator = Estimator::kReference;
+  ref_o.reference_samples = reference_samples;
+  ref_o.seed = 99;
+  const EmbreeScene still_rt(still);
+  const FrameLayers ref = RenderFrame(still, still_rt, EnvFrame{map.view(), &sampler, {}}, {}, ref_o, last);
+  const std::vector<std::uint8_t> mask = HitMask(still, still_rt);
+  const nlohmann::json params = {{"scene", "rolling-sphere"}, {"material", "lambert"}, {"map", "sun"},
+                                 {"resolution", fmt::format("{}x{}", w, h)}, {"frames", frames},
+                                 {"move", "dolly 1 m, pan 15 deg"}};
+  // Each posed frame: the camera, the sphere moved and its BVH updated, then the render.
+  auto run = [&](const Scene& scene, const RenderOptions& o, BvhUpdate update, double* update_ms) {
+    Scene posed = scene;
+    posed.camera = scene.CameraAt(first);
+    posed.PoseMeshes(first);
+    EmbreeScene rt(posed, update);
+    SmcField smc;
+    FrameLayers out;
+    double seconds = 0, updates = 0;
+    for (int f = first; f <= last; ++f) {
+      const auto t0 = std::chrono::steady_clock::now();
+      posed.camera = scene.CameraAt(f);
+      if (posed.PoseMeshes(f)) updates += rt.Update();
+      out = RenderFrame(posed, rt, EnvFrame{map.view(), &sampler, f > first ? map.view() : ImageView<const float>(), &cosine},
+                        {}, o, f, &smc);
+      if (f > first) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    if (update_ms) *update_ms = 1e3 * updates / frames;
+    return std::pair{seconds / (frames - 1), out};
+  };
+  std::vector<Budget> budgets;
+  for (const Budget& b : Budgets(base, methods)) {
+    if (b.label == "N_rho=N_L=15" || b.label == "N_rho=N_L=4" || b.label == "M=100 N=8 mix" || b.label == "N=8 K=3 mix")
+      budgets.push_back(b);
+  }
+  fmt::print("=== rolling-sphere-lambert-sun-{}x{}, camera moving against still ({} frames)\n", w, h, frames);
+  for (const Budget& b : budgets) {
+    for (const bool follow : {true, false}) {
+      if (!follow && b.estimator != Estimator::kSmc) continue;
+      RenderOptions o = b.options;
+      o.smc_follow_points = follow;
+      double refit_ms = 0, rebuild_ms = 0;
+      const auto [moving_s, moving_last] = run(moving, o, BvhUpdate::kRefit, &refit_ms);
+      const auto [rebuild_s, rebuild_last] = run(moving, o, BvhUpdate::kRebuild, &rebuild_ms);
+      const auto [still_s, still_last] = run(still, o, BvhUpdate::kRefit, nullptr);
+      const Error em = Compare(moving_last, ref, mask), es = Compare(still_last, ref, mask);
+      nlohmann::json pm = params, ps = params;
+      pm["budget"] = ps["budget"] = b.label + (b.estimator == Estimator::kSmc ? (follow ? " follow" : " afresh") : "");
+      pm["camera"] = "moving";
+      ps["camera"] = "static";
+      pm["bvh"] = "refit";
+      report.Add(MethodName(b), false, pm, moving_s,
+                 {{"seconds_per_frame", moving_s}, {"rmse", em.rmse}, {"relmse", em.relmse},
+                  {"bvh_update_ms", refit_ms}, {"bvh_rebuild_seconds_per_frame", rebuild_s},
+                  {"bvh_rebuild_ms", rebuild_ms}, {"smc_carried_last_frame", moving_last.smc.carried},
+                  {"smc_initialised_last_frame", moving_last.smc.initialised},
+                  {"time_ratio_moving_to_static", moving_s / still_s}});
+      report.Add(MethodName(b), false, ps, still_s,
+                 {{"seconds_per_frame", still_s}, {"rmse", es.rmse}, {"relmse", es.relmse},
+                  {"smc_carried_last_frame", still_last.smc.carried}});
+      fmt::print("{:<16} {:<22} moving {:7.1f} ms/frame (refit {:.2f} ms; rebuilt {:7.1f} ms/frame, {:.2f} ms) relMSE {:.4g}"
+                 " | static {:7.1f} ms/frame relMSE {:.4g} | ratio {:.3f}\n",
+                 MethodName(b), pm["budget"].get<std::string>(), 1e3 * moving_s, refit_ms, 1e3 * rebuild_s, rebuild_ms,
+                 em.relmse, 1e3 * still_s, es.relmse, moving_s / still_s);
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -481,7 +592,7 @@ int main(int argc, char** argv) {
   base.seed = 3;
   const std::string sequence_tag = fmt::format("sphere-lambert-moving-lights-{}x{}", w, h);
   {
-    std::vector<std::string> known, tags{sequence_tag};
+    std::vector<std::string> known, tags{sequence_tag, fmt::format("rolling-sphere-lambert-sun-{}x{}", w, h)};
     for (const Budget& b : Budgets(base))
       if (std::find(known.begin(), known.end(), SeriesName(b)) == known.end()) known.push_back(SeriesName(b));
     for (const std::string& m : methods)
@@ -672,6 +783,12 @@ int main(int argc, char** argv) {
                    ErrorAt(cs, mis_paper_s) ? fmt::format("{:.3g}", *ErrorAt(cs, mis_paper_s)) : "- (outside its range)");
       }
     }
+  }
+
+  const std::string moving_tag = fmt::format("rolling-sphere-lambert-sun-{}x{}", w, h);
+  if (moving_tag.find(only) != std::string::npos) {
+    if (!maps.count("sun")) maps["sun"] = LoadMap("sun", data);
+    MovingCameraRows(report, base, methods, w, h, maps["sun"], reference_samples, quick ? 4 : seq_frames, scratch);
   }
 
   // The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its

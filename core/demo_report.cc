@@ -484,14 +484,18 @@ DemoReport WriteDemoReport(const std::string& out, const std::string& bench_fold
   DemoReport report;
   std::string table = "<table><tr><th>stage</th><th>quantity (error against the truth)</th><th>measured</th><th>target</th><th></th></tr>";
   for (const Row& r : rows) {
+    // A row without a target informs (the input's own error); one with a target is met or missed.
     const bool has_target = std::isfinite(r.target);
     const bool ok = has_target && r.value <= r.target;  // a NaN value misses
     report.targets += has_target;
-    if (!ok) report.missed.push_back(fmt::format("{}: {}: {:.3g}{} > {:.3g}{}", r.stage, r.quantity, r.value, r.unit, r.target, r.unit));
-    table += fmt::format("<tr class={}><td>{}</td><td>{}</td><td>{:.3g} {}</td><td>{}</td><td class={}>{}</td></tr>",
-                         ok ? "ok" : "miss", Html(r.stage), Html(r.quantity), r.value, r.unit,
-                         has_target ? fmt::format("≤ {:.3g} {}", r.target, r.unit) : "none", ok ? "ok" : "miss",
-                         ok ? "met" : "missed");
+    if (has_target && !ok) {
+      report.missed.push_back(fmt::format("{}: {}: {:.3g}{} > {:.3g}{}", r.stage, r.quantity, r.value, r.unit, r.target, r.unit));
+    }
+    const char* cls = !has_target ? "info" : ok ? "ok" : "miss";
+    table += fmt::format("<tr class={}><td>{}</td><td>{}</td><td>{:.3g} {}</td><td>{}</td><td class={}>{}</td></tr>", cls,
+                         Html(r.stage), Html(r.quantity), r.value, r.unit,
+                         has_target ? fmt::format("≤ {:.3g} {}", r.target, r.unit) : "none", cls,
+                         !has_target ? "input" : ok ? "met" : "missed");
   }
   table += "</table>";
 

@@ -68,11 +68,13 @@ add_test(NAME cli.info_sequence
           -P ${CMAKE_CURRENT_SOURCE_DIR}/info_sequence.cmake)
 add_test(NAME cli.demo_runs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_check.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(cli.demo_runs PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "demo check: all checks passed")
+add_test(NAME cli.moving_shot COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/moving_shot.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/moving_shot)
+set_tests_properties(cli.moving_shot PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "moving shot: all checks passed")
 
 # vbl-fixture
 vbl_cli_test(cli.fixture_help COMMAND ${VBL_BIN}/vbl-fixture --help PASS "--preset tiny --seed 1")
 vbl_cli_test(cli.fixture_bad_preset
-  COMMAND ${EXPECT} 1 "^vbl-fixture: unknown preset 'huge' \\(allowed: camera, demo, tiny\\)$" -- ${VBL_BIN}/vbl-fixture --preset huge --out x)
+  COMMAND ${EXPECT} 1 "^vbl-fixture: unknown preset 'huge' \\(allowed: camera, demo, demo-moving, tiny, tiny-moving\\)$" -- ${VBL_BIN}/vbl-fixture --preset huge --out x)
 vbl_cli_test(cli.fixture_bad_value
   COMMAND ${EXPECT} 1 "/sensors/list/0/nd: 2 is out of range" -- ${VBL_BIN}/vbl-fixture --set "sensors.list=[{\"nd\":2}]" --out x)
 vbl_cli_test(cli.fixture_ball_too_big
