@@ -55,6 +55,22 @@ struct TrackReadOptions {
 CameraTrack LoadCameraTrack(const std::string& path, const TrackReadOptions& options);
 CameraTrack ParseChan(const std::string& text, const std::string& source, RotationOrder order);
 CameraTrack LoadAnimatedCameraTrack(const std::string& path, const TrackReadOptions& options);
+// A node's rigid animation in a glTF / FBX file (an animated object): its global transform at
+// each frame of the animation (as LoadAnimatedCameraTrack samples it) and at rest (the file's
+// own transforms, what a mesh import with the transforms applied shows). `options.camera` names
+// the node; empty: the first node holding a mesh whose transform is animated.
+struct NodePose {
+  Mat3 rotation;
+  double scale = 1;  // uniform; a node scaled unevenly is refused
+  double position_m[3] = {0, 0, 0};
+};
+struct NodeAnimation {
+  std::string node;
+  NodePose rest;
+  std::map<int, NodePose> frames;
+};
+NodeAnimation LoadNodeAnimation(const std::string& path, const TrackReadOptions& options);
+
 // The channel file of a track (7 columns, 8 where it has a field of view).
 std::string ChanText(const CameraTrack& track, RotationOrder order);
 

@@ -139,7 +139,96 @@ std::string ImportTrack(const std::string& path, const TrackReadOptions& o, bool
   return {};
 }
 
+// A node's pose record: rotation (row-major), scale, position; false where the scale is uneven.
+bool PoseRecord(const aiMatrix4x4& g, double rec[13]) {
+  aiVector3D scaling, position;
+  aiQuaternion rotation;
+  g.Decompose(scaling, rotation, position);
+  const double s = (scaling.x + scaling.y + scaling.z) / 3;
+  if (!(s > 0) || std::fabs(scaling.x - s) > 1e-4 * s || std::fabs(scaling.y - s) > 1e-4 * s ||
+      std::fabs(scaling.z - s) > 1e-4 * s) {
+    return false;
+  }
+  const aiMatrix3x3 r = rotation.GetMatrix();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) rec[3 * i + j] = r[i][j];
+  rec[9] = s;
+  rec[10] = position.x, rec[11] = position.y, rec[12] = position.z;
+  return true;
+}
+
+const aiNode* FirstAnimatedMeshNode(const aiScene* s, const aiNode* n) {
+  if (n->mNumMeshes > 0 && LastKey(s, n) >= 0) return n;
+  for (unsigned i = 0; i < n->mNumChildren; ++i)
+    if (const aiNode* f = FirstAnimatedMeshNode(s, n->mChildren[i])) return f;
+  return nullptr;
+}
+
+// In the child: the node's name, its rest pose, then (frame, pose) records.
+std::string ImportNodeAnimation(const std::string& path, const TrackReadOptions& o, std::string* payload) {
+  Assimp::Importer importer;
+  const aiScene* s = importer.ReadFile(path, aiProcess_ValidateDataStructure);
+  if (!s || !s->mRootNode) return fmt::format("cannot read an animation: {}", s ? "no nodes" : importer.GetErrorString());
+  const aiNode* node = o.camera.empty() ? FirstAnimatedMeshNode(s, s->mRootNode) : s->mRootNode->FindNode(o.camera.c_str());
+  if (!node) {
+    return o.camera.empty() ? std::string("no node holding a mesh is animated") : fmt::format("no node named '{}'", o.camera);
+  }
+  const double tps = TicksPerSecond(s, node), last = LastKey(s, node);
+  if (last < 0) return fmt::format("node '{}' is not animated", node->mName.C_Str());
+  const int count = int(std::floor(last / tps * o.fps + 1e-6)) + 1;
+  if (count > 10'000'000) return fmt::format("the animation is {:.0f} s long at {} frames/s", last / tps, o.fps);
+  const std::uint64_t name_size = node->mName.length;
+  AppendBytes(payload, &name_size);
+  payload->append(node->mName.C_Str(), name_size);
+  aiMatrix4x4 rest = node->mTransformation;
+  for (const aiNode* p = node->mParent; p; p = p->mParent) rest = p->mTransformation * rest;
+  double rec[13];
+  if (!PoseRecord(rest, rec)) return fmt::format("node '{}' is scaled unevenly (only rigid motion and uniform scale)", node->mName.C_Str());
+  AppendBytes(payload, rec, 13);
+  for (int k = 0; k < count; ++k) {
+    const std::int32_t frame = o.start_frame + k;
+    if (!PoseRecord(GlobalAt(s, node, k / o.fps * tps), rec)) {
+      return fmt::format("frame {}: node '{}' is scaled unevenly (only rigid motion and uniform scale)", frame, node->mName.C_Str());
+    }
+    for (double v : rec) {
+      if (!std::isfinite(v)) return fmt::format("frame {}: the node's transform is not finite", frame);
+    }
+    AppendBytes(payload, &frame);
+    AppendBytes(payload, rec, 13);
+  }
+  return {};
+}
+
+NodePose PoseOf(const double rec[13]) {
+  NodePose p;
+  p.rotation = Mat3::FromRowMajor(rec);
+  p.scale = rec[9];
+  for (int i = 0; i < 3; ++i) p.position_m[i] = rec[10 + i];
+  return p;
+}
+
 }  // namespace
+
+NodeAnimation LoadNodeAnimation(const std::string& path, const TrackReadOptions& o) {
+  if (!(o.fps > 0 && o.fps < 1000)) Fail("{}: an animated object needs the plate's frame rate (fps), got {}", path, o.fps);
+  const std::string bytes = RunInChild(path, "animation importer (assimp)", {}, [&](std::string* payload) {
+    return ImportNodeAnimation(path, o, payload);
+  });
+  ByteReader in(bytes);
+  NodeAnimation a;
+  std::uint64_t name_size = 0;
+  double rec[13];
+  if (!in.Take(&name_size) || name_size > in.left()) Fail("{}: the animation importer's answer is garbled", path);
+  a.node.resize(name_size);
+  if (!in.Take(a.node.data(), name_size) || !in.Take(rec, 13)) Fail("{}: the animation importer's answer is cut short", path);
+  a.rest = PoseOf(rec);
+  while (in.left() > 0) {
+    std::int32_t frame;
+    if (!in.Take(&frame) || !in.Take(rec, 13)) Fail("{}: the animation importer's answer is cut short", path);
+    a.frames.emplace(frame, PoseOf(rec));
+  }
+  return a;
+}
 
 CameraTrack LoadAnimatedCameraTrack(const std::string& path, const TrackReadOptions& o) {
   if (!(o.fps > 0 && o.fps < 1000)) Fail("{}: an animated camera file needs the plate's frame rate (fps), got {}", path, o.fps);

@@ -5,6 +5,9 @@
 //                                 vbl-fixture shot: raw/<sensor>.####.exr, calib/{dark,flat,
 //                                 checkerboard,ball,plate,lights}/, plate/plate.####.exr
 //    "frames": "1-60",            optional; default every frame on disk
+//    "track": {"file": "track/plate.chan", "rotation_order": "ZXY"},  a moving rig: the plate
+//                                 camera's track (relative to the folder; "fps", "start_frame",
+//                                 "camera" for glTF / FBX), given to preprocess, color and render
 //    "calibrate": {"ball_reflectance": 0.7,      required: the ball's spec sheet
 //                  "probe_camera": "orthographic" (or "perspective" with "distance_radii"),
 //                  "ground_chart": {"cols": 9, "rows": 6, "square_m": 0.25},  with calib/plate/

@@ -117,6 +117,45 @@ ObjectTransform ReadTransform(ConfigNode& o) {
   return x;
 }
 
+// a after b: a(b(x)).
+ObjectTransform Compose(const ObjectTransform& a, const ObjectTransform& b) {
+  ObjectTransform x;
+  x.rotation = a.rotation * b.rotation;
+  x.scale = a.scale * b.scale;
+  x.translate = a.rotation * (b.translate * float(a.scale)) + a.translate;
+  return x;
+}
+
+ObjectTransform Inverse(const ObjectTransform& a) {
+  ObjectTransform x;
+  x.rotation = Transpose(a.rotation);
+  x.scale = 1 / a.scale;
+  x.translate = x.rotation * a.translate * float(-x.scale);
+  return x;
+}
+
+ObjectTransform FromNodePose(const NodePose& p) {
+  ObjectTransform x;
+  x.rotation = p.rotation;
+  x.scale = p.scale;
+  x.translate = {float(p.position_m[0]), float(p.position_m[1]), float(p.position_m[2])};
+  return x;
+}
+
+// The keys of an object animated in its file: per frame, the scene's placement after the node's
+// motion since its rest pose (the mesh is imported at rest).
+std::vector<Keyframe> FileAnimationKeys(ConfigNode& a, const std::string& mesh, const ObjectTransform& placement) {
+  TrackReadOptions o;
+  o.fps = a.RequiredNumber("fps", 1e-3, 1000);
+  o.start_frame = a.Integer("start_frame", 1, -1000000, 1000000);
+  o.camera = a.Optional<std::string>("node", "");
+  const NodeAnimation anim = LoadNodeAnimation(mesh, o);
+  const ObjectTransform from_rest = Inverse(FromNodePose(anim.rest));
+  std::vector<Keyframe> keys;
+  for (const auto& [frame, pose] : anim.frames) keys.push_back({frame, Compose(placement, Compose(FromNodePose(pose), from_rest))});
+  return keys;
+}
+
 Eigen::Quaterniond QuaternionOf(const Mat3& r) {
   Eigen::Matrix3d m;
   for (int i = 0; i < 3; ++i)
@@ -217,7 +256,15 @@ Scene LoadScene(const std::string& path) {
       }
       if (keys.empty()) o.FailAt("keyframes", "an empty list (give a still transform instead)");
     }
-    const ObjectTransform still = keys.empty() ? ReadTransform(o) : ObjectTransform{};
+    ObjectTransform still = keys.empty() ? ReadTransform(o) : ObjectTransform{};
+    if (o.Has("animation")) {
+      // The node's rigid motion in the mesh file, placed by the still transform.
+      if (mesh == "sphere") o.FailAt("animation", "the built-in sphere has no file to take an animation from");
+      if (!keys.empty()) o.FailAt("animation", "give keyframes or the file's animation, not both");
+      ConfigNode a = o.Object("animation");
+      keys = FileAnimationKeys(a, resolve(mesh), still);
+      still = ObjectTransform{};
+    }
     Mesh m = mesh == "sphere"
                  ? MakeSphere(still.translate, float(o.Number("radius", 0.5, 1e-6, 1e6) * still.scale))
                  : LoadMeshWith(resolve(mesh), still);

@@ -14,6 +14,10 @@
 //                 "keyframes": [{"frame": 1, "translate": [...], "rotate": {...}, "scale": 1}, ...]
 //                    (instead of the still transform: per frame, translation and scale
 //                     linear, rotation spherical-linear between keys, held outside them),
+//                 "animation": {"fps": 24, "start_frame": 1, "node": "Body"}
+//                    (a glTF / FBX file's rigid node animation, sampled per frame; the still
+//                     transform places it in the set; node: default the first animated one
+//                     holding a mesh),
 //                 "material": {"kind": "lambert" | "modified-phong" | "blinn-phong" | "ggx",
 //                              "kd": [r, g, b], "ks": [r, g, b], "exponent": 50 (Phong forms),
 //                              "roughness": 0.3 (GGX alpha)}}],

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "core/atomic_file.h"
+#include "core/calibration_files.h"
 #include "core/camera_track.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
@@ -286,6 +287,94 @@ TEST(MovingTake, AFrameTheTrackLacksFailsTheRunBeforeAnyFrameIsWritten) {
   EXPECT_NE(test::ErrorOf([&] { RenderSequence(o); }).find("no camera for frame 6 (the track has frames 1-5"),
             std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir / "out/beauty.0001.exr"));
+}
+
+}  // namespace
+}  // namespace vbl::render
+
+namespace vbl::render {
+namespace {
+
+// A glTF file with a tetrahedron on node "Body" (at rest 1 m up) whose animation moves it 2 m
+// along +X and turns it 90 degrees about +Y over one second.
+void WriteAnimatedTetrahedron(const std::string& dir) {
+  const float positions[] = {1, 0, 0, 0, 0, 1, -1, 0, 0, 0, 1, 0};
+  const std::uint16_t indices[] = {0, 1, 2, 0, 1, 3, 1, 2, 3, 2, 0, 3};
+  const float times[] = {0, 1};
+  const float translations[] = {0, 1, 0, 2, 1, 0};
+  const float s = float(std::sqrt(0.5));
+  const float rotations[] = {0, 0, 0, 1, 0, s, 0, s};  // x y z w: identity, then 90 degrees about +Y
+  std::string bin;
+  auto add = [&](const void* p, std::size_t n) {
+    const std::size_t at = bin.size();
+    bin.append(static_cast<const char*>(p), n);
+    while (bin.size() % 4) bin.push_back('\0');
+    return at;
+  };
+  const std::size_t p_at = add(positions, sizeof positions), i_at = add(indices, sizeof indices),
+                    t_at = add(times, sizeof times), tr_at = add(translations, sizeof translations),
+                    r_at = add(rotations, sizeof rotations);
+  WriteTextAtomically(dir + "/tet.bin", bin);
+  const nlohmann::json gltf = {
+      {"asset", {{"version", "2.0"}}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"nodes", {{{"name", "Body"}, {"mesh", 0}, {"translation", {0, 1, 0}}}}},
+      {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
+      {"buffers", {{{"uri", "tet.bin"}, {"byteLength", bin.size()}}}},
+      {"bufferViews",
+       {{{"buffer", 0}, {"byteOffset", p_at}, {"byteLength", sizeof positions}},
+        {{"buffer", 0}, {"byteOffset", i_at}, {"byteLength", sizeof indices}},
+        {{"buffer", 0}, {"byteOffset", t_at}, {"byteLength", sizeof times}},
+        {{"buffer", 0}, {"byteOffset", tr_at}, {"byteLength", sizeof translations}},
+        {{"buffer", 0}, {"byteOffset", r_at}, {"byteLength", sizeof rotations}}}},
+      {"accessors",
+       {{{"bufferView", 0}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}, {"min", {-1, 0, 0}}, {"max", {1, 1, 1}}},
+        {{"bufferView", 1}, {"componentType", 5123}, {"count", 12}, {"type", "SCALAR"}},
+        {{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "SCALAR"}, {"min", {0}}, {"max", {1}}},
+        {{"bufferView", 3}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}},
+        {{"bufferView", 4}, {"componentType", 5126}, {"count", 2}, {"type", "VEC4"}}}},
+      {"animations",
+       {{{"samplers", {{{"input", 2}, {"output", 3}, {"interpolation", "LINEAR"}}, {{"input", 2}, {"output", 4}, {"interpolation", "LINEAR"}}}},
+         {"channels",
+          {{{"sampler", 0}, {"target", {{"node", 0}, {"path", "translation"}}}},
+           {{"sampler", 1}, {"target", {{"node", 0}, {"path", "rotation"}}}}}}}}}};
+  WriteTextAtomically(dir + "/tet.gltf", gltf.dump(1));
+}
+
+TEST(MovingTake, AnObjectAnimatedInItsGltfFileMovesWithItsNode) {
+  test::ScratchDir dir;
+  WriteAnimatedTetrahedron(dir.path().string());
+  const fixtures::Fixture f = MovingFixture();
+  SaveCameraCalibration(dir / "camera.json", f.plate_camera().camera());
+  WriteTextAtomically(dir / "scene.json", R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "tet.gltf", "translate": [0, 0, -5], "animation": {"fps": 4}}]})");
+  Scene scene = LoadScene(dir / "scene.json");
+  ASSERT_EQ(scene.meshes.size(), 1u);
+  ASSERT_TRUE(scene.meshes[0].animated());
+  EXPECT_EQ(scene.meshes[0].keys.front().frame, 1);
+  EXPECT_EQ(scene.meshes[0].keys.back().frame, 5);  // 1 s at 4 frames/s, from frame 1
+  // The vertex at (1, 0, 0) of the node: at rest 1 m up; at frame 3 (0.5 s) 1 m along +X and
+  // turned 45 degrees about +Y; then placed 5 m along -Z.
+  auto vertex_near = [&](Vec3 want) {
+    double best = 1e9;
+    for (const Vec3& p : scene.meshes[0].positions) best = std::min(best, double(Length(p - want)));
+    return best;
+  };
+  scene.PoseMeshes(1);
+  EXPECT_LT(vertex_near({1, 1, -5}), 1e-5);
+  scene.PoseMeshes(3);
+  const float c = float(std::sqrt(0.5));
+  EXPECT_LT(vertex_near({1 + c, 1, -5 - c}), 1e-4);
+  scene.PoseMeshes(9);  // held after the last key: 2 m along +X, turned 90 degrees
+  EXPECT_LT(vertex_near({2, 1, -6}), 1e-4);
+  // A node that does not exist, and the built-in sphere, are named.
+  WriteTextAtomically(dir / "bad.json", R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "tet.gltf", "animation": {"fps": 4, "node": "Wheel"}}]})");
+  EXPECT_NE(test::ErrorOf([&] { LoadScene(dir / "bad.json"); }).find("tet.gltf: no node named 'Wheel'"), std::string::npos);
+  WriteTextAtomically(dir / "sphere.json", R"({"schema": "vbl.scene/1", "camera": "camera.json",
+    "objects": [{"mesh": "sphere", "animation": {"fps": 4}}]})");
+  EXPECT_NE(test::ErrorOf([&] { LoadScene(dir / "sphere.json"); }).find("/objects/0/animation"), std::string::npos);
 }
 
 }  // namespace
