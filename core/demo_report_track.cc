@@ -121,22 +121,26 @@ void AddTrackRows(const fs::path& out, const fs::path& shot, const nlohmann::jso
   args.insert(args.end(), scene.begin(), scene.end());
   if (RunProcess(*render, args) != 0) Fail("report: vbl-render along the true track failed");
   const SequencePattern true_beauty = SequencePattern::Parse((dir / "beauty.####.exr").string());
-  double worst = -1;
-  int worst_frame = 0;
+  double worst = -1, sq = 0;
+  int worst_frame = 0, n = 0;
   for (int f : frames) {
     const auto a = AlphaCentroid(ReadExr(beauty.PathFor(f)).pixels);
     const auto b = AlphaCentroid(ReadExr(true_beauty.PathFor(f)).pixels);
     if (!a || !b) continue;
     const double d = std::hypot(a->x - b->x, a->y - b->y);
+    sq += d * d;
+    ++n;
     if (d > worst) {
       worst = d;
       worst_frame = f;
     }
   }
-  if (worst >= 0) {
-    rows->push_back({"render", fmt::format("object's projected centroid against a render through the true calibration and "
-                                           "track, worst frame ({})", worst_frame),
-                     worst, "px", 0.5});
+  if (n > 0) {
+    // The RMS is what the chain holds the object to; the worst frame shows the track's own jitter
+    // (a solve's per-frame noise moves the object by as much, and nothing downstream can undo it).
+    rows->push_back({"render", "object's projected centroid against a render through the true calibration and track, RMS over frames",
+                     std::sqrt(sq / n), "px", 0.5});
+    rows->push_back({"render", fmt::format("the same, worst frame ({})", worst_frame), worst, "px", NAN});
   }
 }
 

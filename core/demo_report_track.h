@@ -28,7 +28,8 @@ std::vector<std::string> TrueSceneArgs(const std::filesystem::path& out, const s
 // For a take with truth/track/: the delivered track against the truth (the input's noise, no
 // target); each map's rotation (vbl:probe_to_world) against the true probe pose at its frame;
 // the object's projected centroid (the beauty's alpha) against a render through the true
-// calibration and track, worst frame (target 0.5 px). `sp`: the probe's target scale.
+// calibration and track, RMS over frames (target 0.5 px) and worst frame (the track's jitter, no
+// target). `sp`: the probe's target scale.
 void AddTrackRows(const std::filesystem::path& out, const std::filesystem::path& shot, const nlohmann::json& answers,
                   double sp, std::vector<ReportRow>* rows);
 

@@ -1,9 +1,10 @@
 // libFuzzer target: every configuration file reader — rig, probe, colour, camera, scene and
-// shot files — on the same bytes. Only vbl::Error may come out.
+// shot files, and the camera track's channel file — on the same bytes. Only vbl::Error may come out.
 #include <cstddef>
 #include <cstdint>
 
 #include "core/calibration_files.h"
+#include "core/camera_track.h"
 #include "core/error.h"
 #include "core/shot_run.h"
 #include "fuzz/fuzz_input_file.h"
@@ -33,6 +34,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     for (double t : {0.0, 0.5, 1.0}) (void)directions(t * c.width, t * c.height);
   });
   Try([&] { vbl::LoadGroundCalibration(path); });
+  Try([&] {
+    // A channel file, and its poses written back and read again.
+    const std::string text(reinterpret_cast<const char*>(data), size);
+    const vbl::CameraTrack t = vbl::ParseChan(text, "fuzz", vbl::RotationOrder::kZXY);
+    (void)vbl::ParseChan(vbl::ChanText(t, vbl::RotationOrder::kYXZ), "fuzz", vbl::RotationOrder::kYXZ);
+  });
   Try([&] { vbl::render::LoadScene(path); });
   Try([&] {
     vbl::ShotRunOptions o;

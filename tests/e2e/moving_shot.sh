@@ -26,7 +26,7 @@ calibrate color: matrix (relative Frobenius, in the probe's units)
 preprocess: tracked ball centre, RMS over frames
 preprocess + color: lat-long map in plate colours against the truth through the true plate transform: median texel error once scaled by the median ratio, median frame
 preprocess: maps' rotation (vbl:probe_to_world) against the true probe pose at each frame, worst frame
-render: object's projected centroid against a render through the true calibration and track, worst frame (5)"
+render: object's projected centroid against a render through the true calibration and track, RMS over frames"
 [[ $rc -eq 1 ]] || { echo "exit code $rc, expected 1 (the known misses)"; fail=1; }
 [[ "$missed" == "$expected" ]] || { printf 'missed targets:\n%s\nexpected exactly:\n%s\n' "$missed" "$expected"; fail=1; }
 grep -q '^demo: 15 of 23 targets met$' "$out.log" || { echo "no '15 of 23 targets met' line:"; grep 'targets met' "$out.log"; fail=1; }
