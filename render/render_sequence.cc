@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <functional>
 
 #include "core/config.h"
 #include "core/content_hash.h"
@@ -63,18 +64,55 @@ void WritePreviewMovie(const std::string& out, int first_frame) {
   }
 }
 
+namespace {
+
+// One RGB frame of any image the project reads: EXR through OpenEXR (the size checked from the
+// header before a pixel is decoded), Radiance .hdr, PNG, JPEG, TIFF through OpenImageIO
+// (core/image_io.h, as linear float). `check(width, height, rgb)` refuses what the frame may not
+// be; NaN/Inf are counted into `summary` and replaced; a fourth channel (alpha) is dropped.
+ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void(int, int, bool)>& check,
+                    RunSummary* summary) {
+  ImageF pixels;
+  SanitizeCounts bad;
+  if (IsExrPath(path)) {
+    ExrReadOptions read;
+    read.check_header = [&](const ExrPartInfo& p) { check(p.width(), p.height(), p.HasChannel("R") && p.HasChannel("G") && p.HasChannel("B")); };
+    ExrImage exr = ReadExr(path, read);
+    bad = {exr.nan_count, exr.inf_count};
+    pixels = std::move(exr.pixels);
+  } else {
+    LoadedImage img = LoadImage(path);
+    check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
+    bad = {img.nan_count, img.inf_count};
+    pixels = std::move(img.pixels);
+  }
+  CheckInputFrame(path, frame, bad, std::int64_t(pixels.pixels().size()));
+  summary->input_sanitized += bad;
+  if (pixels.channels() == 3) return pixels;
+  ImageF rgb(pixels.width(), pixels.height(), 3);
+  for (int y = 0; y < pixels.height(); ++y)
+    for (int x = 0; x < pixels.width(); ++x)
+      for (int c = 0; c < 3; ++c) rgb(x, y, c) = pixels(x, y, c);
+  return rgb;
+}
+
+}  // namespace
+
 RunSummary RenderSequence(const RenderSequenceOptions& o) {
   RunSummary summary;
   if (o.out.empty()) Fail("--out is required (the render folder)");
   const SequencePattern env = SequencePattern::Parse(o.env);
-  const std::vector<int> frames = o.frames.Resolve(env);
-  const FramePlan plan = PlanFrames(env, frames, o.frames.policy());
+  const std::optional<SequencePattern> plate =
+      o.plate.empty() ? std::nullopt : std::optional<SequencePattern>(SequencePattern::Parse(o.plate));
+  // One map with a plate sequence: that map lights every frame of the plate.
+  const bool one_map = !env.is_sequence() && plate && plate->is_sequence();
+  const SequencePattern& frame_source = one_map ? *plate : env;
+  const std::vector<int> frames = o.frames.Resolve(frame_source);
+  const FramePlan plan = PlanFrames(frame_source, frames, o.frames.policy());
   summary.missing = std::int64_t(plan.missing.size());
   const SequencePattern beauty = SequencePattern::Parse(o.out + "/beauty.####.exr");
   const SequencePattern shadow = SequencePattern::Parse(o.out + "/shadow.####.exr");
   const SequencePattern comp = SequencePattern::Parse(o.out + "/comp.####.exr");
-  const std::optional<SequencePattern> plate =
-      o.plate.empty() ? std::nullopt : std::optional<SequencePattern>(SequencePattern::Parse(o.plate));
   // The scene at each frame: the camera on its track, the animated meshes at their keys. Every
   // frame's camera is checked before the first is rendered (a frame the track lacks is named).
   Scene posed = o.scene;
@@ -127,7 +165,8 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   ExrWriteOptions exr = o.output.ExrOptions();
   Progress progress("vbl-render", std::int64_t(plan.frames.size()));
   for (const FrameSource& f : plan.frames) {
-    nlohmann::json inputs = {{"env", HashFile(f.path)}, {"scene", o.scene_hash}};
+    const std::string env_path = one_map ? env.text() : f.path;
+    nlohmann::json inputs = {{"env", HashFile(env_path)}, {"scene", o.scene_hash}};
     std::string plate_path;
     if (plate) {
       plate_path = plate->PathFor(f.frame);
@@ -146,21 +185,14 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       progress.Advance();
       continue;
     }
-    ExrReadOptions map_read;
-    map_read.check_header = [&](const ExrPartInfo& p) {  // before a pixel is decoded
-      if (p.width() != 2 * p.height() || !p.HasChannel("R") || !p.HasChannel("G") || !p.HasChannel("B")) {
-        Fail("{}: frame {}: not an RGB lat-long map ({}x{})", f.path, f.frame, p.width(), p.height());
-      }
-    };
-    const ExrImage map = ReadExr(f.path, map_read);
-    const SanitizeCounts map_bad{map.nan_count, map.inf_count};
-    CheckInputFrame(f.path, f.frame, map_bad, std::int64_t(map.pixels.pixels().size()));
-    summary.input_sanitized += map_bad;
+    const ImageF map = ReadRgbFrame(env_path, f.frame, [&](int w, int h, bool rgb) {
+      if (w != 2 * h || !rgb) Fail("{}: frame {}: not an RGB lat-long map ({}x{})", env_path, f.frame, w, h);
+    }, &summary);
     // A map whose content did not change keeps its sampling tables.
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
-      tables.Build(map.pixels.view());
-      if (per_normal) cosine.Build(map.pixels.view(), &tables.texel_weights());
+      tables.Build(map.view());
+      if (per_normal) cosine.Build(map.view(), &tables.texel_weights());
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       (tables_built == 0 ? first_table_ms : table_ms) += ms;
       ++tables_built;
@@ -168,32 +200,27 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     }
     ImageF plate_img;
     if (plate) {
-      ExrReadOptions plate_read;
-      plate_read.check_header = [&](const ExrPartInfo& p) {
-        if (p.width() != o.scene.camera.width || p.height() != o.scene.camera.height) {
-          Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, p.width(), p.height(),
-               o.scene.camera.width, o.scene.camera.height);
+      plate_img = ReadRgbFrame(plate_path, f.frame, [&](int w, int h, bool rgb) {
+        if (w != o.scene.camera.width || h != o.scene.camera.height) {
+          Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, w, h, o.scene.camera.width,
+               o.scene.camera.height);
         }
-      };
-      ExrImage plate_exr = ReadExr(plate_path, plate_read);
-      const SanitizeCounts plate_bad{plate_exr.nan_count, plate_exr.inf_count};
-      CheckInputFrame(plate_path, f.frame, plate_bad, std::int64_t(plate_exr.pixels.pixels().size()));
-      summary.input_sanitized += plate_bad;
-      plate_img = std::move(plate_exr.pixels);
+        if (!rgb) Fail("{}: frame {}: the plate is not RGB", plate_path, f.frame);
+      }, &summary);
     }
     posed.camera = o.scene.CameraAt(f.frame);
     if (posed.PoseMeshes(f.frame)) {
       bvh_update_s += rt.Update();
       ++bvh_updates;
     }
-    EnvFrame env_frame{map.pixels.view(), tables.sampling(),
+    EnvFrame env_frame{map.view(), tables.sampling(),
                        prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>(),
                        per_normal ? &cosine : nullptr};
     const FrameLayers layers = RenderFrame(posed, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
                                            o.render, f.frame, &smc);
     rays += layers.shadow_rays;
     if (layers.shaded_pixels == 0 && !warned_empty) {
-      spdlog::warn("{}: frame {}: the camera sees no object and no ground: every pixel is the plate", f.path, f.frame);
+      spdlog::warn("{}: frame {}: the camera sees no object and no ground: every pixel is the plate", env_path, f.frame);
       warned_empty = true;
     }
     if (r.estimator == Estimator::kSmc) {
@@ -201,7 +228,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
                     f.frame, layers.smc.initialised, layers.smc.reinit_ratio, layers.smc.resampled,
                     layers.smc.moves ? 100.0 * layers.smc.accepted / layers.smc.moves : 0.0,
                     layers.smc.min_ess_fraction);
-      prev_map = map.pixels;
+      prev_map = map;
       prev_frame = f.frame;
     }
     Metadata m;

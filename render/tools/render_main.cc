@@ -26,8 +26,8 @@ int main(int argc, char** argv) {
   app.add_option("--shot", shot, "a vbl-fixture shot: its camera, env/, plate/; output render/");
   vbl::TrackOptions track;
   vbl::AddTrackOptions(app, track);
-  app.add_option("--env", o.env, "lat-long sequence");
-  app.add_option("--plate", o.plate, "plate sequence to composite into");
+  app.add_option("--env", o.env, "lat-long map sequence, or one map for every plate frame (EXR, .hdr, PNG, JPEG, TIFF)");
+  app.add_option("--plate", o.plate, "plate sequence to composite into (EXR, or any image OpenImageIO reads)");
   app.add_option("--out", o.out, "output folder");
   app.add_option("--estimator", estimator, "mis, brdf, env, bis, smc or reference (converged MIS)")
       ->check(CLI::IsMember({"mis", "brdf", "env", "bis", "smc", "reference"}))->capture_default_str();

@@ -653,5 +653,47 @@ TEST(RenderSequence, WritesLayersAndSkipsUpToDateFrames) {
   EXPECT_EQ(RenderSequence(o).skipped, 2);
 }
 
+// One map (any image the project reads: here a Radiance .hdr and a PNG) with a plate sequence
+// lights every frame of the plate, exactly as the same pixels written as an EXR sequence do.
+TEST(RenderSequence, OneMapOfAnyFormatLightsEveryPlateFrame) {
+  VBL_REQUIRE_SHARED(hdr, "envmaps/pedestrian_overpass_1k.hdr");
+  test::ScratchDir dir;
+  const LoadedImage map = LoadImage(hdr);
+  Metadata m;
+  m.envmap = "latlong";
+  ExrWriteOptions exact;
+  exact.pixel_type = ExrPixelType::kFloat;  // the same pixels as the .hdr's
+  for (int f = 1; f <= 3; ++f) {
+    WriteExr(dir / ("env/env.000" + std::to_string(f) + ".exr"), map.pixels.view(), m, exact);
+    WriteExr(dir / ("plate/plate.000" + std::to_string(f) + ".exr"), ImageF(64, 48, 3, 0.2f).view(), m);
+  }
+  RenderSequenceOptions o;
+  o.scene = SphereScene(true);
+  o.scene_hash = "test";
+  o.plate = dir / "plate/plate.####.exr";
+  o.previews = false;
+  o.env = hdr;
+  o.out = dir / "one";
+  EXPECT_EQ(RenderSequence(o).written, 3);
+  o.env = dir / "env/env.####.exr";
+  o.out = dir / "sequence";
+  EXPECT_EQ(RenderSequence(o).written, 3);
+  for (int f = 1; f <= 3; ++f) {
+    const std::string name = "/comp.000" + std::to_string(f) + ".exr";
+    EXPECT_EQ(ReadExr(dir / ("one" + name)).pixels.pixels(), ReadExr(dir / ("sequence" + name)).pixels.pixels()) << f;
+  }
+  // A PNG map: 8-bit sRGB decoded to linear; a plate of the wrong size is named.
+  WritePreview(dir / "map.png", map.pixels.view(), 0.5f);
+  o.env = dir / "map.png";
+  o.out = dir / "png";
+  EXPECT_EQ(RenderSequence(o).written, 3);
+  o.plate = dir / "map.png";
+  EXPECT_NE(test::ErrorOf([&] { RenderSequence(o); }).find("map.png: frame "), std::string::npos);
+  o.plate = dir / "plate/plate.####.exr";
+  o.env = dir / "plate/plate.0001.exr";  // 64x48: not a lat-long map
+  EXPECT_NE(test::ErrorOf([&] { RenderSequence(o); }).find("plate.0001.exr: frame 1: not an RGB lat-long map (64x48)"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace vbl::render
