@@ -25,6 +25,7 @@
 #include <OpenEXR/ImfVecAttribute.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "core/error.h"
 #include "core/exr_compression.h"
@@ -69,10 +70,19 @@ void AddMetadata(const Metadata& meta, Imf::Header& header) {
   }
   if (meta.frames_per_second) {
     Imf::addFramesPerSecond(header, FpsRational(*meta.frames_per_second));
-    if (meta.timecode_frame) {
+    if (meta.timecode_frame && !meta.timecode) {
       Imf::addTimeCode(header, FrameTimeCode(*meta.timecode_frame, *meta.frames_per_second));
     }
   }
+  if (meta.timecode) {
+    int h = 0, m = 0, s = 0, f = 0;
+    if (std::sscanf(meta.timecode->c_str(), "%d:%d:%d:%d", &h, &m, &s, &f) != 4 || h < 0 || h > 23 || m < 0 || m > 59 ||
+        s < 0 || s > 59 || f < 0 || f > 59) {
+      Fail("timecode '{}': expected HH:MM:SS:FF", *meta.timecode);
+    }
+    Imf::addTimeCode(header, Imf::TimeCode(h, m, s, f));
+  }
+  if (meta.pixel_aspect_ratio) header.pixelAspectRatio() = *meta.pixel_aspect_ratio;
   if (meta.capture_date) Imf::addCapDate(header, *meta.capture_date);
   if (meta.exposure_time_s) Imf::addExpTime(header, *meta.exposure_time_s);
   // OpenEXR 3.1 has no helper for this one (3.2 adds it); the attribute on disk is the same.

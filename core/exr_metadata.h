@@ -30,6 +30,11 @@ struct Metadata {
   std::optional<std::string> capture_date;  // "YYYY:MM:DD hh:mm:ss", as OpenEXR's capDate
   std::optional<float> exposure_time_s;
   std::optional<std::string> camera_serial_number;
+  // Carried from a plate into what is made of it (the composites): its own timecode
+  // ("HH:MM:SS:FF", as `vbl info` shows it; it takes the place of timecode_frame's) and pixel
+  // aspect ratio.
+  std::optional<std::string> timecode;
+  std::optional<float> pixel_aspect_ratio;
   std::string stage;
   nlohmann::json params = nlohmann::json::object();
   nlohmann::json inputs = nlohmann::json::object();

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 
@@ -71,7 +73,7 @@ namespace {
 // (core/image_io.h, as linear float). `check(width, height, rgb)` refuses what the frame may not
 // be; NaN/Inf are counted into `summary` and replaced; a fourth channel (alpha) is dropped.
 ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void(int, int, bool)>& check,
-                    RunSummary* summary) {
+                    RunSummary* summary, std::vector<AttributeText>* attributes = nullptr) {
   ImageF pixels;
   SanitizeCounts bad;
   if (IsExrPath(path)) {
@@ -80,6 +82,7 @@ ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void
     ExrImage exr = ReadExr(path, read);
     bad = {exr.nan_count, exr.inf_count};
     pixels = std::move(exr.pixels);
+    if (attributes) *attributes = exr.part.attributes;
   } else {
     LoadedImage img = LoadImage(path);
     check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
@@ -94,6 +97,25 @@ ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void
     for (int x = 0; x < pixels.width(); ++x)
       for (int c = 0; c < 3; ++c) rgb(x, y, c) = pixels(x, y, c);
   return rgb;
+}
+
+// What a compositor needs of the plate, carried into the layers made from it: its frame rate,
+// timecode, camera serial number, capture date and pixel aspect ratio.
+void CarryPlateMetadata(const std::vector<AttributeText>& plate, Metadata* m) {
+  for (const AttributeText& a : plate) {
+    if (a.name == "framesPerSecond") {
+      int num = 0, den = 0;
+      if (std::sscanf(a.value.c_str(), "%d/%d", &num, &den) == 2 && num > 0 && den > 0) m->frames_per_second = double(num) / den;
+    } else if (a.name == "timeCode") {
+      m->timecode = a.value.substr(0, 11);
+    } else if (a.name == "cameraSerialNumber") {
+      m->camera_serial_number = a.value;
+    } else if (a.name == "capDate") {
+      m->capture_date = a.value;
+    } else if (a.name == "pixelAspectRatio") {
+      m->pixel_aspect_ratio = std::strtof(a.value.c_str(), nullptr);
+    }
+  }
 }
 
 }  // namespace
@@ -199,6 +221,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       sampler_hash = inputs["env"];
     }
     ImageF plate_img;
+    std::vector<AttributeText> plate_attributes;
     if (plate) {
       plate_img = ReadRgbFrame(plate_path, f.frame, [&](int w, int h, bool rgb) {
         if (w != o.scene.camera.width || h != o.scene.camera.height) {
@@ -206,7 +229,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
                o.scene.camera.height);
         }
         if (!rgb) Fail("{}: frame {}: the plate is not RGB", plate_path, f.frame);
-      }, &summary);
+      }, &summary, &plate_attributes);
     }
     posed.camera = o.scene.CameraAt(f.frame);
     if (posed.PoseMeshes(f.frame)) {
@@ -236,6 +259,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     m.params = frame_params;
     m.inputs = inputs;
     m.timecode_frame = f.frame;
+    CarryPlateMetadata(plate_attributes, &m);
     summary.output_sanitized += WriteExr(beauty.PathFor(f.frame), layers.object.view(), m, exr).sanitized;
     WriteExr(shadow.PathFor(f.frame), layers.shadow.view(), m, exr);
     if (plate) {

@@ -695,5 +695,38 @@ TEST(RenderSequence, OneMapOfAnyFormatLightsEveryPlateFrame) {
             std::string::npos);
 }
 
+// The plate's metadata a compositor needs comes through into the composite and the layers.
+TEST(RenderSequence, ThePlatesTimecodeRateSerialAndPixelAspectReachTheComposite) {
+  test::ScratchDir dir;
+  Metadata em;
+  em.envmap = "latlong";
+  WriteExr(dir / "env.exr", ImageF(64, 32, 3, 1.0f).view(), em);
+  Metadata pm;
+  pm.frames_per_second = 24;
+  pm.timecode = "01:00:10:05";
+  pm.camera_serial_number = "ALEXA-4711";
+  pm.capture_date = "2026:03:04 05:06:07";
+  pm.pixel_aspect_ratio = 2.0f;  // anamorphic
+  WriteExr(dir / "plate/plate.0007.exr", ImageF(64, 48, 3, 0.2f).view(), pm);
+  RenderSequenceOptions o;
+  o.scene = SphereScene(true);
+  o.scene_hash = "test";
+  o.env = dir / "env.exr";
+  o.plate = dir / "plate/plate.####.exr";
+  o.out = dir / "render";
+  o.previews = false;
+  EXPECT_EQ(RenderSequence(o).written, 1);
+  for (const char* layer : {"comp", "beauty"}) {
+    std::map<std::string, std::string> attrs;
+    const auto info = ReadExrInfo(dir / (std::string("render/") + layer + ".0007.exr"));
+    for (const AttributeText& a : info.parts[0].attributes) attrs[a.name] = a.value;
+    EXPECT_EQ(attrs["framesPerSecond"], "24/1") << layer;
+    EXPECT_EQ(attrs["timeCode"].substr(0, 11), "01:00:10:05") << layer;
+    EXPECT_EQ(attrs["cameraSerialNumber"], "ALEXA-4711") << layer;
+    EXPECT_EQ(attrs["capDate"], "2026:03:04 05:06:07") << layer;
+    EXPECT_EQ(attrs["pixelAspectRatio"], "2") << layer;
+  }
+}
+
 }  // namespace
 }  // namespace vbl::render
