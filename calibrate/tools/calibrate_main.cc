@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
                   "--camera calib/plate_camera.json --ground calib/ground.json",
                   "vbl-calibrate color --env 'env0/env.####.exr' --plate 'plate/plate.####.exr' "
                   "--camera calib/plate_camera.json --color calib/color.json",
+                  "vbl-calibrate color --env 'env0/env.####.exr' --plate 'plate/plate.####.exr' "
+                  "--camera calib/plate_camera.json --camera-track track/plate.chan   # a moving camera",
                   "vbl-calibrate all --shot out/demo/shot --reflectance 0.7 --chart-square-m 0.25   "
                   "# sensors, register, probe, plate, rig into shot/calib/"});
   app.require_subcommand(1);

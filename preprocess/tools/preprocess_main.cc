@@ -20,7 +20,8 @@ int main(int argc, char** argv) {
                  {"vbl-preprocess --input 'hdr/probe.####.exr' --probe calib/probe.json "
                   "--color calib/color.json --output 'env/env.####.exr'",
                   "vbl-preprocess --shot out/demo/shot        # a vbl-fixture shot, true calibration",
-                  "vbl-preprocess --input probe.exr --probe probe.json --output env.exr --size 1024x512"});
+                  "vbl-preprocess --input probe.exr --probe probe.json --output env.exr --size 1024x512",
+                  "vbl-preprocess --shot shot --camera-track shot/track/plate.chan   # a panning rig (Nuke ZXY)"});
   app.add_option("--input", o.input, "mirror-ball sequence (linear RGB EXR)");
   app.add_option("--output", o.output, "lat-long sequence to write");
   app.add_option("--probe", o.probe_file, "ball calibration (vbl.probe/1)");
