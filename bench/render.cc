@@ -426,19 +426,6 @@ for spp in [{spp}]:
                      fmt::arg("out", out_prefix));
 }
 
-// The still twin of `moving` at `frame`: the camera and the objects where they are then.
-Scene StillAt(const Scene& moving, int frame) {
-  Scene s = moving;
-  s.camera = moving.CameraAt(frame);
-  s.track.reset();
-  s.PoseMeshes(frame);
-  for (Mesh& m : s.meshes) {
-    m.keys.clear();
-    m.rest_positions.clear();
-    m.rest_normals.clear();
-  }
-  return s;
-}
 
 // The moving take: demo-moving's rig (dolly 1 m, pan 15 degrees) at the bench's resolution, a
 // sphere rolling on the ground, the sun map; every frame posed (camera on the track, the
@@ -464,7 +451,7 @@ void MovingCameraRows(bench::Report& report, const RenderOptions& base, const st
   Scene moving = LoadScene((dir / "scene.json").string());
   moving.track = fixtures::TruePlateTrack(fx);
   const int first = fx.params().frame_number(0), last = fx.params().frame_number(frames - 1);
-  const Scene still = StillAt(moving, last);
+  const Scene still = StillSceneAt(moving, last);
   EnvCdfSampler sampler(map.view());
   EnvCosineTables cosine(map.view(), &sampler.texel_weights());
   RenderOptions ref_o = base;

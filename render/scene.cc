@@ -213,6 +213,19 @@ bool Scene::PoseMeshes(int frame) {
   return moved;
 }
 
+Scene StillSceneAt(const Scene& moving, int frame) {
+  Scene s = moving;
+  s.camera = moving.CameraAt(frame);
+  s.track.reset();
+  s.PoseMeshes(frame);
+  for (Mesh& m : s.meshes) {
+    m.keys.clear();
+    m.rest_positions.clear();
+    m.rest_normals.clear();
+  }
+  return s;
+}
+
 CameraTrack LoadTrackSection(ConfigNode& t, const std::string& folder) {
   const std::string file = t.Required<std::string>("file");
   const std::string path = fs::path(file).is_absolute() ? file : (fs::path(folder) / file).string();

@@ -88,6 +88,9 @@ struct Scene {
 };
 
 Scene LoadScene(const std::string& path);
+// The still twin of a moving scene at `frame`: the camera and every mesh where they are then,
+// with no track and no keys (what a moving take's frame is compared with, in tests and benchmarks).
+Scene StillSceneAt(const Scene& moving, int frame);
 // The "track" section of a scene file or a shot file.
 CameraTrack LoadTrackSection(ConfigNode& node, const std::string& folder);
 

@@ -3,14 +3,25 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <string>
 
 #include "core/error.h"
+#include "core/mat3.h"
 
 namespace vbl::test {
+
+// The largest difference between two matrices' entries.
+inline double MaxAbsDiff(const Mat3& a, const Mat3& b) {
+  double d = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) d = std::max(d, std::fabs(a.m[i][j] - b.m[i][j]));
+  return d;
+}
 
 // A fresh folder for one test, removed at the end of it.
 class ScratchDir {

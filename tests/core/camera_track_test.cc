@@ -12,20 +12,13 @@ namespace {
 
 using test::ErrorOf;
 
-double MaxDiff(const Mat3& a, const Mat3& b) {
-  double d = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) d = std::max(d, std::fabs(a.m[i][j] - b.m[i][j]));
-  return d;
-}
-
 TEST(CameraTrack, NukeOrderZxyTurnsZFirstThenXThenY) {
   const double deg[3] = {-12, 30, 5};
   const Mat3 expected = RotationY(30 * kPi / 180) * RotationX(-12 * kPi / 180) * RotationZ(5 * kPi / 180);
-  EXPECT_LT(MaxDiff(EulerToMatrix(deg, RotationOrder::kZXY), expected), 1e-12);
+  EXPECT_LT(test::MaxAbsDiff(EulerToMatrix(deg, RotationOrder::kZXY), expected), 1e-12);
   // XYZ (Houdini's and Maya's default): X first.
   const Mat3 xyz = RotationZ(5 * kPi / 180) * RotationY(30 * kPi / 180) * RotationX(-12 * kPi / 180);
-  EXPECT_LT(MaxDiff(EulerToMatrix(deg, RotationOrder::kXYZ), xyz), 1e-12);
+  EXPECT_LT(test::MaxAbsDiff(EulerToMatrix(deg, RotationOrder::kXYZ), xyz), 1e-12);
 }
 
 TEST(CameraTrack, EulerAnglesRoundTripInEveryOrder) {
@@ -49,7 +42,7 @@ TEST(CameraTrack, EulerAnglesRoundTripInEveryOrder) {
     lock[std::string(name)[1] - 'X'] = 90;
     double back[3];
     MatrixToEuler(EulerToMatrix(lock, order), order, back);
-    EXPECT_LT(MaxDiff(EulerToMatrix(back, order), EulerToMatrix(lock, order)), 1e-9);
+    EXPECT_LT(test::MaxAbsDiff(EulerToMatrix(back, order), EulerToMatrix(lock, order)), 1e-9);
   }
   EXPECT_NE(ErrorOf([] { ParseRotationOrder("XYX"); }).find("unknown rotation order 'XYX'"), std::string::npos);
 }
@@ -93,7 +86,7 @@ TEST(CameraTrack, ChanTextRoundTrips) {
     const CameraTrack back = ParseChan(ChanText(t, order), "round trip", order);
     ASSERT_EQ(back.frames.size(), 4u);
     for (const auto& [f, p] : t.frames) {
-      EXPECT_LT(MaxDiff(back.At(f).camera_to_world, p.camera_to_world), 1e-8);
+      EXPECT_LT(test::MaxAbsDiff(back.At(f).camera_to_world, p.camera_to_world), 1e-8);
       EXPECT_NEAR(back.At(f).position_m[0], p.position_m[0], 1e-9);
       EXPECT_EQ(back.At(f).vfov_deg, p.vfov_deg);
     }

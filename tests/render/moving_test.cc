@@ -24,13 +24,6 @@ fixtures::Fixture MovingFixture() {
   return fixtures::Fixture(fixtures::FromJson(fixtures::PresetJson("tiny-moving"), "test"));
 }
 
-double MaxDiff(const Mat3& a, const Mat3& b) {
-  double d = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) d = std::max(d, std::fabs(a.m[i][j] - b.m[i][j]));
-  return d;
-}
-
 TEST(MovingTake, ChanAndGltfTracksOfTheSameMoveGiveTheSameCameras) {
   test::ScratchDir dir;
   const fixtures::Fixture f = MovingFixture();
@@ -47,7 +40,7 @@ TEST(MovingTake, ChanAndGltfTracksOfTheSameMoveGiveTheSameCameras) {
   for (const auto& [frame, pose] : truth.frames) {
     SCOPED_TRACE(frame);
     for (const CameraTrack* t : {&chan, &gltf}) {
-      EXPECT_LT(MaxDiff(t->At(frame).camera_to_world, pose.camera_to_world), 1e-6);  // float buffers
+      EXPECT_LT(test::MaxAbsDiff(t->At(frame).camera_to_world, pose.camera_to_world), 1e-6);  // float buffers
       for (int i = 0; i < 3; ++i) EXPECT_NEAR(t->At(frame).position_m[i], pose.position_m[i], 1e-6);
     }
   }
@@ -91,19 +84,6 @@ Scene MovingScene(const fixtures::Fixture& f) {
   return s;
 }
 
-// The still twin of `moving` at `frame`: the camera and the sphere where they are then.
-Scene StillAt(const Scene& moving, int frame) {
-  Scene s = moving;
-  s.camera = moving.CameraAt(frame);
-  s.track.reset();
-  s.PoseMeshes(frame);
-  for (Mesh& m : s.meshes) {
-    m.keys.clear();
-    m.rest_positions.clear();
-    m.rest_normals.clear();
-  }
-  return s;
-}
 
 void WriteMaps(const fixtures::Fixture& f, const std::string& pattern, int frames) {
   const SequencePattern p = SequencePattern::Parse(pattern);
@@ -135,8 +115,8 @@ TEST(MovingTake, AFrameOfAMovingTakeIsAStillRenderAtThatFramesPose) {
   // Frames 1-3 in one run (the camera moved twice, the BVH refitted twice), against frame 3 alone
   // with everything still where it is at frame 3.
   const ImageF a = Beauty(moving, dir / "env.####.exr", dir / "moving", "1-3", 1, 3);
-  const ImageF same_seed = Beauty(StillAt(moving, 3), dir / "env.####.exr", dir / "still", "3", 1, 3);
-  const ImageF other_seed = Beauty(StillAt(moving, 3), dir / "env.####.exr", dir / "still2", "3", 2, 3);
+  const ImageF same_seed = Beauty(StillSceneAt(moving, 3), dir / "env.####.exr", dir / "still", "3", 1, 3);
+  const ImageF other_seed = Beauty(StillSceneAt(moving, 3), dir / "env.####.exr", dir / "still2", "3", 2, 3);
   // Coverage: the same geometry seen by the same camera (refit and fresh BVH may differ at a
   // silhouette pixel's last bit).
   int covered = 0, coverage_diff = 0;
@@ -164,7 +144,7 @@ TEST(MovingTake, AFrameOfAMovingTakeIsAStillRenderAtThatFramesPose) {
   const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
   EXPECT_LT(std::fabs(mean), 4 * sd / std::sqrt(double(n))) << "mean difference " << mean << ", sd " << sd;
   // And it is not the first frame's pose: the sphere moved in the image.
-  const ImageF first = Beauty(StillAt(moving, 1), dir / "env.####.exr", dir / "first", "3", 1, 3);
+  const ImageF first = Beauty(StillSceneAt(moving, 1), dir / "env.####.exr", dir / "first", "3", 1, 3);
   int moved = 0;
   for (int y = 0; y < a.height(); ++y)
     for (int x = 0; x < a.width(); ++x) moved += std::fabs(a(x, y, 3) - first(x, y, 3)) > 0.5f;
@@ -195,7 +175,7 @@ TEST(MovingTake, TheObjectStaysFixedInTheWorldUnderTheTrackersSolve) {
   o.mis.bsdf = 1;
   o.samples_per_axis = 4;  // coverage to a sixteenth of a pixel
   auto centroid = [&](const Scene& moving, int frame) {
-    const Scene still = StillAt(moving, frame);
+    const Scene still = StillSceneAt(moving, frame);
     const EmbreeScene rt(still);
     return Centroid(RenderFrame(still, rt, EnvFrame{env.view(), tables.sampling(), {}}, {}, o, frame).object);
   };
@@ -252,7 +232,7 @@ TEST(MovingTake, SmcParticlesFollowTheSurfacePointsTheySaw) {
     EXPECT_GT(double(carried) / double(shaded), 0.75) << carried << " of " << shaded;
     // Against MIS at frame 5's pose (many samples): the mean over the sphere within 4 standard
     // errors of the pixel differences.
-    const Scene still = StillAt(moving, f.frame_count());
+    const Scene still = StillSceneAt(moving, f.frame_count());
     const EmbreeScene rt_still(still);
     RenderOptions ref;
     ref.mis.bsdf = ref.mis.light = 64;
