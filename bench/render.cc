@@ -496,9 +496,19 @@ void MovingCameraRows(bench::Report& report, const RenderOptions& base, const st
       RenderOptions o = b.options;
       o.smc_follow_points = follow;
       double refit_ms = 0, rebuild_ms = 0;
-      const auto [moving_s, moving_last] = run(moving, o, BvhUpdate::kRefit, &refit_ms);
-      const auto [rebuild_s, rebuild_last] = run(moving, o, BvhUpdate::kRebuild, &rebuild_ms);
-      const auto [still_s, still_last] = run(still, o, BvhUpdate::kRefit, nullptr);
+      // Best of three runs each, interleaved, so that a busy moment of the machine does not land
+      // on one side of the ratio.
+      double moving_s = INFINITY, rebuild_s = INFINITY, still_s = INFINITY;
+      FrameLayers moving_last, still_last;
+      for (int rep = 0; rep < 3; ++rep) {
+        double ms = 0;
+        auto [m_s, m_last] = run(moving, o, BvhUpdate::kRefit, &ms);
+        if (m_s < moving_s) moving_s = m_s, moving_last = std::move(m_last), refit_ms = ms;
+        auto [r_s, r_last] = run(moving, o, BvhUpdate::kRebuild, &ms);
+        if (r_s < rebuild_s) rebuild_s = r_s, rebuild_ms = ms;
+        auto [s_s, s_last] = run(still, o, BvhUpdate::kRefit, nullptr);
+        if (s_s < still_s) still_s = s_s, still_last = std::move(s_last);
+      }
       const Error em = Compare(moving_last, ref, mask), es = Compare(still_last, ref, mask);
       nlohmann::json pm = params, ps = params;
       pm["budget"] = ps["budget"] = b.label + (b.estimator == Estimator::kSmc ? (follow ? " follow" : " afresh") : "");

@@ -23,7 +23,12 @@ EmbreeScene::EmbreeScene(const Scene& scene, BvhUpdate update) : scene_(scene) {
   if (!device_) Fail("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));
   rtcSetDeviceErrorFunction(device_, OnEmbreeError, nullptr);
   rtc_ = rtcNewScene(device_);
-  rtcSetSceneBuildQuality(rtc_, RTC_BUILD_QUALITY_HIGH);
+  const bool animated = std::any_of(scene.meshes.begin(), scene.meshes.end(), [](const Mesh& m) { return m.animated(); });
+  // An animated scene is committed again every frame: Embree's dynamic-scene settings for it (the
+  // top level over a handful of geometries costs nothing to trace at low quality, and rebuilt at
+  // high quality it took 4.5 ms of a refit's 5: bench_render's moving rows, refit_ms).
+  rtcSetSceneBuildQuality(rtc_, animated ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
+  if (animated) rtcSetSceneFlags(rtc_, RTC_SCENE_FLAG_DYNAMIC);
   auto add = [&](const std::vector<Vec3>& p, const std::vector<unsigned>& idx, unsigned id, bool animated) {
     RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     if (animated) rtcSetGeometryBuildQuality(g, update == BvhUpdate::kRefit ? RTC_BUILD_QUALITY_REFIT : RTC_BUILD_QUALITY_MEDIUM);
