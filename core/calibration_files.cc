@@ -264,7 +264,10 @@ bool CameraCalibration::distorted() const {
 Vec3 CameraCalibration::PixelDirection(double px, double py) const { return PixelDirections(*this)(px, py); }
 
 Point2 CameraCalibration::ProjectCameraDirection(Vec3 d) const {
-  const CameraCalibration c = Resolved();
+  // A resolved camera (fx given) projects as it is: SMC's back projection calls this for every
+  // camera sample, and resolving copies the calibration and takes an arctangent.
+  if (fx <= 0) return Resolved().ProjectCameraDirection(d);
+  const CameraCalibration& c = *this;
   const double x = d.x / -d.z, y = -d.y / -d.z;  // OpenCV's normalised coordinates
   const double* k = distortion;
   const double r2 = x * x + y * y;
