@@ -23,6 +23,7 @@ namespace {
 struct OiioModule {
   OiioReadFn read = nullptr;
   OiioWrite8Fn write8 = nullptr;
+  OiioReadMemoryFn read_memory = nullptr;
   std::string error;  // why it could not be opened (read and write8 are then null)
 };
 
@@ -48,10 +49,12 @@ OiioModule OpenOiioModule() {
     }
     m.read = reinterpret_cast<OiioReadFn>(dlsym(handle, "vbl_oiio_read"));
     m.write8 = reinterpret_cast<OiioWrite8Fn>(dlsym(handle, "vbl_oiio_write8"));
-    if (m.read && m.write8) return m;  // kept open for the process's life
-    m.error += (m.error.empty() ? "" : ", ") + path.string() + " lacks vbl_oiio_read/vbl_oiio_write8";
+    m.read_memory = reinterpret_cast<OiioReadMemoryFn>(dlsym(handle, "vbl_oiio_read_memory"));
+    if (m.read && m.write8 && m.read_memory) return m;  // kept open for the process's life
+    m.error += (m.error.empty() ? "" : ", ") + path.string() + " lacks vbl_oiio_read/vbl_oiio_write8/vbl_oiio_read_memory";
     m.read = nullptr;
     m.write8 = nullptr;
+    m.read_memory = nullptr;
   }
   return m;
 }
@@ -117,6 +120,39 @@ LoadedImage LoadImage(const std::string& path) {
   return out;
 }
 
+StoredImage LoadStoredImage(const std::string& path) {
+  StoredImage out;
+  if (IsExrPath(path)) {
+    LoadedImage exr = LoadImage(path);
+    out.pixels = std::move(exr.pixels);
+    out.format = exr.format;
+    return out;
+  }
+  if (!std::filesystem::is_regular_file(path)) Fail("{}: no such file", path);
+  OiioImage image;
+  std::string error;
+  if (!Oiio(path).read(path.c_str(), kMaxImageSamples, &image, &error)) Fail("{}: {}", path, error);
+  out.pixels = std::move(image.pixels);
+  out.format = std::move(image.format);
+  out.bits = image.bits;
+  SanitizeToFiniteRange(out.pixels.view(), -1);
+  return out;
+}
+
+StoredImage LoadStoredImageFromMemory(const std::string& name, const std::string& bytes) {
+  StoredImage out;
+  OiioImage image;
+  std::string error;
+  if (!Oiio(name).read_memory(name.c_str(), bytes.data(), bytes.size(), kMaxImageSamples, &image, &error)) {
+    Fail("{}: {}", name, error);
+  }
+  out.pixels = std::move(image.pixels);
+  out.format = std::move(image.format);
+  out.bits = image.bits;
+  SanitizeToFiniteRange(out.pixels.view(), -1);
+  return out;
+}
+
 void WritePreview(const std::string& path, ImageView<const float> image, float exposure) {
   const int w = image.width();
   const int h = image.height();
@@ -138,10 +174,17 @@ void WritePreview(const std::string& path, ImageView<const float> image, float e
       }
     }
   }
+  WriteImage8(path, w, h, out_c, bytes);
+}
+
+void WriteImage8(const std::string& path, int width, int height, int channels, const std::vector<unsigned char>& bytes) {
+  if (bytes.size() != std::size_t(width) * std::size_t(height) * std::size_t(channels)) {
+    Fail("{}: {} bytes for {}x{}x{} codes", path, bytes.size(), width, height, channels);
+  }
   const OiioModule& oiio = Oiio(path);
   WriteAtomically(path, [&](const std::string& tmp) {
     std::string error;
-    if (!oiio.write8(path.c_str(), tmp.c_str(), w, h, out_c, bytes.data(), &error)) Fail("{}: {}", path, error);
+    if (!oiio.write8(path.c_str(), tmp.c_str(), width, height, channels, bytes.data(), &error)) Fail("{}: {}", path, error);
   });
 }
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "core/exr_read.h"
 #include "core/image.h"
@@ -23,6 +24,22 @@ bool IsExrPath(const std::string& path);
 // EXR -> ReadExr (sanitised); others -> OpenImageIO, sanitised too. UINT EXR data comes back as
 // float here; use ReadExr for exact integers.
 LoadedImage LoadImage(const std::string& path);
+
+// An image's stored values: 8- and 16-bit files' in [0, 1] as coded (not linearised: a texture's
+// material says what its values encode), float files' as stored; non-finite values are zeroed.
+// From a file, or from an encoded file held in memory (a .glb's embedded image; `name`'s
+// extension gives the format, and errors name it).
+struct StoredImage {
+  ImageF pixels;
+  std::string format;
+  int bits = 32;  // a sample's bits in the file
+};
+StoredImage LoadStoredImage(const std::string& path);
+StoredImage LoadStoredImageFromMemory(const std::string& name, const std::string& bytes);
+
+// 8-bit codes written as given (no transfer function: data textures, test images), atomically,
+// in the format the extension names.
+void WriteImage8(const std::string& path, int width, int height, int channels, const std::vector<unsigned char>& bytes);
 
 // An 8-bit sRGB PNG (or any format OpenImageIO writes by extension) of a float image, values
 // scaled by `exposure` and encoded with the sRGB transfer function; written atomically.

@@ -4,13 +4,14 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <OpenImageIO/filesystem.h>
+
 #include <cstdint>
+#include <memory>
 
-extern "C" {
+namespace {
 
-[[gnu::visibility("default")]] bool vbl_oiio_read(const char* path, long long max_samples,
-                                                  vbl::OiioImage* out, std::string* error) {
-  auto in = OIIO::ImageInput::open(path);
+bool ReadOpened(std::unique_ptr<OIIO::ImageInput> in, long long max_samples, vbl::OiioImage* out, std::string* error) {
   if (!in) {
     *error = "cannot open: " + OIIO::geterror();
     return false;
@@ -33,7 +34,24 @@ extern "C" {
   in->close();
   out->display_encoded =
       spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16;
+  out->bits = int(spec.format.size()) * 8;
   return true;
+}
+
+}  // namespace
+
+extern "C" {
+
+[[gnu::visibility("default")]] bool vbl_oiio_read(const char* path, long long max_samples,
+                                                  vbl::OiioImage* out, std::string* error) {
+  return ReadOpened(OIIO::ImageInput::open(path), max_samples, out, error);
+}
+
+[[gnu::visibility("default")]] bool vbl_oiio_read_memory(const char* name, const void* data, unsigned long long size,
+                                                         long long max_samples, vbl::OiioImage* out,
+                                                         std::string* error) {
+  OIIO::Filesystem::IOMemReader reader(data, std::size_t(size));
+  return ReadOpened(OIIO::ImageInput::open(name, nullptr, &reader), max_samples, out, error);
 }
 
 [[gnu::visibility("default")]] bool vbl_oiio_write8(const char* format_path, const char* file, int width,

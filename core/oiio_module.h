@@ -20,6 +20,7 @@ struct OiioImage {
   std::vector<std::string> channels;
   std::string format;            // OpenImageIO's format name: "hdr", "png", ...
   bool display_encoded = false;  // 8- or 16-bit samples: sRGB-encoded, to be linearised
+  int bits = 32;                 // bits a sample in the file (8, 16, 32; 16 also for half)
 };
 
 }  // namespace vbl
@@ -28,6 +29,10 @@ extern "C" {
 // Reads the whole image at `path` into *out (at most max_samples pixels x channels). False with
 // *error set (naming no path: the caller does) when it cannot.
 bool vbl_oiio_read(const char* path, long long max_samples, vbl::OiioImage* out, std::string* error);
+// The same from an encoded file held in memory (a .glb's embedded image); `name`'s extension
+// tells the format.
+bool vbl_oiio_read_memory(const char* name, const void* data, unsigned long long size, long long max_samples,
+                          vbl::OiioImage* out, std::string* error);
 // Writes 8-bit interleaved pixels to `file` in the format `format_path`'s extension names.
 bool vbl_oiio_write8(const char* format_path, const char* file, int width, int height, int channels,
                      const unsigned char* bytes, std::string* error);
@@ -37,5 +42,6 @@ bool vbl_oiio_write8(const char* format_path, const char* file, int width, int h
 namespace vbl {
 using OiioReadFn = decltype(&vbl_oiio_read);
 using OiioWrite8Fn = decltype(&vbl_oiio_write8);
+using OiioReadMemoryFn = decltype(&vbl_oiio_read_memory);
 inline constexpr const char* kOiioModuleFile = "libvbl_oiio.so";
 }  // namespace vbl

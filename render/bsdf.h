@@ -12,6 +12,18 @@
 //                    f = ks D G2 / (4 cos_i cos_o); sampled from the visible normals (Heitz 2018),
 //                    p(wi) = G1(wo) D(h) / (4 cos_o). It loses energy at high roughness (no
 //                    multiple scattering), which the furnace test expects.
+//   glTF             the glTF 2.0 specification's metallic-roughness BRDF (its Appendix B):
+//                    mix(dielectric, metal, metallic) with
+//                      dielectric = W c / pi + F(0.04) D V,   metal = F(c) D V,
+//                    F(f0) = f0 + (1 - f0)(1 - wo.h)^5 (Schlick), c the base colour, D and
+//                    V = G2 / (4 cos_i cos_o) GGX's as above with alpha = roughness^2.
+//                    The diffuse weight: the Appendix's 1 - F(0.04) at wo.h reflects up to
+//                    1.55 of the light at grazing views (GltfBrdf.FurnaceAtMostOne measured
+//                    it), so W = (1 - F(cos_o))(1 - F(cos_i)) / (1 - 0.04), Schlick's F at
+//                    each side's own cosine (Shirley et al. 1997's coupling): reciprocal, at
+//                    most 1 in the furnace, and the Appendix's 0.96 at normal incidence.
+//                    Sampled as a mixture: the visible normals with probability P (the
+//                    specular share at the view, GltfSpecularProbability), else cosine.
 // Samples below the horizon are returned with their density (they contribute 0).
 #pragma once
 
@@ -22,15 +34,23 @@
 
 namespace vbl::render {
 
-enum class MaterialKind { kLambert, kModifiedPhong, kBlinnPhong, kGgx };
+enum class MaterialKind { kLambert, kModifiedPhong, kBlinnPhong, kGgx, kGltf };
 
 struct Material {
   MaterialKind kind = MaterialKind::kLambert;
-  Vec3 kd{0.5f, 0.5f, 0.5f};  // diffuse albedo (Lambert)
+  Vec3 kd{0.5f, 0.5f, 0.5f};  // diffuse albedo (Lambert); glTF: the base colour
   Vec3 ks{0.5f, 0.5f, 0.5f};  // specular scale (Phong forms)
   float exponent = 50;        // n, 1 .. 1e4 (Phong forms)
-  float roughness = 0.3f;     // GGX alpha, 1e-3 .. 1
+  float roughness = 0.3f;     // GGX alpha, 1e-3 .. 1 (glTF: its roughness squared)
+  float metallic = 0;         // glTF: 0 dielectric .. 1 metal
+  float occlusion = 1;        // glTF: the occlusion texture's weight on the light reflected
 };
+
+// glTF's alpha from its perceptual roughness (clamped where GGX's D is still finite in float).
+VBL_HD inline float GltfAlpha(float roughness) {
+  const float a = roughness * roughness;
+  return a < 1e-3f ? 1e-3f : (a > 1.0f ? 1.0f : a);
+}
 
 struct Frame {  // an orthonormal basis around a normal (Duff et al. 2017)
   Vec3 t, b, n;
@@ -113,6 +133,45 @@ VBL_HD inline BsdfValue BlinnPhongValue(const Material& m, bool lit, float ci, f
   return v;
 }
 
+VBL_HD inline float SchlickWeight(float cos) {
+  const float m = AtLeastZero(1.0f - cos), m2 = m * m;
+  return m2 * m2 * m;
+}
+
+// The probability that a glTF sample is drawn from the specular lobe: its Fresnel-weighted
+// share at the view (the base colour's luminance for the diffuse part), so that a metal draws
+// only specular samples and a rough dielectric mostly cosine ones. A function of the material
+// and wo alone: the density below must agree with the sampler.
+VBL_HD inline float GltfSpecularProbability(const Material& m, float co) {
+  const float w = SchlickWeight(co);
+  const float base = 0.2126f * m.kd.x + 0.7152f * m.kd.y + 0.0722f * m.kd.z;
+  const float f_dielectric = 0.04f + 0.96f * w;
+  const float specular = (1.0f - m.metallic) * f_dielectric + m.metallic * (base + (1.0f - base) * w);
+  const float diffuse = (1.0f - m.metallic) * (1.0f - f_dielectric) * base;
+  const float total = specular + diffuse;
+  return total > 0 ? specular / total : 0.5f;
+}
+
+VBL_HD inline BsdfValue GltfValue(const Material& m, Vec3 n, Vec3 wo, Vec3 wi, float ci, float co) {
+  const bool lit = ci > 0 && co > 0;
+  const Vec3 h = Normalize(wo + wi);
+  const float oh = Dot(wo, h);
+  const float d = GgxD(Dot(n, h), m.roughness), lambda_o = GgxLambda(co, m.roughness);
+  const float p_spec = GltfSpecularProbability(m, co);
+  const float spec_pdf = co <= 0 || oh <= 0 ? 0.0f : 1.0f / (1.0f + lambda_o) * d / (4.0f * co);
+  BsdfValue v{{}, p_spec * spec_pdf + (1.0f - p_spec) * AtLeastZero(ci) / kPiF};
+  if (!lit) return v;
+  const float w = SchlickWeight(oh);
+  const float dv = d * (1.0f / (1.0f + lambda_o + GgxLambda(ci, m.roughness))) / (4.0f * ci * co);
+  const float f_dielectric = 0.04f + 0.96f * w;
+  const float diffuse_weight = (0.96f - 0.96f * SchlickWeight(co)) * (1.0f - SchlickWeight(ci));  // W x 0.96 / 0.96
+  const Vec3 f_metal = m.kd + (Vec3{1, 1, 1} - m.kd) * w;
+  v.f = (m.kd * ((1.0f - m.metallic) * diffuse_weight / kPiF) +
+         (Vec3{1, 1, 1} * ((1.0f - m.metallic) * f_dielectric) + f_metal * m.metallic) * dv) *
+        m.occlusion;
+  return v;
+}
+
 #if defined(__GNUC__) && !defined(__CUDACC__)
 [[gnu::always_inline]]
 #endif
@@ -135,6 +194,8 @@ VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 
       if (lit) v.f = m.ks * (d * (1.0f / (1.0f + lambda_o + GgxLambda(ci, m.roughness))) / (4.0f * ci * co));
       return v;
     }
+    case MaterialKind::kGltf:
+      return GltfValue(m, n, wo, wi, ci, co);
   }
   return {{}, 0.0f};
 }
@@ -187,6 +248,16 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
       if (v.z <= 0) return n;  // viewed from below: density 0 (BsdfPdf agrees)
       return Reflect(wo, f.ToWorld(SampleGgxVisibleNormal(v, m.roughness, u1, u2)));
     }
+    case MaterialKind::kGltf: {
+      // u1 picks the lobe and is stretched back to [0, 1) for it (the points stay stratified).
+      const float co = Dot(n, wo);
+      const float p = GltfSpecularProbability(m, co);
+      if (u1 >= p) return SampleCosine(n, Clamp((u1 - p) / (1.0f - p), 0.0f, 0.99999994f), u2);
+      if (co <= 0) return n;  // viewed from below: a specular density of 0
+      const Frame f(n);
+      const Vec3 h = f.ToWorld(SampleGgxVisibleNormal(f.ToLocal(wo), m.roughness, Clamp(u1 / p, 0.0f, 0.99999994f), u2));
+      return Reflect(wo, h);
+    }
   }
   return n;
 }
@@ -196,7 +267,7 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
 // cosines (and the Phong forms' powers) are taken a vector at a time (render/batch_math.h) and the
 // axis' frame once; GGX one by one.
 inline void SampleBsdfBatch(const Material& m, Vec3 n, Vec3 wo, const float* u1, const float* u2, int count, Vec3* out) {
-  if (m.kind == MaterialKind::kGgx) {
+  if (m.kind == MaterialKind::kGgx || m.kind == MaterialKind::kGltf) {
     for (int i = 0; i < count; ++i) out[i] = SampleBsdf(m, n, wo, u1[i], u2[i]);
     return;
   }
@@ -228,6 +299,7 @@ VBL_HD inline float LobeWidth(const Material& m) {
   switch (m.kind) {
     case MaterialKind::kLambert: return 1.0f;
     case MaterialKind::kGgx: return std::fmin(1.0f, m.roughness);
+    case MaterialKind::kGltf: return m.metallic > 0.5f ? std::fmin(1.0f, m.roughness) : 1.0f;
     default: return std::fmin(1.0f, 1.0f / std::sqrt(m.exponent + 1.0f));
   }
 }

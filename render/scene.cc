@@ -12,6 +12,7 @@
 #include "core/config.h"
 #include "core/error.h"
 #include "core/mat3.h"
+#include "render/asset_materials.h"
 #include "render/mesh_import.h"
 
 namespace fs = std::filesystem;
@@ -30,6 +31,8 @@ Vec3 ReadColor(ConfigNode& node, const std::string& key, Vec3 fallback) {
 
 void DropDegenerate(Mesh& m) {
   std::vector<unsigned> kept;
+  std::vector<std::uint32_t> kept_surfaces;
+  const bool per_triangle = m.triangle_surfaces.size() * 3 == m.indices.size() && !m.triangle_surfaces.empty();
   for (std::size_t i = 0; i + 2 < m.indices.size(); i += 3) {
     const Vec3 a = m.positions[m.indices[i]], b = m.positions[m.indices[i + 1]], c = m.positions[m.indices[i + 2]];
     // A non-finite vertex (a NaN or Inf in the file, or a scale that overflowed) makes the
@@ -38,11 +41,33 @@ void DropDegenerate(Mesh& m) {
     const bool finite = std::isfinite(Dot(a, a) + Dot(b, b) + Dot(c, c));
     if (finite && Length(Cross(b - a, c - a)) > 1e-12f) {
       kept.insert(kept.end(), {m.indices[i], m.indices[i + 1], m.indices[i + 2]});
+      if (per_triangle) kept_surfaces.push_back(m.triangle_surfaces[i / 3]);
     } else {
       ++m.dropped_degenerate;
     }
   }
   m.indices.swap(kept);
+  if (per_triangle) m.triangle_surfaces.swap(kept_surfaces);
+}
+
+// Edges (vertex pairs, by index) used by more than two triangles.
+int CountNonManifoldEdges(const std::vector<unsigned>& indices) {
+  std::vector<std::uint64_t> edges;
+  edges.reserve(indices.size());
+  for (std::size_t i = 0; i + 2 < indices.size(); i += 3)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint64_t a = indices[i + std::size_t(k)], b = indices[i + std::size_t((k + 1) % 3)];
+      edges.push_back(std::min(a, b) << 32 | std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  int count = 0;
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    count += j - i > 2;
+    i = j;
+  }
+  return count;
 }
 
 }  // namespace
@@ -82,10 +107,32 @@ Mesh LoadMeshWith(const std::string& path, const ObjectTransform& x) {
     m.normals.push_back(Normalize(x.rotation * Vec3{in.normals[i], in.normals[i + 1], in.normals[i + 2]}));
   }
   m.indices.assign(in.indices.begin(), in.indices.end());
+  AssetMaterials materials = LoadAssetMaterials(path, in);
+  m.asset_notes = std::move(materials.notes);
+  if (!materials.materials.empty()) {
+    m.surfaces = std::move(materials.materials);
+    m.triangle_surfaces.assign(in.triangle_materials.begin(), in.triangle_materials.end());
+    const std::size_t nv = m.positions.size();
+    m.uvs.resize(nv);
+    m.tangents.assign(nv, Vec3{});
+    m.tangent_signs.assign(nv, 1.0f);
+    for (std::size_t i = 0; i < nv && 2 * i + 1 < in.uvs.size(); ++i) m.uvs[i] = {in.uvs[2 * i], in.uvs[2 * i + 1]};
+    for (std::size_t i = 0; i < nv && 4 * i + 3 < in.tangents.size(); ++i) {
+      const Vec3 t{in.tangents[4 * i], in.tangents[4 * i + 1], in.tangents[4 * i + 2]};
+      m.tangents[i] = Dot(t, t) > 0 ? Normalize(x.rotation * t) : Vec3{};
+      m.tangent_signs[i] = in.tangents[4 * i + 3] < 0 ? -1.0f : 1.0f;
+    }
+  }
   DropDegenerate(m);
   if (m.indices.empty()) Fail("{}: the mesh has no usable triangles", path);
   if (m.dropped_degenerate > 0)
     spdlog::warn("{}: {} triangle(s) of zero area or with a non-finite vertex dropped", path, m.dropped_degenerate);
+  m.non_manifold_edges = CountNonManifoldEdges(m.indices);
+  if (m.non_manifold_edges > 0) {
+    const std::string line = fmt::format("{}: {} edge(s) shared by more than two triangles (non-manifold): rendered as they are", path, m.non_manifold_edges);
+    spdlog::warn("{}", line);
+    m.asset_notes.push_back(line);
+  }
   return m;
 }
 
@@ -208,6 +255,7 @@ bool Scene::PoseMeshes(int frame) {
       m.positions[i] = x.Apply(m.rest_positions[i]);
       m.normals[i] = Normalize(x.rotation * m.rest_normals[i]);
     }
+    for (std::size_t i = 0; i < m.rest_tangents.size(); ++i) m.tangents[i] = x.rotation * m.rest_tangents[i];
     moved = true;
   }
   return moved;
@@ -222,6 +270,7 @@ Scene StillSceneAt(const Scene& moving, int frame) {
     m.keys.clear();
     m.rest_positions.clear();
     m.rest_normals.clear();
+    m.rest_tangents.clear();
   }
   return s;
 }
@@ -285,6 +334,10 @@ Scene LoadScene(const std::string& path) {
     if (!keys.empty()) {
       m.rest_positions = m.positions;
       m.rest_normals = m.normals;
+      if (m.textured()) {
+        // Object space: the still transform's rotation taken back out (keys place the rest pose).
+        m.rest_tangents = m.tangents;
+      }
       m.keys = std::move(keys);
     }
     if (o.Has("material")) {
@@ -298,7 +351,11 @@ Scene LoadScene(const std::string& path) {
       m.material.ks = ReadColor(mat, "ks", m.material.ks);
       m.material.exponent = float(mat.Number("exponent", 50, 1, 1e4));
       m.material.roughness = float(mat.Number("roughness", 0.3, 1e-3, 1));
+      m.surfaces.clear();  // the scene's material replaces the asset's
+      m.triangle_surfaces.clear();
     }
+    const bool occlusion = o.Optional<bool>("occlusion", true);
+    for (SurfaceMaterial& s : m.surfaces) s.apply_occlusion = occlusion;
     scene.meshes.push_back(std::move(m));
   }
   if (r.Has("ground")) {

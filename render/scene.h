@@ -20,7 +20,10 @@
 //                     holding a mesh),
 //                 "material": {"kind": "lambert" | "modified-phong" | "blinn-phong" | "ggx",
 //                              "kd": [r, g, b], "ks": [r, g, b], "exponent": 50 (Phong forms),
-//                              "roughness": 0.3 (GGX alpha)}}],
+//                              "roughness": 0.3 (GGX alpha)}
+//                    (replaces the asset's own materials; without it a glTF / FBX asset's
+//                     metallic-roughness materials and textures are used, render/surface.h),
+//                 "occlusion": true (apply the asset's occlusion textures)}],
 //    "ground": {"height_m": 0, "albedo": [r, g, b]}  or  {"file": "calib/ground.json"}}
 //                                             (optional shadow catcher; the file is what
 //                                              vbl-calibrate ground measured)
@@ -36,6 +39,7 @@
 #include "core/camera_track.h"
 #include "core/config.h"
 #include "render/bsdf.h"
+#include "render/surface.h"
 
 namespace vbl::render {
 
@@ -56,12 +60,22 @@ struct Keyframe {
 struct Mesh {
   std::vector<Vec3> positions, normals;  // per vertex, world space (at the posed frame)
   std::vector<unsigned> indices;         // 3 per triangle
-  Material material;
+  Material material;                     // every triangle's where there are no surfaces
   std::string name;
   int dropped_degenerate = 0;  // triangles of zero area or with a non-finite vertex
+  int non_manifold_edges = 0;  // edges shared by more than two triangles
+  // The asset's own materials: per triangle an index into `surfaces` (empty: `material`), and
+  // per vertex the texture coordinates and the tangent (world space) with its bitangent sign.
+  std::vector<SurfaceMaterial> surfaces;
+  std::vector<std::uint32_t> triangle_surfaces;
+  std::vector<TexCoord> uvs;
+  std::vector<Vec3> tangents;
+  std::vector<float> tangent_signs;
+  std::vector<std::string> asset_notes;  // what of the asset was left out (render/asset_materials.h)
+  bool textured() const { return !surfaces.empty(); }
   // Animated meshes: the object-space vertices and the keyframes (sorted by frame); a still
   // mesh has none (its positions are world space once and for all).
-  std::vector<Vec3> rest_positions, rest_normals;
+  std::vector<Vec3> rest_positions, rest_normals, rest_tangents;
   std::vector<Keyframe> keys;
   bool animated() const { return !keys.empty(); }
   // The transform at `frame` (identity for a still mesh).
@@ -97,7 +111,8 @@ CameraTrack LoadTrackSection(ConfigNode& node, const std::string& folder);
 // A UV sphere (the analytic normal at every vertex), for tests and default scenes.
 Mesh MakeSphere(Vec3 centre, float radius, int segments = 128);
 
-// Reads a mesh file with assimp into world space (scale, rotate about +Y, translate).
+// Reads a mesh file with assimp into world space (scale, rotate about +Y, translate), with the
+// asset's PBR materials and textures where it has them.
 Mesh LoadMesh(const std::string& path, Vec3 translate, float scale, float rotate_y_deg);
 
 }  // namespace vbl::render

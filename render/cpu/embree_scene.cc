@@ -166,19 +166,21 @@ Hit EmbreeScene::MakeHit(Vec3 o, Vec3 d, unsigned geometry, unsigned prim, float
   h.hit = true;
   h.geometry = int(geometry);
   h.t = t;
+  h.prim = prim;
+  h.u = u;
+  h.v = v;
   h.position = o + d * h.t;
   if (h.geometry == ground_id()) {
-    h.normal = {0, 1, 0};
+    h.normal = h.geometric = {0, 1, 0};
   } else {
     // Smooth shading: the vertex normals interpolated with the hit's barycentrics.
     const Mesh& m = scene_.meshes[std::size_t(h.geometry)];
     const unsigned* tri = &m.indices[3 * std::size_t(prim)];
     h.normal = Normalize(m.normals[tri[0]] * (1 - u - v) + m.normals[tri[1]] * u + m.normals[tri[2]] * v);
-    if (Dot(h.normal, d) > 0) {
-      // Seen from behind the shading normal: use the geometric one facing the ray.
-      const Vec3 g = Normalize(ng);
-      h.normal = Dot(g, d) < 0 ? g : -g;
-    }
+    const Vec3 g = Normalize(ng);
+    h.geometric = Dot(g, d) < 0 ? g : -g;
+    h.interpolated = Dot(h.normal, d) <= 0;
+    if (!h.interpolated) h.normal = h.geometric;  // seen from behind the shading normal
   }
   return h;
 }

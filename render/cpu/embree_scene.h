@@ -20,8 +20,11 @@ enum class BvhUpdate { kRefit, kRebuild };
 struct Hit {
   bool hit = false;
   int geometry = -1;  // mesh index, or ground_id()
-  float t = 0;
-  Vec3 position, normal;
+  unsigned prim = 0;  // the triangle
+  float t = 0, u = 0, v = 0;  // distance, barycentrics
+  Vec3 position, normal;  // normal: the interpolated one facing the ray, else the geometric one
+  Vec3 geometric;         // the triangle's normal, facing the ray (unit)
+  bool interpolated = false;  // `normal` is the vertex normals' (not seen from behind them)
 };
 
 class EmbreeScene {

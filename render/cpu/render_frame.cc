@@ -67,6 +67,27 @@ struct PendingPixel {
   int rays;
 };
 
+// The asset's material at a camera hit on a textured mesh: texture coordinates and tangent frame
+// from the triangle's vertices, textures read at the footprint of the camera sample's cone
+// (`spread` radians wide).
+SurfaceSample SurfaceAtHit(const Mesh& m, const Hit& hit, Vec3 d, float spread) {
+  const unsigned* tri = &m.indices[3 * std::size_t(hit.prim)];
+  const float w0 = 1 - hit.u - hit.v, w1 = hit.u, w2 = hit.v;
+  const TexCoord t0 = m.uvs[tri[0]], t1 = m.uvs[tri[1]], t2 = m.uvs[tri[2]];
+  const TexCoord uv{t0.u * w0 + t1.u * w1 + t2.u * w2, t0.v * w0 + t1.v * w1 + t2.v * w2};
+  const Vec3 p0 = m.positions[tri[0]];
+  const float world_area2 = Length(Cross(m.positions[tri[1]] - p0, m.positions[tri[2]] - p0));
+  const float uv_area2 = std::fabs((t1.u - t0.u) * (t2.v - t0.v) - (t2.u - t0.u) * (t1.v - t0.v));
+  const float footprint = FootprintLog2(hit.t * spread * Length(d), Dot(Normalize(d), hit.geometric), uv_area2, world_area2);
+  SurfaceFrame f;
+  f.normal = hit.normal;
+  f.geometric = hit.geometric;
+  f.tangent = m.tangents[tri[0]] * w0 + m.tangents[tri[1]] * w1 + m.tangents[tri[2]] * w2;
+  f.sign = m.tangent_signs[tri[0]];
+  f.bend = hit.interpolated;
+  return ResolveSurface(m.surfaces[m.triangle_surfaces[hit.prim]], uv, footprint, f, -d);
+}
+
 void AddStats(SmcStats& a, const SmcStats& b) {
   a.carried += b.carried;
   a.lost += b.lost;
@@ -103,6 +124,8 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     Fail("BIS candidates M must be 1 .. {}", kMaxCandidates);
   }
   const Vec3 origin{float(cam.position_m[0]), float(cam.position_m[1]), float(cam.position_m[2])};
+  // The angle a camera sample spans (its cone's spread, for the textures' level of detail).
+  const float cone_spread = float(1.0 / (std::max(1e-9, cam.Resolved().fy) * n));
   FrameLayers out;
   out.object = ImageF(w, h, 4, 0.0f);
   out.shadow = ImageF(w, h, 3, 0.0f);
@@ -182,13 +205,26 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     sp.normal = hit.normal;
     sp.wo = -d;
     const bool ground = hit.geometry == rt.ground_id();
+    Vec3 emission{};
     if (ground) {
       sp.material.kind = MaterialKind::kLambert;
       sp.material.kd = scene.ground->albedo;
     } else {
       s.covered = true;
-      sp.material = scene.meshes[std::size_t(hit.geometry)].material;
+      const Mesh& mesh = scene.meshes[std::size_t(hit.geometry)];
+      if (mesh.textured()) {
+        const SurfaceSample surface = SurfaceAtHit(mesh, hit, d, cone_spread);
+        sp.material = surface.material;
+        sp.normal = surface.normal;
+        emission = surface.emission;
+        // Off the geometric normal: a bent shading normal must not move the shadow rays'
+        // origin into the surface.
+        sp.position = hit.position + hit.geometric * 1e-4f;
+      } else {
+        sp.material = mesh.material;
+      }
     }
+    s.object = emission;
     if (use_smc) {
       ShadingPoint before = sp;  // the surface point at t-1: the particles' target there
       bool carried = false;
@@ -204,7 +240,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       *state.geometry = hit.geometry;
       const SmcResult r = EstimateDirectSmc(sp, map, env.prev, state, o.smc, !carried, visible, rng, &stats, &rays,
                                             sampler, carried ? &before : nullptr);
-      (ground ? s.with : s.object) = r.visible;
+      (ground ? s.with : s.object) = (ground ? s.with : s.object) + r.visible;
       s.without = ground ? r.unoccluded : Vec3{};
       return;
     }
@@ -219,8 +255,8 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       s.with = r.visible;
       s.without = r.unoccluded;
     } else {
-      s.object = o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, sampler, o.bis, visible, rng, false, &rays)
-                                                 : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays);
+      s.object = s.object + (o.estimator == Estimator::kBis ? EstimateDirectBis(sp, map, sampler, o.bis, visible, rng, false, &rays)
+                                                 : EstimateDirectMis(sp, map, sampler, mis, visible, rng, &rays));
     }
   };
 
