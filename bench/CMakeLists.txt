@@ -6,6 +6,7 @@ vbl_add_tool(bench_exr_io SOURCES exr_io.cc DEPS vbl_bench_common vbl_core OpenI
 vbl_add_tool(bench_preprocess SOURCES preprocess.cc
   DEPS vbl_bench_common vbl_preprocess vbl_fixtures opencv_core opencv_imgproc)
 vbl_add_tool(bench_calibrate SOURCES calibrate.cc DEPS vbl_bench_common vbl_calibrate vbl_fixtures)
-vbl_add_tool(bench_render SOURCES render.cc DEPS vbl_bench_common vbl_render vbl_fixtures)
+vbl_add_tool(bench_render SOURCES render.cc render_helmet.cc
+  DEPS vbl_bench_common vbl_render vbl_fixtures OpenImageIO::OpenImageIO)  # TextureSystem, the textures' peer
 vbl_add_tool(bench_pipeline SOURCES pipeline.cc DEPS vbl_bench_common vbl_core)
 vbl_add_tool(bench_capture_merge SOURCES capture_merge.cc DEPS vbl_bench_common vbl_capture vbl_fixtures opencv_core opencv_imgproc opencv_photo)

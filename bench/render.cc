@@ -4,7 +4,8 @@
 // or the fixtures' procedural maps without it) and the fixtures' moving-light sequence. Also the
 // map tables' build time, raw Embree occlusion throughput (single rays and 16-ray packets) on the
 // same shading points, and — where Blender is installed — Cycles on the same sphere scene, all in
-// one run so the ratios hold on a noisy machine. Writes out/bench/render.json and error-against-
+// one run so the ratios hold on a noisy machine; and the DamagedHelmet glTF textured
+// (bench/render_helmet.h). Writes out/bench/render.json and error-against-
 // time plots out/bench/render-<config>.png (the paper's Fig. 3 comparison).
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
@@ -21,6 +22,7 @@
 
 #include "bench/common/bench_report.h"
 #include "bench/common/plot.h"
+#include "bench/render_helmet.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
 #include "core/image_io.h"
@@ -589,7 +591,8 @@ int main(int argc, char** argv) {
   base.seed = 3;
   const std::string sequence_tag = fmt::format("sphere-lambert-moving-lights-{}x{}", w, h);
   {
-    std::vector<std::string> known, tags{sequence_tag, fmt::format("rolling-sphere-lambert-sun-{}x{}", w, h)};
+    std::vector<std::string> known, tags{sequence_tag, fmt::format("rolling-sphere-lambert-sun-{}x{}", w, h),
+                                         fmt::format("helmet-gltf-sun-{}x{}", w, h)};
     for (const Budget& b : Budgets(base))
       if (std::find(known.begin(), known.end(), SeriesName(b)) == known.end()) known.push_back(SeriesName(b));
     for (const std::string& m : methods)
@@ -780,6 +783,21 @@ int main(int argc, char** argv) {
                    ErrorAt(cs, mis_paper_s) ? fmt::format("{:.3g}", *ErrorAt(cs, mis_paper_s)) : "- (outside its range)");
       }
     }
+  }
+
+  // The production asset: the DamagedHelmet glTF, textured, beside the untextured sphere and Cycles.
+  if (fmt::format("helmet-gltf-sun-{}x{}", w, h).find(only) != std::string::npos) {
+    bench::HelmetBenchOptions ho;
+    ho.data = data;
+    ho.width = w;
+    ho.height = h;
+    ho.threads = threads;
+    ho.repeats = repeats;
+    ho.reference_samples = reference_samples;
+    ho.cycles = !no_cycles;
+    ho.quick = quick;
+    ho.scratch = scratch;
+    bench::HelmetRows(report, ho);
   }
 
   const std::string moving_tag = fmt::format("rolling-sphere-lambert-sun-{}x{}", w, h);

@@ -7,12 +7,14 @@
 
 #include <filesystem>
 
+#include "calibrate/color_clf.h"
 #include "calibrate/exposure_ratio.h"
 #include "calibrate/photon_transfer.h"
 #include "calibrate/registration.h"
 #include "core/atomic_file.h"
 #include "core/ball_edge_fit.h"
 #include "core/ball_finder.h"
+#include "core/color_space.h"
 #include "core/config.h"
 #include "core/calibration_files.h"
 #include "core/error.h"
@@ -422,7 +424,12 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
       return img;
     };
     const ExrImage e = rgb(env_path, "map", true, 0, 0);
-    const ExrImage p = rgb(f.path, "plate", false, camera.width, camera.height);
+    ExrImage p = rgb(f.path, "plate", false, camera.width, camera.height);
+    std::string file_space;
+    for (const AttributeText& a : p.part.attributes)
+      if (a.name == "oiio:ColorSpace") file_space = a.value;
+    const ColorConfig& colour = ColorConfig::Current();
+    colour.Conversion(InputColorSpace(o.plate_space, true, file_space), colour.working()).Apply(p.pixels.view());
     const CameraCalibration frame_camera = track ? CameraAtPose(camera, track->At(f.frame)) : camera;
     auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), frame_camera, o.correspondences);
     all.insert(all.end(), c.begin(), c.end());
@@ -436,6 +443,7 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
   ColorFitReport r;
   const ColorTransform t = FitColor(all, o.fit, &r);
   SaveColorTransform(color_out, t);
+  WriteColorClf((std::filesystem::path(color_out).parent_path() / "color.clf").string(), t);
   // The report goes into the file too, for people (the reader ignores it).
   nlohmann::json j = ParseJsonFile(color_out);
   j["report"] = {{"correspondences", r.correspondences},

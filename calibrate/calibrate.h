@@ -44,6 +44,10 @@ nlohmann::json RunProbe(const CaptureFolder& captures, const std::string& rig_fi
 struct ColorOptions {
   std::string env;     // lat-long sequence without a colour transform
   std::string plate;   // plate sequence
+  // The plate's colour space (core/color_space.h InputColorSpace: empty, each frame's own
+  // oiio:ColorSpace, else the working space): converted to the working space, which the fit
+  // then targets.
+  std::string plate_space;
   std::string camera;  // plate camera (vbl.camera/1): the lens, and the pose without a track
   TrackOptions camera_track;  // a moving camera: each frame's pose
   FrameOptions frames;
@@ -53,6 +57,7 @@ struct ColorOptions {
   // nothing but time (60 demo frames give ~4 million).
   std::size_t max_correspondences = 200000;
 };
+// Writes color_out (vbl.color/1) and, beside it, color.clf (calibrate/color_clf.h).
 nlohmann::json RunColor(const ColorOptions& options, const std::string& color_out);
 
 }  // namespace vbl::calibrate

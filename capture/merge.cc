@@ -113,7 +113,7 @@ RunSummary RunMerge(const MergeOptions& o) {
     m.stage = "capture";
     m.params = params;
     m.inputs = in;
-    m.rec709_chromaticities = false;
+    m.color_space = "vbl - camera native";
     m.timecode_frame = f;
     m.extra["vbl:colorspace"] = "camera native (the colour filters' primaries), reference-sensor electrons";
     m.extra["vbl:clipped_everywhere"] = std::to_string(stats.clipped_everywhere);

@@ -139,7 +139,7 @@ RecordResult RunRecord(const RecordOptions& o) {
             if (!g.present[std::size_t(k)] || !f.complete || f.pixels.width() == 0) continue;
             Metadata m;
             m.stage = "capture-record";
-            m.rec709_chromaticities = false;
+            m.color_space = "raw";  // Bayer mosaics: data until demosaiced
             m.frames_per_second = rig.fps;
             m.timecode_frame = frame;
             m.extra["vbl:sensor"] = rig.sensors[std::size_t(k)].id;

@@ -43,6 +43,9 @@ vbl_require(XXHASH_FOUND libxxhash-dev)
 # assimp: meshes (render) and camera tracks (core/camera_track.h).
 pkg_check_modules(ASSIMP QUIET IMPORTED_TARGET GLOBAL assimp)
 vbl_require(ASSIMP_FOUND libassimp-dev)
+# OpenColorIO 2: colour spaces (core/color_space.h).
+pkg_check_modules(OCIO QUIET IMPORTED_TARGET GLOBAL OpenColorIO>=2.1)
+vbl_require(OCIO_FOUND libopencolorio-dev)
 if(VBL_BUILD_TESTS)
   find_package(GTest CONFIG QUIET)
   vbl_require(GTest_FOUND "libgtest-dev libgmock-dev")

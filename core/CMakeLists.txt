@@ -2,13 +2,17 @@ configure_file(version.h.in ${CMAKE_BINARY_DIR}/generated/core/version.h @ONLY)
 
 vbl_add_library(vbl_core
   SOURCES
-    atomic_file.cc ball_edge_fit.cc ball_finder.cc calibration_files.cc camera_track.cc camera_track_assimp.cc isolated_child.cc track_options.cc config.cc content_hash.cc cli.cc demo.cc exr_compression.cc exr_metadata.cc
+    color_space.cc atomic_file.cc ball_edge_fit.cc ball_finder.cc calibration_files.cc camera_track.cc camera_track_assimp.cc isolated_child.cc track_options.cc config.cc content_hash.cc cli.cc demo.cc exr_compression.cc exr_metadata.cc
     exr_checksum.cc exr_chunks.cc exr_read.cc exr_write.cc image_io.cc info.cc log.cc progress.cc raw_format.cc sanitize.cc sequence.cc
     demo_report.cc demo_report_track.cc shot_run.cc simd.cc tool_paths.cc up_to_date.cc
   DEPS
     OpenEXR::OpenEXR OpenEXR::OpenEXRCore Imath::Imath TBB::tbb nlohmann_json::nlohmann_json
-    fmt::fmt spdlog::spdlog CLI11::CLI11 PkgConfig::XXHASH PkgConfig::ASSIMP Eigen3::Eigen ${CMAKE_DL_LIBS})
+    fmt::fmt spdlog::spdlog CLI11::CLI11 PkgConfig::XXHASH PkgConfig::ASSIMP PkgConfig::OCIO Eigen3::Eigen ${CMAKE_DL_LIBS})
 target_include_directories(vbl_core PUBLIC ${CMAKE_BINARY_DIR}/generated)
+# vbl's OCIO config, where core/color_space.cc looks first (share/vbl/ocio beside bin/), and the
+# source tree's as the fallback of a build run from elsewhere.
+configure_file(ocio/config.ocio ${CMAKE_BINARY_DIR}/share/vbl/ocio/config.ocio COPYONLY)
+target_compile_definitions(vbl_core PRIVATE VBL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # OpenImageIO in a module of its own, opened by core/image_io.cc on first use (core/oiio_module.h:
 # linked into every executable it cost ~0.4 s a start). Built with core so that every program

@@ -6,8 +6,10 @@
 #include <tbb/info.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
+#include "core/color_space.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/version.h"
@@ -53,6 +55,12 @@ void SetupTool(CLI::App& app, CommonOptions& common, const std::vector<std::stri
   app.add_option("--log-level", common.log_level, "trace|debug|info|warn|error|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
       ->capture_default_str();
+  app.add_option("--ocio-config", common.ocio_config,
+                 "OpenColorIO config (default: $OCIO, else vbl's own: linear Rec.709, ACEScg, ACES2065-1, camera log spaces)");
+  app.add_option("--working-space", common.working_space,
+                 "the colour space maps and renders are in (default: the config's scene_linear role; vbl's: lin_rec709)");
+  app.add_option("--display", common.display, "previews' OCIO display (default: the config's first; vbl's: sRGB)");
+  app.add_option("--view", common.view, "previews' OCIO view (default: the display's first; vbl's: Standard, also ACES)");
 }
 
 void AddFrameOptions(CLI::App& app, FrameOptions& options) {
@@ -78,6 +86,21 @@ void AddOutputOptions(CLI::App& app, OutputOptions& options) {
 
 std::shared_ptr<void> ApplyCommonOptions(const CommonOptions& common) {
   SetLogLevel(common.log_level);
+  // Colour settings: the options, else the variables a parent run exported.
+  auto pick = [](const std::string& option, const char* variable) {
+    if (!option.empty()) {
+      ::setenv(variable, option.c_str(), 1);
+      return option;
+    }
+    const char* v = std::getenv(variable);
+    return std::string(v ? v : "");
+  };
+  ColorSettings color;
+  color.config = pick(common.ocio_config, "OCIO");
+  color.working = pick(common.working_space, "VBL_WORKING_SPACE");
+  color.display = pick(common.display, "VBL_DISPLAY");
+  color.view = pick(common.view, "VBL_VIEW");
+  SetColorSettings(color);
   const int threads = common.threads > 0 ? common.threads : tbb::info::default_concurrency();
   Imf::setGlobalThreadCount(threads);
   return std::make_shared<tbb::global_control>(tbb::global_control::max_allowed_parallelism,

@@ -1,5 +1,6 @@
 // What every vbl executable shares on its command line (CLI11):
-//   --help (with examples), --version, --threads N, --log-level LEVEL
+//   --help (with examples), --version, --threads N, --log-level LEVEL,
+//   --ocio-config FILE, --working-space NAME, --display NAME, --view NAME
 // and the optional groups a stage adds: frames/missing for inputs, compression/force for outputs.
 // RunTool wraps main: parse, apply the common options, run, and turn every failure into one line
 // "tool: message" on stderr and a non-zero exit (1 for failures, 2 for bad command lines).
@@ -22,6 +23,10 @@ namespace vbl {
 struct CommonOptions {
   int threads = 0;  // 0: every core
   std::string log_level = "info";
+  // Colour (core/color_space.h): the OCIO config, working space, previews' display and view.
+  // Given, they are also exported ($OCIO, $VBL_WORKING_SPACE, $VBL_DISPLAY, $VBL_VIEW) to the
+  // stages a run starts; empty, those variables decide, else the config's defaults.
+  std::string ocio_config, working_space, display, view;
 };
 
 // Input-frame options: --frames RANGE (default: the frames on disk), --missing error|skip|hold.

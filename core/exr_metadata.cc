@@ -1,5 +1,7 @@
 #include "core/exr_metadata.h"
 
+#include "core/color_space.h"
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -55,10 +57,30 @@ std::string BoxText(const Imath::Box2i& b) {
   return fmt::format("({}, {}) - ({}, {})", b.min.x, b.min.y, b.max.x, b.max.y);
 }
 
+// The colour space's attributes: its name always; chromaticities and the interop ID where the
+// config knows the space (a name outside the config is written as given).
+void AddColorSpace(const std::string& name, Imf::Header& header) {
+  const ColorConfig& config = ColorConfig::Current();
+  std::string space = name.empty() ? config.working() : name;
+  bool known = true;
+  try {
+    space = config.Resolve(space);
+  } catch (const Error&) {
+    known = false;
+  }
+  header.insert("oiio:ColorSpace", Imf::StringAttribute(space));
+  if (!known) return;
+  if (const std::string id = config.InteropId(space); !id.empty()) header.insert("colorInteropID", Imf::StringAttribute(id));
+  if (const std::optional<Chromaticities> c = config.ChromaticitiesOf(space)) {
+    Imf::addChromaticities(header, Imf::Chromaticities(Imath::V2f(c->red[0], c->red[1]), Imath::V2f(c->green[0], c->green[1]),
+                                                       Imath::V2f(c->blue[0], c->blue[1]), Imath::V2f(c->white[0], c->white[1])));
+  }
+}
+
 }  // namespace
 
 void AddMetadata(const Metadata& meta, Imf::Header& header) {
-  if (meta.rec709_chromaticities) Imf::addChromaticities(header, Imf::Chromaticities());
+  AddColorSpace(meta.color_space, header);
   if (meta.envmap) {
     if (*meta.envmap == "latlong") {
       Imf::addEnvmap(header, Imf::ENVMAP_LATLONG);

@@ -4,6 +4,7 @@
 //   vbl:version the vbl version
 //   vbl:params  JSON of the options that shaped the pixels (sorted keys: byte-stable)
 //   vbl:inputs  JSON {path: content hash} of the inputs
+// and the colour space's attributes (see Metadata::color_space).
 // vbl:params and vbl:inputs are what the up-to-date check compares (core/up_to_date.h).
 #pragma once
 
@@ -21,9 +22,12 @@ namespace vbl {
 struct Metadata {
   // OpenEXR envmap attribute: "latlong" or "cube"; absent for plain images.
   std::optional<std::string> envmap;
-  // Scene-linear Rec.709/sRGB primaries, D65 white (PIPELINE.md). False for camera-native data,
-  // which then says so in `extra` ("vbl:colorspace": "camera-native").
-  bool rec709_chromaticities = true;
+  // The OCIO colour space of the pixels (core/color_space.h). Empty: the working space, written
+  // as `chromaticities` (OpenEXR's standard attribute), `oiio:ColorSpace` (the config's name, as
+  // OpenImageIO reads it) and `colorInteropID` (the Color Interop Forum's ID, where it has one).
+  // Another name is written as oiio:ColorSpace (with the rest where the config knows the space):
+  // camera-native and raw data say so ("vbl - camera native", "raw").
+  std::string color_space;
   std::optional<double> frames_per_second;
   // Frame number for the SMPTE timeCode attribute (needs frames_per_second).
   std::optional<int> timecode_frame;

@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "core/atomic_file.h"
+#include "core/color_space.h"
 #include "core/error.h"
 #include "core/oiio_module.h"
 #include "core/sanitize.h"
@@ -158,22 +159,26 @@ void WritePreview(const std::string& path, ImageView<const float> image, float e
   const int h = image.height();
   const int nc = std::min(image.channels(), 4);
   const int out_c = nc == 1 ? 1 : (nc == 4 ? 4 : 3);
-  std::vector<unsigned char> bytes(std::size_t(w) * h * out_c);
-  for (int y = 0; y < h; ++y) {
-    const float* row = image.Row(y);
-    for (int x = 0; x < w; ++x) {
-      for (int c = 0; c < out_c; ++c) {
-        const float v = row[std::ptrdiff_t(x) * image.channels() + std::min(c, nc - 1)];
-        float lin = (c == 3) ? v : v * exposure;
-        if (!std::isfinite(lin)) lin = 0.0f;
-        lin = std::clamp(lin, 0.0f, 1.0f);
-        const float s = (c == 3) ? lin
-                        : lin <= 0.0031308f ? 12.92f * lin
-                                            : 1.055f * std::pow(lin, 1.0f / 2.4f) - 0.055f;
-        bytes[(std::size_t(y) * w + x) * out_c + c] = static_cast<unsigned char>(s * 255.0f + 0.5f);
+  // The working space's values x exposure through the OCIO display and view (the config's, or
+  // --display / --view): display code values, clipped to [0, 1] and rounded to 8 bits.
+  const ColorConfig& colour = ColorConfig::Current();
+  const ColorConversion display = colour.ToDisplay(colour.working());
+  ImageF rgb(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float v = image.Pixel(x, y)[std::min(c, nc - 1)] * exposure;
+        rgb(x, y, c) = std::isfinite(v) ? v : 0.0f;
       }
-    }
-  }
+  display.Apply(rgb.view());
+  std::vector<unsigned char> bytes(std::size_t(w) * h * out_c);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < out_c; ++c) {
+        float v = c == 3 ? image.Pixel(x, y)[3] : rgb(x, y, c);
+        if (!std::isfinite(v)) v = 0.0f;
+        bytes[(std::size_t(y) * w + x) * out_c + c] = static_cast<unsigned char>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+      }
   WriteImage8(path, w, h, out_c, bytes);
 }
 

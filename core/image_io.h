@@ -41,8 +41,10 @@ StoredImage LoadStoredImageFromMemory(const std::string& name, const std::string
 // in the format the extension names.
 void WriteImage8(const std::string& path, int width, int height, int channels, const std::vector<unsigned char>& bytes);
 
-// An 8-bit sRGB PNG (or any format OpenImageIO writes by extension) of a float image, values
-// scaled by `exposure` and encoded with the sRGB transfer function; written atomically.
+// An 8-bit PNG (or any format OpenImageIO writes by extension) of a working-space image, values
+// scaled by `exposure` and shown through the OCIO display and view (core/color_space.h: vbl's
+// config's sRGB display, Standard view, unless --display / --view say otherwise); written
+// atomically.
 void WritePreview(const std::string& path, ImageView<const float> image, float exposure = 1.0f);
 
 }  // namespace vbl

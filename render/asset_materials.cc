@@ -11,6 +11,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "core/color_space.h"
 #include "core/error.h"
 #include "core/image_io.h"
 
@@ -165,6 +166,11 @@ AssetMaterials LoadAssetMaterials(const std::string& mesh_path, const ImportedMe
   }
   TextureLoader loader(mesh_path, mesh, &out.notes);
   const bool has_uvs = !mesh.uvs.empty();
+  // glTF's colours are Rec.709 (linear factors, sRGB-coded textures decoded to linear).
+  const ColorConfig& colour = ColorConfig::Current();
+  const ColorConversion to_working = colour.Conversion(kLinearRec709, colour.working());
+  const std::optional<std::array<float, 9>> matrix = to_working.Matrix();
+  if (!matrix) Fail("{}: the working space '{}' is not linear", mesh_path, colour.working());
   for (std::size_t k = 0; k < mesh.materials.size(); ++k) {
     const ImportedMaterial& in = mesh.materials[k];
     SurfaceMaterial s;
@@ -175,6 +181,8 @@ AssetMaterials LoadAssetMaterials(const std::string& mesh_path, const ImportedMe
     s.emissive = Vec3{in.emissive[0], in.emissive[1], in.emissive[2]} * std::max(0.0f, in.emissive_strength);
     s.normal_scale = in.normal_scale;
     s.occlusion_strength = std::clamp(in.occlusion_strength, 0.0f, 1.0f);
+    s.convert_color = !to_working.identity();
+    s.to_working = *matrix;
     if (in.alpha_mode != "OPAQUE") {
       loader.Note(fmt::format("material '{}': alphaMode {} is rendered opaque", s.name, in.alpha_mode));
     }

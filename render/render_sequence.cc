@@ -12,6 +12,7 @@
 
 #include "core/config.h"
 #include "core/content_hash.h"
+#include "core/color_space.h"
 #include "core/error.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
@@ -73,29 +74,46 @@ namespace {
 // (core/image_io.h, as linear float). `check(width, height, rgb)` refuses what the frame may not
 // be; NaN/Inf are counted into `summary` and replaced; a fourth channel (alpha) is dropped.
 ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void(int, int, bool)>& check,
-                    RunSummary* summary, std::vector<AttributeText>* attributes = nullptr) {
+                    RunSummary* summary, const std::string& given_space, std::vector<AttributeText>* attributes = nullptr) {
   ImageF pixels;
   SanitizeCounts bad;
+  std::string space;
   if (IsExrPath(path)) {
     ExrReadOptions read;
     read.check_header = [&](const ExrPartInfo& p) { check(p.width(), p.height(), p.HasChannel("R") && p.HasChannel("G") && p.HasChannel("B")); };
     ExrImage exr = ReadExr(path, read);
     bad = {exr.nan_count, exr.inf_count};
     pixels = std::move(exr.pixels);
+    std::string file_space;
+    for (const AttributeText& a : exr.part.attributes)
+      if (a.name == "oiio:ColorSpace") file_space = a.value;
+    space = InputColorSpace(given_space, true, file_space);
     if (attributes) *attributes = exr.part.attributes;
-  } else {
-    LoadedImage img = LoadImage(path);
+  } else if (given_space.empty()) {
+    LoadedImage img = LoadImage(path);  // 8- and 16-bit files sRGB-decoded: linear Rec.709
     check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
     bad = {img.nan_count, img.inf_count};
     pixels = std::move(img.pixels);
+    space = InputColorSpace("", false, "");
+  } else {
+    StoredImage img = LoadStoredImage(path);  // the values as coded: the given space decodes them
+    check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
+    pixels = std::move(img.pixels);
+    space = InputColorSpace(given_space, false, "");
   }
   CheckInputFrame(path, frame, bad, std::int64_t(pixels.pixels().size()));
   summary->input_sanitized += bad;
-  if (pixels.channels() == 3) return pixels;
-  ImageF rgb(pixels.width(), pixels.height(), 3);
-  for (int y = 0; y < pixels.height(); ++y)
-    for (int x = 0; x < pixels.width(); ++x)
-      for (int c = 0; c < 3; ++c) rgb(x, y, c) = pixels(x, y, c);
+  ImageF rgb;
+  if (pixels.channels() == 3) {
+    rgb = std::move(pixels);
+  } else {
+    rgb = ImageF(pixels.width(), pixels.height(), 3);
+    for (int y = 0; y < pixels.height(); ++y)
+      for (int x = 0; x < pixels.width(); ++x)
+        for (int c = 0; c < 3; ++c) rgb(x, y, c) = pixels(x, y, c);
+  }
+  const ColorConfig& colour = ColorConfig::Current();
+  colour.Conversion(space, colour.working()).Apply(rgb.view());
   return rgb;
 }
 
@@ -166,7 +184,8 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       {"max_rounds", r.max_rounds},
       {"samples_per_pixel", r.samples_per_axis * r.samples_per_axis},
       {"seed", r.seed},
-      {"cosine_map_draws", r.cosine_map_draws}};
+      {"cosine_map_draws", r.cosine_map_draws},
+      {"color", {{"working", ColorConfig::Current().working()}, {"env_space", o.env_space}, {"plate_space", o.plate_space}}}};
   EnvTables tables(o.env_sampler);
   // MIS and env draw from the map per normal bin on Lambert surfaces (the ground is one): those
   // tables too, rebuilt with the others, where some surface will use them.
@@ -209,7 +228,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     }
     const ImageF map = ReadRgbFrame(env_path, f.frame, [&](int w, int h, bool rgb) {
       if (w != 2 * h || !rgb) Fail("{}: frame {}: not an RGB lat-long map ({}x{})", env_path, f.frame, w, h);
-    }, &summary);
+    }, &summary, o.env_space);
     // A map whose content did not change keeps its sampling tables.
     if (inputs["env"] != sampler_hash) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -229,7 +248,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
                o.scene.camera.height);
         }
         if (!rgb) Fail("{}: frame {}: the plate is not RGB", plate_path, f.frame);
-      }, &summary, &plate_attributes);
+      }, &summary, o.plate_space, &plate_attributes);
     }
     posed.camera = o.scene.CameraAt(f.frame);
     if (posed.PoseMeshes(f.frame)) {

@@ -22,6 +22,9 @@ struct RenderSequenceOptions {
   std::string scene_hash;  // content hash of what defined the scene
   std::string env;         // lat-long sequence
   std::string plate;       // plate sequence; empty: no composite
+  // The maps' and the plate's colour spaces (core/color_space.h InputColorSpace: empty, each
+  // file's own or its format's); both are converted into the working space as they are read.
+  std::string env_space, plate_space;
   std::string out;         // output folder
   bool previews = true;
   RenderOptions render;

@@ -15,6 +15,11 @@ void Lookup(const TextureRef& t, TexCoord uv, float footprint_log2, float out[4]
   t.texture->Sample(uv, lod, t.sampler, out);
 }
 
+Vec3 ToWorking(const SurfaceMaterial& s, Vec3 c) {
+  const std::array<float, 9>& m = s.to_working;
+  return {m[0] * c.x + m[1] * c.y + m[2] * c.z, m[3] * c.x + m[4] * c.y + m[5] * c.z, m[6] * c.x + m[7] * c.y + m[8] * c.z};
+}
+
 }  // namespace
 
 float FootprintLog2(float width, float cos, float uv_area2, float world_area2) {
@@ -28,8 +33,9 @@ SurfaceSample ResolveSurface(const SurfaceMaterial& s, TexCoord uv, float footpr
   Lookup(s.base_color_map, uv, footprint_log2, t);
   Material& m = out.material;
   m.kind = MaterialKind::kGltf;
-  m.kd = {std::clamp(s.base_color.x * t[0], 0.0f, 1.0f), std::clamp(s.base_color.y * t[1], 0.0f, 1.0f),
-          std::clamp(s.base_color.z * t[2], 0.0f, 1.0f)};
+  Vec3 base{s.base_color.x * t[0], s.base_color.y * t[1], s.base_color.z * t[2]};
+  if (s.convert_color) base = ToWorking(s, base);
+  m.kd = {std::clamp(base.x, 0.0f, 1.0f), std::clamp(base.y, 0.0f, 1.0f), std::clamp(base.z, 0.0f, 1.0f)};
   Lookup(s.metallic_roughness_map, uv, footprint_log2, t);
   m.roughness = GltfAlpha(std::clamp(s.roughness * t[1], 0.0f, 1.0f));
   m.metallic = std::clamp(s.metallic * t[2], 0.0f, 1.0f);
@@ -42,6 +48,7 @@ SurfaceSample ResolveSurface(const SurfaceMaterial& s, TexCoord uv, float footpr
     Lookup(s.emissive_map, uv, footprint_log2, t);
     out.emission = s.emissive * Vec3{t[0], t[1], t[2]};
   }
+  if (s.convert_color) out.emission = ToWorking(s, out.emission);
   out.normal = f.normal;
   if (s.normal_map && f.bend) {
     Lookup(s.normal_map, uv, footprint_log2, t);

@@ -2,7 +2,8 @@
 // textures) and their value at a surface point: the BSDF's parameters (render/bsdf.h
 // MaterialKind::kGltf), the shading normal after the normal map, the emitted radiance and the
 // occlusion weight.
-//   base colour  = factor x texture (sRGB-coded RGB, linear here; alpha not used: opaque)
+//   base colour  = factor x texture (sRGB-coded RGB, linear here; alpha not used: opaque), in
+//                  the working space
 //   roughness    = factor x texture G,  metallic = factor x texture B  (glTF's channels)
 //   normal       = normalize(T x + B y + N z), (x, y, z) = (2 rgb - 1) (scale, scale, 1),
 //                  B = cross(N, T) w (the tangent's sign)
@@ -14,6 +15,7 @@
 // the hit over the cosine to the triangle, in the triangle's texture-space scale.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
 
@@ -35,6 +37,10 @@ struct SurfaceMaterial {
   Vec3 emissive{0, 0, 0};             // factor x strength
   float normal_scale = 1, occlusion_strength = 1;
   bool apply_occlusion = true;
+  // glTF's colours (factors and sRGB textures) are Rec.709; this takes them into the working
+  // space where that is another (core/color_space.h), row-major.
+  bool convert_color = false;
+  std::array<float, 9> to_working{1, 0, 0, 0, 1, 0, 0, 0, 1};
   TextureRef base_color_map, metallic_roughness_map, normal_map, emissive_map, occlusion_map;
 };
 

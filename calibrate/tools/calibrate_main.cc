@@ -119,6 +119,8 @@ int main(int argc, char** argv) {
   all->add_option("--shot", shot, "a vbl-fixture shot: captures shot/calib, outputs into shot/calib")->required();
   color_cmd->add_option("--env", co.env, "lat-long sequence without colour transform")->required();
   color_cmd->add_option("--plate", co.plate, "plate sequence")->required();
+  color_cmd->add_option("--plate-space", co.plate_space,
+                        "the plate's OCIO colour space (default: each frame's oiio:ColorSpace, else the working space), e.g. 'ARRI LogC3 (EI800) - AWG'");
   color_cmd->add_option("--camera", co.camera, "plate camera (vbl.camera/1)")->required();
   color_cmd->add_option("--color", color, "colour transform to write")->capture_default_str();
   vbl::AddTrackOptions(*color_cmd, co.camera_track);

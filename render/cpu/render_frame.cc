@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "render/cpu/smc_reprojection.h"
+#include "render/cpu/surface_at_hit.h"
 #include "render/random.h"
 
 namespace vbl::render {
@@ -66,27 +67,6 @@ struct PendingPixel {
   std::size_t first, count;
   int rays;
 };
-
-// The asset's material at a camera hit on a textured mesh: texture coordinates and tangent frame
-// from the triangle's vertices, textures read at the footprint of the camera sample's cone
-// (`spread` radians wide).
-SurfaceSample SurfaceAtHit(const Mesh& m, const Hit& hit, Vec3 d, float spread) {
-  const unsigned* tri = &m.indices[3 * std::size_t(hit.prim)];
-  const float w0 = 1 - hit.u - hit.v, w1 = hit.u, w2 = hit.v;
-  const TexCoord t0 = m.uvs[tri[0]], t1 = m.uvs[tri[1]], t2 = m.uvs[tri[2]];
-  const TexCoord uv{t0.u * w0 + t1.u * w1 + t2.u * w2, t0.v * w0 + t1.v * w1 + t2.v * w2};
-  const Vec3 p0 = m.positions[tri[0]];
-  const float world_area2 = Length(Cross(m.positions[tri[1]] - p0, m.positions[tri[2]] - p0));
-  const float uv_area2 = std::fabs((t1.u - t0.u) * (t2.v - t0.v) - (t2.u - t0.u) * (t1.v - t0.v));
-  const float footprint = FootprintLog2(hit.t * spread * Length(d), Dot(Normalize(d), hit.geometric), uv_area2, world_area2);
-  SurfaceFrame f;
-  f.normal = hit.normal;
-  f.geometric = hit.geometric;
-  f.tangent = m.tangents[tri[0]] * w0 + m.tangents[tri[1]] * w1 + m.tangents[tri[2]] * w2;
-  f.sign = m.tangent_signs[tri[0]];
-  f.bend = hit.interpolated;
-  return ResolveSurface(m.surfaces[m.triangle_surfaces[hit.prim]], uv, footprint, f, -d);
-}
 
 void AddStats(SmcStats& a, const SmcStats& b) {
   a.carried += b.carried;

@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
   vbl::AddTrackOptions(app, track);
   app.add_option("--env", o.env, "lat-long map sequence, or one map for every plate frame (EXR, .hdr, PNG, JPEG, TIFF)");
   app.add_option("--plate", o.plate, "plate sequence to composite into (EXR, or any image OpenImageIO reads)");
+  app.add_option("--env-space", o.env_space, "the maps' OCIO colour space (default: each EXR's oiio:ColorSpace, else the working space; .hdr: linear Rec.709)");
+  app.add_option("--plate-space", o.plate_space, "the plate's OCIO colour space (default: each EXR's oiio:ColorSpace, else the working space; 8-bit: sRGB)");
   app.add_option("--out", o.out, "output folder");
   app.add_option("--estimator", estimator, "mis, brdf, env, bis, smc or reference (converged MIS)")
       ->check(CLI::IsMember({"mis", "brdf", "env", "bis", "smc", "reference"}))->capture_default_str();

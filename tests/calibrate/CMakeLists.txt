@@ -1,1 +1,1 @@
-vbl_add_test(vbl_calibrate_tests SOURCES calibrate_test.cc exposure_ratio_test.cc plate_calibration_test.cc registration_test.cc DEPS vbl_calibrate vbl_fixtures)
+vbl_add_test(vbl_calibrate_tests SOURCES calibrate_test.cc color_clf_test.cc exposure_ratio_test.cc plate_calibration_test.cc registration_test.cc DEPS vbl_calibrate vbl_fixtures)
