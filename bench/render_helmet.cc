@@ -86,7 +86,10 @@ std::string CyclesHelmetScript(const std::string& gltf, const std::string& map_p
   std::string spp_list;
   for (int v : spp) spp_list += fmt::format("{},", v);
   return fmt::format(R"PY(
-import bpy, math, time, mathutils
+import bpy, math, time, mathutils, numpy
+# Debian's Blender 3.4 glTF importer still uses numpy's aliases that numpy 1.24 removed.
+for alias, builtin in (("bool", bool), ("int", int), ("float", float), ("object", object)):
+    if alias not in numpy.__dict__: setattr(numpy, alias, builtin)
 scene = bpy.context.scene
 for o in list(bpy.data.objects): bpy.data.objects.remove(o, do_unlink=True)
 bpy.ops.import_scene.gltf(filepath="{gltf}")
@@ -244,7 +247,7 @@ void HelmetRows(Report& report, const HelmetBenchOptions& o) {
   const Timed t_plain = RenderTimed(untextured, rt_untextured, env, base, o.repeats);
   const Timed t_tex = RenderTimed(textured, rt_textured, env, base, o.repeats);
   const ObjectError e_tex = CompareObject(t_tex.layers.object.view(), ref.object.view());
-  auto add = [&](const std::string& what, const Timed& t, const nlohmann::json& extra) {
+  auto add = [&](const std::string& what, const Timed& t, const nlohmann::json& extra = nlohmann::json::object()) {
     nlohmann::json p = params;
     p["material"] = what;
     p["budget"] = "N_rho=N_L=15";
@@ -252,9 +255,8 @@ void HelmetRows(Report& report, const HelmetBenchOptions& o) {
     metrics.update(extra);
     report.Add("mis", false, p, t.seconds, metrics);
   };
-  nlohmann::json sphere_params = params;
-  add("untextured-sphere", t_sphere, {});
-  add("untextured-lambert", t_plain, {});
+  add("untextured-sphere", t_sphere);
+  add("untextured-lambert", t_plain);
   add("gltf-textured", t_tex,
       {{"rmse", e_tex.rmse}, {"relmse", e_tex.relmse}, {"mrays_ratio_to_untextured_sphere", t_tex.mrays() / t_sphere.mrays()},
        {"mrays_ratio_to_untextured_helmet", t_tex.mrays() / t_plain.mrays()}, {"load_seconds", load_s},
@@ -312,7 +314,18 @@ void HelmetRows(Report& report, const HelmetBenchOptions& o) {
   // not the glTF appendix's: the two converged images differ by the model, reported apart).
   const ImageF cycles_ref = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;
   const ObjectError model = CompareObject(cycles_ref.view(), ref_no_occlusion.object.view());
-  fmt::print("helmet: Cycles {} spp against vbl's reference: relMSE {:.4g} (the two BSDFs' difference)\n", spp.back(), model.relmse);
+  double ours_sum = 0, theirs_sum = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (ref_no_occlusion.object(x, y, 3) < 1) continue;
+      const float* a = ref_no_occlusion.object.view().Pixel(x, y);
+      const float* b = cycles_ref.view().Pixel(x, y);
+      ours_sum += Luminance({a[0], a[1], a[2]});
+      theirs_sum += Luminance({b[0], b[1], b[2]});
+    }
+  const double brightness_ratio = theirs_sum > 0 ? ours_sum / theirs_sum : 0;
+  fmt::print("helmet: Cycles {} spp against vbl's reference: relMSE {:.4g}, mean luminance vbl / Cycles {:.3f} (the two "
+             "BSDFs' difference)\n", spp.back(), model.relmse, brightness_ratio);
   ImageF cycles_shown;
   for (std::size_t i = 1; i + 1 < spp.size(); ++i) {  // 1 spp is the warm-up (scene sync, textures)
     const int s = spp[i];
@@ -324,7 +337,7 @@ void HelmetRows(Report& report, const HelmetBenchOptions& o) {
     p["budget"] = fmt::format("{} spp", s);
     nlohmann::json metrics = {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling}, {"rmse", e.rmse},
                               {"relmse", e.relmse}, {"relmse_against_vbl_reference", CompareObject(img.view(), ref_no_occlusion.object.view()).relmse},
-                              {"model_difference_relmse", model.relmse}};
+                              {"model_difference_relmse", model.relmse}, {"mean_luminance_ratio_vbl_to_cycles", brightness_ratio}};
     // vbl's time at the same noise (its error against its own reference), interpolated.
     std::optional<double> vbl_s;
     for (std::size_t k = 1; k < ours.x.size(); ++k) {

@@ -20,6 +20,7 @@
 #include "core/error.h"
 #include "core/exr_read.h"
 #include "core/raw_format.h"
+#include "core/rgb_frame.h"
 #include "core/sanitize.h"
 #include "core/sequence.h"
 
@@ -405,31 +406,17 @@ nlohmann::json RunColor(const ColorOptions& o, const std::string& color_out) {
   std::vector<Correspondence> all;
   for (const FrameSource& f : plan.frames) {
     const std::string env_path = env.PathFor(f.frame);
-    // RGB both, the map 2:1 and the plate the camera's size: checked before decoding.
-    auto rgb = [&](const std::string& path, const char* what, bool latlong, int width, int height) {
-      ExrReadOptions ro;
-      ro.check_header = [&](const ExrPartInfo& h) {
-        if (!h.HasChannel("R") || !h.HasChannel("G") || !h.HasChannel("B")) {
-          Fail("{}: frame {}: the {} must be RGB", path, f.frame, what);
-        }
-        if (!latlong && (h.width() != width || h.height() != height)) {
-          Fail("{}: frame {}: the {} is {}x{}, expected {}x{}", path, f.frame, what, h.width(), h.height(), width, height);
-        }
-        if (latlong && h.width() != 2 * h.height()) {
-          Fail("{}: frame {}: the {} is {}x{}, not a 2:1 lat-long map", path, f.frame, what, h.width(), h.height());
-        }
-      };
-      ExrImage img = ReadExr(path, ro);
-      CheckInputFrame(path, f.frame, {img.nan_count, img.inf_count}, std::int64_t(img.pixels.pixels().size()));
-      return img;
-    };
-    const ExrImage e = rgb(env_path, "map", true, 0, 0);
-    ExrImage p = rgb(f.path, "plate", false, camera.width, camera.height);
-    std::string file_space;
-    for (const AttributeText& a : p.part.attributes)
-      if (a.name == "oiio:ColorSpace") file_space = a.value;
-    const ColorConfig& colour = ColorConfig::Current();
-    colour.Conversion(InputColorSpace(o.plate_space, true, file_space), colour.working()).Apply(p.pixels.view());
+    // RGB both, the map 2:1 and the plate the camera's size: checked before decoding (EXR).
+    const RgbFrame e = ReadRgbFrame(env_path, f.frame, [&](int w, int h, bool rgb) {
+      if (!rgb) Fail("{}: frame {}: the map must be RGB", env_path, f.frame);
+      if (w != 2 * h) Fail("{}: frame {}: the map is {}x{}, not a 2:1 lat-long map", env_path, f.frame, w, h);
+    }, "", /*convert=*/false);  // the probe camera's own RGB: what the fit takes to the working space
+    const RgbFrame p = ReadRgbFrame(f.path, f.frame, [&](int w, int h, bool rgb) {
+      if (!rgb) Fail("{}: frame {}: the plate must be RGB", f.path, f.frame);
+      if (w != camera.width || h != camera.height) {
+        Fail("{}: frame {}: the plate is {}x{}, expected {}x{}", f.path, f.frame, w, h, camera.width, camera.height);
+      }
+    }, o.plate_space);
     const CameraCalibration frame_camera = track ? CameraAtPose(camera, track->At(f.frame)) : camera;
     auto c = CollectCorrespondences(p.pixels.view(), e.pixels.view(), frame_camera, o.correspondences);
     all.insert(all.end(), c.begin(), c.end());

@@ -9,6 +9,7 @@
 #include "core/calibration_files.h"
 #include "core/envmap.h"
 #include "core/error.h"
+#include "core/rgb_frame.h"
 #include "core/exr_read.h"
 #include "core/sanitize.h"
 #include "core/sequence.h"
@@ -110,16 +111,15 @@ nlohmann::json RunGround(const GroundOptions& o, const std::string& ground_out) 
   std::vector<double> per_frame[3];
   for (int f : frames) {
     const std::string ep = env.PathFor(f), pp = plate.PathFor(f);
-    const ExrImage map = ReadExr(ep);
-    if (map.pixels.width() != 2 * map.pixels.height() || map.pixels.channels() < 3) {
-      Fail("{}: frame {}: not an RGB lat-long map", ep, f);
-    }
+    const RgbFrame map = ReadRgbFrame(ep, f, [&](int w, int h, bool rgb) {
+      if (w != 2 * h || !rgb) Fail("{}: frame {}: not an RGB lat-long map ({}x{})", ep, f, w, h);
+    });
     const Vec3 e = UpperHemisphereIrradiance(map.pixels.view());
-    const ExrImage pl = ReadExr(pp);
-    if (pl.pixels.width() != camera.width || pl.pixels.height() != camera.height || pl.pixels.channels() < 3) {
-      Fail("{}: frame {}: the plate is {}x{}, the camera {}x{}", pp, f, pl.pixels.width(), pl.pixels.height(),
-           camera.width, camera.height);
-    }
+    const RgbFrame pl = ReadRgbFrame(pp, f, [&](int w, int h, bool rgb) {
+      if (w != camera.width || h != camera.height || !rgb) {
+        Fail("{}: frame {}: the plate is {}x{}{}, the camera {}x{}", pp, f, w, h, rgb ? "" : " without RGB", camera.width, camera.height);
+      }
+    }, o.plate_space);
     const double ec[3] = {e.x, e.y, e.z};
     for (int c = 0; c < 3; ++c) {
       if (!(ec[c] > 0)) Fail("{}: frame {}: the map's upper hemisphere is black in channel {}: nothing lights the ground", ep, f, c);

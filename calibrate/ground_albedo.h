@@ -24,7 +24,8 @@ namespace vbl::calibrate {
 
 struct GroundOptions {
   std::string env;     // lat-long maps in plate colours
-  std::string plate;   // the plate
+  std::string plate;   // the plate (EXR, .hdr, PNG, JPEG, TIFF: core/rgb_frame.h)
+  std::string plate_space;  // its OCIO colour space (empty: its own, else the working space)
   std::string camera;  // calib/plate_camera.json
   double height_m = 0; // the ground plane (the chart's is 0)
   double horizon_deg = 2;

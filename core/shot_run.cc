@@ -351,6 +351,24 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
     if (!do_pre) RequireSequence(F + "/env/env.####.exr", "the preprocess step is off");
     plan.steps.push_back(s);
   }
+  // Colour (core/color_space.h): the config and working space for every step, the plate's
+  // space for the steps that read the plate.
+  if (r.Has("ocio")) {
+    ConfigNode oc = r.Object("ocio");
+    std::vector<std::string> every, plate_steps;
+    if (oc.Has("config")) {
+      const std::string c = oc.Required<std::string>("config");
+      const std::string path = fs::path(c).is_absolute() ? c : (base / c).lexically_normal().string();
+      if (!fs::is_regular_file(path)) oc.FailAt("config", fmt::format("{}: no such OCIO config", path));
+      every.insert(every.end(), {"--ocio-config", path});
+    }
+    if (oc.Has("working_space")) every.insert(every.end(), {"--working-space", oc.Required<std::string>("working_space")});
+    if (oc.Has("plate_space")) plate_steps.insert(plate_steps.end(), {"--plate-space", oc.Required<std::string>("plate_space")});
+    for (ShotStep& s : plan.steps) {
+      s.args.insert(s.args.end(), every.begin(), every.end());
+      if (s.name == "color" || s.name == "ground" || s.name == "render") s.args.insert(s.args.end(), plate_steps.begin(), plate_steps.end());
+    }
+  }
   r.Finish();  // unknown fields, in every section
 
   // --from / --to, then every stage must be built.

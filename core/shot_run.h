@@ -8,6 +8,9 @@
 //    "track": {"file": "track/plate.chan", "rotation_order": "ZXY"},  a moving rig: the plate
 //                                 camera's track (relative to the folder; "fps", "start_frame",
 //                                 "camera" for glTF / FBX), given to preprocess, color and render
+//    "ocio": {"config": "studio.ocio", "working_space": "ACEScg",   optional (core/color_space.h):
+//             "plate_space": "ARRI LogC3 (EI800) - AWG"},   given to every step; the plate's
+//                                 space to color, ground and render
 //    "calibrate": {"ball_reflectance": 0.7,      required: the ball's spec sheet
 //                  "probe_camera": "orthographic" (or "perspective" with "distance_radii"),
 //                  "ground_chart": {"cols": 9, "rows": 6, "square_m": 0.25},  with calib/plate/

@@ -260,6 +260,8 @@ RunSummary RunPreprocess(const PreprocessOptions& o) {
     meta.params = params;
     meta.inputs = inputs;
     meta.extra["vbl:color_transform"] = o.color_file.empty() ? "none" : o.color_file;
+    // Without the colour fit the map is still the probe camera's own RGB.
+    if (o.color_file.empty()) meta.color_space = "vbl - camera native";
     meta.extra["vbl:probe_to_world"] = fmt::format("{:.9g}", fmt::join(RowMajor(frame_cal.probe_to_world), " "));
     const ExrWriteReport report = WriteExr(out_path, env.view(), meta, exr);
     summary.output_sanitized += report.sanitized;

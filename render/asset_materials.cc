@@ -11,6 +11,8 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include <tbb/parallel_for.h>
+
 #include "core/color_space.h"
 #include "core/error.h"
 #include "core/image_io.h"
@@ -65,57 +67,46 @@ TextureSampler SamplerOf(const ImportedTexture& t) {
   return s;
 }
 
+// The asset's textures: every (image, encoding) the materials name, each read and mip-mapped
+// once, all in parallel (the helmet's five 2048^2 JPEGs took 3.8 s one after another).
 class TextureLoader {
  public:
   TextureLoader(const std::string& mesh_path, const ImportedMesh& mesh, std::vector<std::string>* notes)
       : mesh_path_(mesh_path), folder_(fs::path(mesh_path).parent_path()), mesh_(mesh), notes_(notes) {}
 
-  TextureRef Load(const ImportedTexture& t, TextureEncoding encoding, const std::string& material, const char* role) {
-    TextureRef ref;
-    if (!t.present()) return ref;
+  // Registers a texture of `target`, loaded by LoadAll.
+  void Request(const ImportedTexture& t, TextureEncoding encoding, const std::string& material, const char* role,
+               TextureRef* target) {
+    if (!t.present()) return;
     if (t.uv_set != 0) {
       Note(fmt::format("material '{}': the {} texture uses TEXCOORD_{} (only TEXCOORD_0 is read); its factor is used",
                        material, role, t.uv_set));
-      return ref;
+      return;
     }
+    target->sampler = SamplerOf(t);
     const std::string key = fmt::format("{}|{}", t.embedded >= 0 ? "*" + std::to_string(t.embedded) : t.path, int(encoding));
-    ref.sampler = SamplerOf(t);
-    if (const auto it = cache_.find(key); it != cache_.end()) {
-      ref.texture = it->second;
-      return ref;
-    }
-    try {
-      StoredImage image;
-      std::string name;
-      if (t.embedded >= 0) {
-        if (std::size_t(t.embedded) >= mesh_.embedded.size()) Fail("embedded image {} does not exist", t.embedded);
-        const EmbeddedImage& e = mesh_.embedded[std::size_t(t.embedded)];
-        name = fmt::format("{}[image {}]", mesh_path_, t.embedded);
-        if (e.height > 0) Fail("{}: decoded embedded images are not supported", name);
-        image = LoadStoredImageFromMemory(name + "." + (e.format_hint.empty() ? "png" : e.format_hint), e.bytes);
-      } else {
-        std::string uri;  // glTF's URIs are percent-encoded
-        for (std::size_t i = 0; i < t.path.size(); ++i) {
-          if (t.path[i] == '%' && i + 2 < t.path.size() && std::isxdigit(t.path[i + 1]) && std::isxdigit(t.path[i + 2])) {
-            uri.push_back(char(std::stoi(t.path.substr(i + 1, 2), nullptr, 16)));
-            i += 2;
-          } else {
-            uri.push_back(t.path[i]);
-          }
-        }
-        const fs::path file = fs::path(uri).is_absolute() ? fs::path(uri) : folder_ / uri;
-        name = file.string();
-        if (!fs::is_regular_file(file)) Fail("the file is missing");
-        image = LoadStoredImage(name);
-      }
-      ref.texture = std::make_shared<const Texture>(image.pixels.view(), encoding, image.bits <= 8, name);
-      cache_[key] = ref.texture;
-    } catch (const Error& e) {
-      Note(fmt::format("material '{}': {} texture '{}': {}; its factor is used", material, role, t.path, e.what()));
-      ref.texture.reset();
-    }
-    return ref;
+    auto [it, added] = index_.try_emplace(key, jobs_.size());
+    if (added) jobs_.push_back({t, encoding, material, role, {}, {}, {}});
+    jobs_[it->second].targets.push_back(target);
   }
+
+  void LoadAll() {
+    tbb::parallel_for(std::size_t(0), jobs_.size(), [&](std::size_t i) {
+      Job& j = jobs_[i];
+      try {
+        j.texture = Load(j.texture_info, j.encoding);
+      } catch (const Error& e) {
+        j.error = e.what();
+      }
+    });
+    for (Job& j : jobs_) {
+      if (!j.error.empty()) {
+        Note(fmt::format("material '{}': {} texture '{}': {}; its factor is used", j.material, j.role, j.texture_info.path, j.error));
+      }
+      for (TextureRef* t : j.targets) t->texture = j.texture;
+    }
+  }
+
   void Note(const std::string& line) {
     const std::string full = fmt::format("{}: {}", mesh_path_, line);
     spdlog::warn("{}", full);
@@ -123,11 +114,48 @@ class TextureLoader {
   }
 
  private:
+  struct Job {
+    ImportedTexture texture_info;
+    TextureEncoding encoding;
+    std::string material, role;
+    std::vector<TextureRef*> targets;
+    std::shared_ptr<const Texture> texture;
+    std::string error;
+  };
+
+  std::shared_ptr<const Texture> Load(const ImportedTexture& t, TextureEncoding encoding) const {
+    StoredImage image;
+    std::string name;
+    if (t.embedded >= 0) {
+      if (std::size_t(t.embedded) >= mesh_.embedded.size()) Fail("embedded image {} does not exist", t.embedded);
+      const EmbeddedImage& e = mesh_.embedded[std::size_t(t.embedded)];
+      name = fmt::format("{}[image {}]", mesh_path_, t.embedded);
+      if (e.height > 0) Fail("{}: decoded embedded images are not supported", name);
+      image = LoadStoredImageFromMemory(name + "." + (e.format_hint.empty() ? "png" : e.format_hint), e.bytes);
+    } else {
+      std::string uri;  // glTF's URIs are percent-encoded
+      for (std::size_t i = 0; i < t.path.size(); ++i) {
+        if (t.path[i] == '%' && i + 2 < t.path.size() && std::isxdigit(t.path[i + 1]) && std::isxdigit(t.path[i + 2])) {
+          uri.push_back(char(std::stoi(t.path.substr(i + 1, 2), nullptr, 16)));
+          i += 2;
+        } else {
+          uri.push_back(t.path[i]);
+        }
+      }
+      const fs::path file = fs::path(uri).is_absolute() ? fs::path(uri) : folder_ / uri;
+      name = file.string();
+      if (!fs::is_regular_file(file)) Fail("the file is missing");
+      image = LoadStoredImage(name);
+    }
+    return std::make_shared<const Texture>(image.pixels.view(), encoding, image.bits <= 8, name);
+  }
+
   std::string mesh_path_;
   fs::path folder_;
   const ImportedMesh& mesh_;
   std::vector<std::string>* notes_;
-  std::map<std::string, std::shared_ptr<const Texture>> cache_;
+  std::map<std::string, std::size_t> index_;
+  std::vector<Job> jobs_;
 };
 
 }  // namespace
@@ -190,15 +218,23 @@ AssetMaterials LoadAssetMaterials(const std::string& mesh_path, const ImportedMe
                              in.normal_texture.present() || in.emissive_texture.present() || in.occlusion_texture.present();
     if (any_texture && !has_uvs) {
       loader.Note(fmt::format("material '{}': textures but no texture coordinates; its factors are used", s.name));
-    } else {
-      s.base_color_map = loader.Load(in.base_color_texture, TextureEncoding::kSrgb, s.name, "base colour");
-      s.metallic_roughness_map = loader.Load(in.metallic_roughness_texture, TextureEncoding::kLinear, s.name, "metallic-roughness");
-      s.normal_map = loader.Load(in.normal_texture, TextureEncoding::kLinear, s.name, "normal");
-      s.emissive_map = loader.Load(in.emissive_texture, TextureEncoding::kSrgb, s.name, "emissive");
-      s.occlusion_map = loader.Load(in.occlusion_texture, TextureEncoding::kLinear, s.name, "occlusion");
     }
     out.materials.push_back(std::move(s));
   }
+  // The textures, once the materials sit where they stay (the loader fills them in place).
+  for (std::size_t k = 0; k < mesh.materials.size(); ++k) {
+    const ImportedMaterial& in = mesh.materials[k];
+    SurfaceMaterial& s = out.materials[k];
+    const bool any_texture = in.base_color_texture.present() || in.metallic_roughness_texture.present() ||
+                             in.normal_texture.present() || in.emissive_texture.present() || in.occlusion_texture.present();
+    if (!any_texture || !has_uvs) continue;
+    loader.Request(in.base_color_texture, TextureEncoding::kSrgb, s.name, "base colour", &s.base_color_map);
+    loader.Request(in.metallic_roughness_texture, TextureEncoding::kLinear, s.name, "metallic-roughness", &s.metallic_roughness_map);
+    loader.Request(in.normal_texture, TextureEncoding::kLinear, s.name, "normal", &s.normal_map);
+    loader.Request(in.emissive_texture, TextureEncoding::kSrgb, s.name, "emissive", &s.emissive_map);
+    loader.Request(in.occlusion_texture, TextureEncoding::kLinear, s.name, "occlusion", &s.occlusion_map);
+  }
+  loader.LoadAll();
   return out;
 }
 

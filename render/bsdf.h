@@ -84,17 +84,23 @@ VBL_HD inline float GgxLambda(float c, float alpha) {
 // A visible normal for local view direction v (Heitz 2018, "Sampling the GGX distribution of
 // visible normals"): stretch the view to the unit-roughness configuration, sample the projected
 // hemisphere there, unstretch.
-VBL_HD inline Vec3 SampleGgxVisibleNormal(Vec3 v, float alpha, float u1, float u2) {
+// The same with the azimuth's cosine and sine given (cos, sin of 2 pi u2: the batch paths take
+// them a vector at a time).
+VBL_HD inline Vec3 SampleGgxVisibleNormalCs(Vec3 v, float alpha, float u1, float cos_phi, float sin_phi) {
   const Vec3 vh = Normalize(Vec3{alpha * v.x, alpha * v.y, v.z});
   const float len2 = vh.x * vh.x + vh.y * vh.y;
   const Vec3 t1 = len2 > 0 ? Vec3{-vh.y, vh.x, 0} / std::sqrt(len2) : Vec3{1, 0, 0};
   const Vec3 t2 = Cross(vh, t1);
-  const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
-  const float p1 = r * std::cos(phi);
+  const float r = std::sqrt(u1);
+  const float p1 = r * cos_phi;
   const float s = 0.5f * (1.0f + vh.z);
-  const float p2 = (1.0f - s) * std::sqrt(AtLeastZero(1.0f - p1 * p1)) + s * r * std::sin(phi);
+  const float p2 = (1.0f - s) * std::sqrt(AtLeastZero(1.0f - p1 * p1)) + s * r * sin_phi;
   const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(AtLeastZero(1.0f - p1 * p1 - p2 * p2));
   return Normalize(Vec3{alpha * nh.x, alpha * nh.y, AtLeastZero(nh.z)});
+}
+VBL_HD inline Vec3 SampleGgxVisibleNormal(Vec3 v, float alpha, float u1, float u2) {
+  const float phi = 2.0f * kPiF * u2;
+  return SampleGgxVisibleNormalCs(v, alpha, u1, std::cos(phi), std::sin(phi));
 }
 
 VBL_HD inline Vec3 Reflect(Vec3 w, Vec3 n) { return n * (2.0f * Dot(w, n)) - w; }
@@ -152,19 +158,29 @@ VBL_HD inline float GltfSpecularProbability(const Material& m, float co) {
   return total > 0 ? specular / total : 0.5f;
 }
 
-VBL_HD inline BsdfValue GltfValue(const Material& m, Vec3 n, Vec3 wo, Vec3 wi, float ci, float co) {
+// What a glTF point's values share across its samples: the view's cosine, the specular lobe's
+// probability, Smith's Lambda and the diffuse weight's view factor (computed once a point in
+// the batch paths; the single-sample path computes them the same way, so both agree to the bit).
+struct GltfView {
+  float co, p_spec, lambda_o, diffuse_o;
+};
+VBL_HD inline GltfView GltfViewOf(const Material& m, float co) {
+  return {co, GltfSpecularProbability(m, co), GgxLambda(co, m.roughness), 0.96f - 0.96f * SchlickWeight(co)};
+}
+
+VBL_HD inline BsdfValue GltfValue(const Material& m, const GltfView& g, Vec3 n, Vec3 wo, Vec3 wi, float ci) {
+  const float co = g.co;
   const bool lit = ci > 0 && co > 0;
   const Vec3 h = Normalize(wo + wi);
   const float oh = Dot(wo, h);
-  const float d = GgxD(Dot(n, h), m.roughness), lambda_o = GgxLambda(co, m.roughness);
-  const float p_spec = GltfSpecularProbability(m, co);
-  const float spec_pdf = co <= 0 || oh <= 0 ? 0.0f : 1.0f / (1.0f + lambda_o) * d / (4.0f * co);
-  BsdfValue v{{}, p_spec * spec_pdf + (1.0f - p_spec) * AtLeastZero(ci) / kPiF};
+  const float d = GgxD(Dot(n, h), m.roughness);
+  const float spec_pdf = co <= 0 || oh <= 0 ? 0.0f : 1.0f / (1.0f + g.lambda_o) * d / (4.0f * co);
+  BsdfValue v{{}, g.p_spec * spec_pdf + (1.0f - g.p_spec) * AtLeastZero(ci) / kPiF};
   if (!lit) return v;
   const float w = SchlickWeight(oh);
-  const float dv = d * (1.0f / (1.0f + lambda_o + GgxLambda(ci, m.roughness))) / (4.0f * ci * co);
+  const float dv = d * (1.0f / (1.0f + g.lambda_o + GgxLambda(ci, m.roughness))) / (4.0f * ci * co);
   const float f_dielectric = 0.04f + 0.96f * w;
-  const float diffuse_weight = (0.96f - 0.96f * SchlickWeight(co)) * (1.0f - SchlickWeight(ci));  // W x 0.96 / 0.96
+  const float diffuse_weight = g.diffuse_o * (1.0f - SchlickWeight(ci));  // W: (1 - F(cos_o))(1 - F(cos_i)) / 0.96
   const Vec3 f_metal = m.kd + (Vec3{1, 1, 1} - m.kd) * w;
   v.f = (m.kd * ((1.0f - m.metallic) * diffuse_weight / kPiF) +
          (Vec3{1, 1, 1} * ((1.0f - m.metallic) * f_dielectric) + f_metal * m.metallic) * dv) *
@@ -195,7 +211,7 @@ VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 
       return v;
     }
     case MaterialKind::kGltf:
-      return GltfValue(m, n, wo, wi, ci, co);
+      return GltfValue(m, GltfViewOf(m, co), n, wo, wi, ci);
   }
   return {{}, 0.0f};
 }
@@ -204,6 +220,11 @@ VBL_HD inline BsdfValue EvalBsdfAndPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 
 // time (PowUnitBatch: within ~1e-7 (1 + |e log2 x|) of libm's; its powf was 3% of a Blinn-Phong
 // MIS frame).
 inline void EvalBsdfAndPdfBatch(const Material& m, Vec3 n, Vec3 wo, const Vec3* wi, int count, BsdfValue* out) {
+  if (m.kind == MaterialKind::kGltf) {
+    const GltfView g = GltfViewOf(m, Dot(n, wo));
+    for (int i = 0; i < count; ++i) out[i] = GltfValue(m, g, n, wo, wi[i], Dot(n, wi[i]));
+    return;
+  }
   const bool modified = m.kind == MaterialKind::kModifiedPhong;
   if (!modified && m.kind != MaterialKind::kBlinnPhong) {
     for (int i = 0; i < count; ++i) out[i] = EvalBsdfAndPdf(m, n, wo, wi[i]);
@@ -232,6 +253,24 @@ inline void EvalBsdfAndPdfBatch(const Material& m, Vec3 n, Vec3 wo, const Vec3* 
 VBL_HD inline Vec3 EvalBsdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) { return EvalBsdfAndPdf(m, n, wo, wi).f; }
 VBL_HD inline float BsdfPdf(const Material& m, Vec3 n, Vec3 wo, Vec3 wi) { return EvalBsdfAndPdf(m, n, wo, wi).pdf; }
 
+// A glTF sample in the normal's frame f (v: wo there), p the specular lobe's probability: u1
+// picks the lobe and is stretched back to [0, 1) for it (the points stay stratified).
+// cos_phi, sin_phi: of 2 pi u2.
+VBL_HD inline Vec3 SampleGltfCs(const Material& m, const Frame& f, Vec3 v, Vec3 wo, float p, float u1, float cos_phi,
+                                float sin_phi) {
+  if (u1 >= p) {
+    const float u = Clamp((u1 - p) / (1.0f - p), 0.0f, 0.99999994f);
+    const float r = std::sqrt(u);
+    return f.ToWorld({r * cos_phi, r * sin_phi, std::sqrt(AtLeastZero(1.0f - u))});
+  }
+  if (v.z <= 0) return f.n;  // viewed from below: a specular density of 0
+  return Reflect(wo, f.ToWorld(SampleGgxVisibleNormalCs(v, m.roughness, Clamp(u1 / p, 0.0f, 0.99999994f), cos_phi, sin_phi)));
+}
+VBL_HD inline Vec3 SampleGltf(const Material& m, const Frame& f, Vec3 v, Vec3 wo, float p, float u1, float u2) {
+  const float phi = 2.0f * kPiF * u2;
+  return SampleGltfCs(m, f, v, wo, p, u1, std::cos(phi), std::sin(phi));
+}
+
 VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, float u2) {
   switch (m.kind) {
     case MaterialKind::kLambert:
@@ -249,14 +288,9 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
       return Reflect(wo, f.ToWorld(SampleGgxVisibleNormal(v, m.roughness, u1, u2)));
     }
     case MaterialKind::kGltf: {
-      // u1 picks the lobe and is stretched back to [0, 1) for it (the points stay stratified).
       const float co = Dot(n, wo);
-      const float p = GltfSpecularProbability(m, co);
-      if (u1 >= p) return SampleCosine(n, Clamp((u1 - p) / (1.0f - p), 0.0f, 0.99999994f), u2);
-      if (co <= 0) return n;  // viewed from below: a specular density of 0
       const Frame f(n);
-      const Vec3 h = f.ToWorld(SampleGgxVisibleNormal(f.ToLocal(wo), m.roughness, Clamp(u1 / p, 0.0f, 0.99999994f), u2));
-      return Reflect(wo, h);
+      return SampleGltf(m, f, f.ToLocal(wo), wo, GltfSpecularProbability(m, co), u1, u2);
     }
   }
   return n;
@@ -267,8 +301,18 @@ VBL_HD inline Vec3 SampleBsdf(const Material& m, Vec3 n, Vec3 wo, float u1, floa
 // cosines (and the Phong forms' powers) are taken a vector at a time (render/batch_math.h) and the
 // axis' frame once; GGX one by one.
 inline void SampleBsdfBatch(const Material& m, Vec3 n, Vec3 wo, const float* u1, const float* u2, int count, Vec3* out) {
-  if (m.kind == MaterialKind::kGgx || m.kind == MaterialKind::kGltf) {
+  if (m.kind == MaterialKind::kGgx) {
     for (int i = 0; i < count; ++i) out[i] = SampleBsdf(m, n, wo, u1[i], u2[i]);
+    return;
+  }
+  if (m.kind == MaterialKind::kGltf) {  // the frame and the lobe's probability once a point
+    const Frame f(n);
+    const Vec3 v = f.ToLocal(wo);
+    const float p = GltfSpecularProbability(m, Dot(n, wo));
+    float phi[kBatchMathMax] = {}, s[kBatchMathMax], c[kBatchMathMax];  // the azimuths a vector at a time
+    for (int i = 0; i < count; ++i) phi[i] = 2.0f * kPiF * u2[i];
+    SinCosBatch(phi, count, s, c);
+    for (int i = 0; i < count; ++i) out[i] = SampleGltfCs(m, f, v, wo, p, u1[i], c[i], s[i]);
     return;
   }
   // Zeroed: GCC cannot see that count >= 1, and warned of reads of phi.

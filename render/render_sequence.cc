@@ -12,6 +12,7 @@
 
 #include "core/config.h"
 #include "core/content_hash.h"
+#include "core/rgb_frame.h"
 #include "core/color_space.h"
 #include "core/error.h"
 #include "core/exr_read.h"
@@ -73,48 +74,13 @@ namespace {
 // header before a pixel is decoded), Radiance .hdr, PNG, JPEG, TIFF through OpenImageIO
 // (core/image_io.h, as linear float). `check(width, height, rgb)` refuses what the frame may not
 // be; NaN/Inf are counted into `summary` and replaced; a fourth channel (alpha) is dropped.
-ImageF ReadRgbFrame(const std::string& path, int frame, const std::function<void(int, int, bool)>& check,
-                    RunSummary* summary, const std::string& given_space, std::vector<AttributeText>* attributes = nullptr) {
-  ImageF pixels;
-  SanitizeCounts bad;
-  std::string space;
-  if (IsExrPath(path)) {
-    ExrReadOptions read;
-    read.check_header = [&](const ExrPartInfo& p) { check(p.width(), p.height(), p.HasChannel("R") && p.HasChannel("G") && p.HasChannel("B")); };
-    ExrImage exr = ReadExr(path, read);
-    bad = {exr.nan_count, exr.inf_count};
-    pixels = std::move(exr.pixels);
-    std::string file_space;
-    for (const AttributeText& a : exr.part.attributes)
-      if (a.name == "oiio:ColorSpace") file_space = a.value;
-    space = InputColorSpace(given_space, true, file_space);
-    if (attributes) *attributes = exr.part.attributes;
-  } else if (given_space.empty()) {
-    LoadedImage img = LoadImage(path);  // 8- and 16-bit files sRGB-decoded: linear Rec.709
-    check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
-    bad = {img.nan_count, img.inf_count};
-    pixels = std::move(img.pixels);
-    space = InputColorSpace("", false, "");
-  } else {
-    StoredImage img = LoadStoredImage(path);  // the values as coded: the given space decodes them
-    check(img.pixels.width(), img.pixels.height(), img.pixels.channels() >= 3);
-    pixels = std::move(img.pixels);
-    space = InputColorSpace(given_space, false, "");
-  }
-  CheckInputFrame(path, frame, bad, std::int64_t(pixels.pixels().size()));
-  summary->input_sanitized += bad;
-  ImageF rgb;
-  if (pixels.channels() == 3) {
-    rgb = std::move(pixels);
-  } else {
-    rgb = ImageF(pixels.width(), pixels.height(), 3);
-    for (int y = 0; y < pixels.height(); ++y)
-      for (int x = 0; x < pixels.width(); ++x)
-        for (int c = 0; c < 3; ++c) rgb(x, y, c) = pixels(x, y, c);
-  }
-  const ColorConfig& colour = ColorConfig::Current();
-  colour.Conversion(space, colour.working()).Apply(rgb.view());
-  return rgb;
+// A frame of the maps or the plate (core/rgb_frame.h), its replaced values counted in the run's.
+ImageF ReadInputFrame(const std::string& path, int frame, const std::function<void(int, int, bool)>& check,
+                      RunSummary* summary, const std::string& given_space, std::vector<AttributeText>* attributes = nullptr) {
+  RgbFrame f = ReadRgbFrame(path, frame, check, given_space);
+  summary->input_sanitized += f.replaced;
+  if (attributes) *attributes = std::move(f.attributes);
+  return std::move(f.pixels);
 }
 
 // What a compositor needs of the plate, carried into the layers made from it: its frame rate,
@@ -226,7 +192,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
       progress.Advance();
       continue;
     }
-    const ImageF map = ReadRgbFrame(env_path, f.frame, [&](int w, int h, bool rgb) {
+    const ImageF map = ReadInputFrame(env_path, f.frame, [&](int w, int h, bool rgb) {
       if (w != 2 * h || !rgb) Fail("{}: frame {}: not an RGB lat-long map ({}x{})", env_path, f.frame, w, h);
     }, &summary, o.env_space);
     // A map whose content did not change keeps its sampling tables.
@@ -242,7 +208,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
     ImageF plate_img;
     std::vector<AttributeText> plate_attributes;
     if (plate) {
-      plate_img = ReadRgbFrame(plate_path, f.frame, [&](int w, int h, bool rgb) {
+      plate_img = ReadInputFrame(plate_path, f.frame, [&](int w, int h, bool rgb) {
         if (w != o.scene.camera.width || h != o.scene.camera.height) {
           Fail("{}: frame {}: the plate is {}x{} but the camera is {}x{}", plate_path, f.frame, w, h, o.scene.camera.width,
                o.scene.camera.height);

@@ -24,7 +24,10 @@ Vec3 ToWorking(const SurfaceMaterial& s, Vec3 c) {
 
 float FootprintLog2(float width, float cos, float uv_area2, float world_area2) {
   if (!(uv_area2 > 0) || !(world_area2 > 0) || !(width > 0)) return -30.0f;  // no footprint: the finest level
-  return 0.5f * std::log2(uv_area2 / world_area2) + std::log2(width / std::max(std::fabs(cos), 1e-3f));
+  // Less one level: the bilinear tent spans two texels, so texels half the cone's width make a
+  // filter as wide as the pixel's box (the cone's own width read one level finer; with it the
+  // helmet's emissive details came out blurrier than Cycles' supersampled 1024 spp).
+  return 0.5f * std::log2(uv_area2 / world_area2) + std::log2(width / std::max(std::fabs(cos), 1e-3f)) - 1.0f;
 }
 
 SurfaceSample ResolveSurface(const SurfaceMaterial& s, TexCoord uv, float footprint_log2, const SurfaceFrame& f, Vec3 wo) {

@@ -12,7 +12,8 @@
 //                  specification's rule); "occlusion": false in the scene file turns it off.
 // Textures are read at the level of detail of the camera ray's cone (Akenine-Moller et al.
 // 2019, "Texture level of detail strategies for real-time ray tracing"): the cone's width at
-// the hit over the cosine to the triangle, in the triangle's texture-space scale.
+// the hit over the cosine to the triangle, in the triangle's texture-space scale, one level
+// finer (trilinear filtering's tent is two texels wide).
 #pragma once
 
 #include <array>

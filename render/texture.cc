@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "core/error.h"
 
 namespace vbl::render {
@@ -27,7 +30,19 @@ int Wrap(int i, int n, TextureWrap mode) {
   return k < 0 ? k + n : k;
 }
 
-std::uint8_t Quantize(float v) { return std::uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); }
+std::uint8_t Quantize(float v) { return std::uint8_t(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f); }
+
+// sRGB's encoding of a linear value to 8 bits, by a binary search of the decoding table (the
+// code whose decoded value is nearest: exact where the level averages came from codes).
+std::uint8_t EncodeSrgb(const float* decode, float v) {
+  int lo = 0, hi = 255;
+  while (lo < hi) {  // the first code whose value is >= v
+    const int mid = (lo + hi) / 2;
+    if (decode[mid] < v) lo = mid + 1; else hi = mid;
+  }
+  if (lo > 0 && v - decode[lo - 1] < decode[lo] - v) --lo;
+  return std::uint8_t(lo);
+}
 
 }  // namespace
 
@@ -39,24 +54,33 @@ Texture::Texture(ImageView<const float> pixels, TextureEncoding encoding, bool e
   // folds its last column or row into the one before: no texel is lost or counted twice in a
   // level's mean).
   std::vector<float> linear(std::size_t(pixels.width()) * pixels.height() * channels_);
-  for (int y = 0; y < pixels.height(); ++y)
+  const bool srgb = encoding == TextureEncoding::kSrgb;
+  tbb::parallel_for(0, pixels.height(), [&](int y) {
     for (int x = 0; x < pixels.width(); ++x)
       for (int c = 0; c < channels_; ++c) {
         float v = pixels.Pixel(x, y)[c];
-        if (eight_bit) v = float(Quantize(v)) / 255.0f;
-        if (encoding == TextureEncoding::kSrgb && c < 3) v = SrgbToLinear(v);
+        const bool colour = srgb && c < 3;
+        if (eight_bit) {
+          const std::uint8_t code = Quantize(v);
+          v = colour ? decode_[code] : float(code) / 255.0f;
+        } else if (colour) {
+          v = SrgbToLinear(v);
+        }
         linear[(std::size_t(y) * pixels.width() + x) * channels_ + c] = v;
       }
+  });
   int w = pixels.width(), h = pixels.height();
   while (true) {
     Level l;
     l.w = w, l.h = h;
     if (eight_bit) {
       l.u8.resize(linear.size());
-      for (std::size_t i = 0; i < linear.size(); ++i) {
-        const bool colour = encoding == TextureEncoding::kSrgb && int(i % std::size_t(channels_)) < 3;
-        l.u8[i] = Quantize(colour ? LinearToSrgb(linear[i]) : linear[i]);
-      }
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, linear.size(), 1 << 16), [&](const auto& r) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+          const bool colour = srgb && int(i % std::size_t(channels_)) < 3;
+          l.u8[i] = colour ? EncodeSrgb(decode_, linear[i]) : Quantize(linear[i]);
+        }
+      });
     } else {
       l.f32 = linear;
     }
@@ -64,18 +88,20 @@ Texture::Texture(ImageView<const float> pixels, TextureEncoding encoding, bool e
     if (w == 1 && h == 1) break;
     const int nw = std::max(1, w / 2), nh = std::max(1, h / 2);
     std::vector<float> next(std::size_t(nw) * nh * channels_, 0.0f);
-    std::vector<float> count(std::size_t(nw) * nh, 0.0f);
-    for (int y = 0; y < h; ++y) {
-      const int ny = std::min(y / 2, nh - 1);
-      for (int x = 0; x < w; ++x) {
-        const int nx = std::min(x / 2, nw - 1);
-        const std::size_t o = std::size_t(ny) * nw + nx;
-        count[o] += 1;
-        for (int c = 0; c < channels_; ++c) next[o * channels_ + c] += linear[(std::size_t(y) * w + x) * channels_ + c];
+    // Each texel of the next level averages its 2 x 2 (an odd edge's last column or row joins
+    // the texel before it).
+    tbb::parallel_for(0, nh, [&](int ny) {
+      const int y0 = 2 * ny, y1 = ny == nh - 1 ? h : std::min(h, 2 * ny + 2);
+      for (int nx = 0; nx < nw; ++nx) {
+        const int x0 = 2 * nx, x1 = nx == nw - 1 ? w : std::min(w, 2 * nx + 2);
+        float* out = &next[(std::size_t(ny) * nw + nx) * channels_];
+        for (int y = y0; y < y1; ++y)
+          for (int x = x0; x < x1; ++x)
+            for (int c = 0; c < channels_; ++c) out[c] += linear[(std::size_t(y) * w + x) * channels_ + c];
+        const float n = float((y1 - y0) * (x1 - x0));
+        for (int c = 0; c < channels_; ++c) out[c] /= n;
       }
-    }
-    for (std::size_t o = 0; o < count.size(); ++o)
-      for (int c = 0; c < channels_; ++c) next[o * channels_ + c] /= count[o];
+    });
     linear.swap(next);
     w = nw, h = nh;
   }

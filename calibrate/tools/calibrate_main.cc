@@ -86,7 +86,8 @@ int main(int argc, char** argv) {
         ->expected(9);
   }
   ground_cmd->add_option("--env", gro.env, "lat-long maps in plate colours")->required();
-  ground_cmd->add_option("--plate", gro.plate, "plate sequence")->required();
+  ground_cmd->add_option("--plate", gro.plate, "plate sequence (EXR, .hdr, PNG, JPEG, TIFF)")->required();
+  ground_cmd->add_option("--plate-space", gro.plate_space, "the plate's OCIO colour space (default: its own, else the working space)");
   ground_cmd->add_option("--camera", gro.camera, "plate camera (vbl.camera/1)")->required();
   ground_cmd->add_option("--ground", ground, "ground file to write")->capture_default_str();
   ground_cmd->add_option("--height-m", gro.height_m, "the ground plane's height (the chart's plane is 0)")->capture_default_str();
@@ -118,7 +119,7 @@ int main(int argc, char** argv) {
   }
   all->add_option("--shot", shot, "a vbl-fixture shot: captures shot/calib, outputs into shot/calib")->required();
   color_cmd->add_option("--env", co.env, "lat-long sequence without colour transform")->required();
-  color_cmd->add_option("--plate", co.plate, "plate sequence")->required();
+  color_cmd->add_option("--plate", co.plate, "plate sequence (EXR, .hdr, PNG, JPEG, TIFF)")->required();
   color_cmd->add_option("--plate-space", co.plate_space,
                         "the plate's OCIO colour space (default: each frame's oiio:ColorSpace, else the working space), e.g. 'ARRI LogC3 (EI800) - AWG'");
   color_cmd->add_option("--camera", co.camera, "plate camera (vbl.camera/1)")->required();

@@ -154,7 +154,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   }
   // The map's own shared draws, for the points that do not draw per normal.
   const bool all_per_normal = mis.cosine && std::all_of(scene.meshes.begin(), scene.meshes.end(), [](const Mesh& m) {
-                                return DrawsPerNormal(m.material);
+                                return !m.textured() && DrawsPerNormal(m.material);  // an asset's are glTF's
                               });  // the ground is Lambert
   EnvSamplePool map_draws;
   if (!all_per_normal && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis.points, mis.light)) {
