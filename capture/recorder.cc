@@ -79,7 +79,7 @@ RecordResult RunRecord(const RecordOptions& o) {
     Fail("record: --compression {} is lossy; raw frames are written losslessly ({})", o.compression,
          fmt::join(LosslessCompressionNames(), ", "));
   }
-  const RigCalibration rig = LoadRigCalibration(o.rig);
+  const RigCalibration rig = o.rig_calibration ? *o.rig_calibration : LoadRigCalibration(o.rig);
   const int n = int(rig.sensors.size());
   std::vector<std::unique_ptr<FrameSource>> sources;
   for (int k = 0; k < n; ++k) sources.push_back(OpenSource(rig, k, o.real_time));
@@ -109,6 +109,7 @@ RecordResult RunRecord(const RecordOptions& o) {
       const bool complete = g.complete;
       const std::int64_t index = g.index;
       std::string why = g.why;
+      if (complete && o.on_group) o.on_group(g);  // the preview's copy, before the writers own it
       const bool queued = queue.TryPush(std::move(g));
       if (!complete || !queued) {
         const std::lock_guard<std::mutex> lock(result_mutex);
@@ -212,6 +213,7 @@ RecordResult RunRecord(const RecordOptions& o) {
               result.lost.push_back(fmt::format("{} ({}): {}", cal.id, src.description(), why));
             }
             spdlog::error("sensor {} ({}) lost: {}; the other sensors keep recording", cal.id, src.description(), why);
+            if (o.on_lost) o.on_lost(k, why);
             const std::lock_guard<std::mutex> tl(teardown_mutex);
             teardown.emplace_back([&src] {
               try {
@@ -260,6 +262,7 @@ RecordResult RunRecord(const RecordOptions& o) {
       const auto now = std::chrono::steady_clock::now();
       const double elapsed = std::chrono::duration<double>(now - start).count();
       if (o.seconds > 0 && elapsed >= o.seconds) stop = true;
+      if (o.cancel && *o.cancel) stop = true;
       const double dt = std::chrono::duration<double>(now - last).count();
       if (dt < o.status_every_s) continue;
       std::string line;

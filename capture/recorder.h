@@ -12,9 +12,14 @@
 // <out>/record.json lists what was written, missing, dropped and lost.
 #pragma once
 
+#include <atomic>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "capture/frame_sync.h"
+#include "core/calibration_files.h"
 #include "core/progress.h"
 
 namespace vbl::capture {
@@ -31,6 +36,14 @@ struct RecordOptions {
   bool real_time = true;      // replay at the rig's fps (false: as fast as it reads)
   double tolerance_ms = 0;    // timestamps of one group at most this far apart (0: unchecked)
   double status_every_s = 2;
+  // The rig itself, instead of reading `rig` (vbl live passes the one it loaded, its sources set).
+  std::optional<RigCalibration> rig_calibration;
+  // Taps for vbl live's preview, called on the acquisition threads: each complete group once it
+  // is queued for writing (a copy is the tap's to make; it must not block), and each sensor lost.
+  std::function<void(const FrameGroup&)> on_group;
+  std::function<void(int sensor, const std::string& why)> on_lost;
+  // Stops the recording when it turns true (checked as the status line is).
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 struct RecordResult {

@@ -154,7 +154,7 @@ StoredImage LoadStoredImageFromMemory(const std::string& name, const std::string
   return out;
 }
 
-void WritePreview(const std::string& path, ImageView<const float> image, float exposure) {
+std::vector<unsigned char> DisplayCodes(ImageView<const float> image, float exposure, int* channels) {
   const int w = image.width();
   const int h = image.height();
   const int nc = std::min(image.channels(), 4);
@@ -179,7 +179,14 @@ void WritePreview(const std::string& path, ImageView<const float> image, float e
         if (!std::isfinite(v)) v = 0.0f;
         bytes[(std::size_t(y) * w + x) * out_c + c] = static_cast<unsigned char>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
       }
-  WriteImage8(path, w, h, out_c, bytes);
+  *channels = out_c;
+  return bytes;
+}
+
+void WritePreview(const std::string& path, ImageView<const float> image, float exposure) {
+  int channels = 0;
+  const std::vector<unsigned char> bytes = DisplayCodes(image, exposure, &channels);
+  WriteImage8(path, image.width(), image.height(), channels, bytes);
 }
 
 void WriteImage8(const std::string& path, int width, int height, int channels, const std::vector<unsigned char>& bytes) {

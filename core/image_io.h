@@ -46,5 +46,7 @@ void WriteImage8(const std::string& path, int width, int height, int channels, c
 // config's sRGB display, Standard view, unless --display / --view say otherwise); written
 // atomically.
 void WritePreview(const std::string& path, ImageView<const float> image, float exposure = 1.0f);
+// The same codes in memory (row-major, interleaved; *channels: 1, 3 or 4 as the image's 1, 3, 4).
+std::vector<unsigned char> DisplayCodes(ImageView<const float> image, float exposure, int* channels);
 
 }  // namespace vbl
