@@ -258,6 +258,7 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
       const capture::HdrMerger merger(m.rig);
       TrackerOptions tracker;
       tracker.demosaiced_cfa = m.rig.cfa;  // the ml merge fills the planes bilinearly
+      tracker.edge_model = o.edge_model;
       MirrorBall guess = m.probe.ball;
       const int height = o.map_height > 0 ? o.map_height : std::max(8, int(std::lround(2 * m.probe.ball.radius)));
       const preprocess::LatLongRemap remap(m.probe, 2 * height, height);

@@ -32,7 +32,10 @@ struct LiveOptions {
   std::string scene;        // a scene file; empty: a grey sphere on the calibrated ground
   double fps = 0;           // replay rate; 0: the rig's
   int preview_width = 640;  // the composite's width (the plate camera's aspect)
-  int map_height = 0;       // the lat-long map's height; 0: the ball's diameter (as vbl-preprocess)
+  int map_height = 256;     // the lat-long map's height; 0: the ball's diameter (as vbl-preprocess)
+  // The ball's edge model (core/ball_edge_fit.h) refines the ray fit on large balls: 0.1 px
+  // better, and most of a frame's time on a 1024² probe; off by default on set.
+  bool edge_model = false;
   render::RenderOptions render;
   int frames = 0;           // stop after this many composites; 0: until the sources end
   double seconds = 0;       // or after this long

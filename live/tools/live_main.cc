@@ -2,7 +2,10 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
+#include <chrono>
 #include <csignal>
+#include <thread>
 #include <filesystem>
 
 #include "core/cli.h"
@@ -14,7 +17,9 @@
 
 namespace {
 vbl::live::LiveChain* running = nullptr;
+std::atomic<bool> interrupted{false};
 void OnSignal(int) {
+  interrupted = true;
   if (running) running->Stop();
 }
 }  // namespace
@@ -43,7 +48,9 @@ int main(int argc, char** argv) {
   app.add_option("--scene", o.scene, "scene file (vbl.scene/1); default: a grey sphere on the calibrated ground");
   app.add_option("--fps", o.fps, "replay rate (default: the rig's)");
   app.add_option("--preview-width", o.preview_width, "the composite's width in pixels")->check(CLI::Range(16, 8192))->capture_default_str();
-  app.add_option("--map-height", o.map_height, "the lat-long map's height (default: the ball's diameter)")->check(CLI::Range(0, 8192));
+  app.add_option("--map-height", o.map_height, "the lat-long map's height (0: the ball's diameter, as vbl-preprocess)")
+      ->check(CLI::Range(0, 8192))->capture_default_str();
+  app.add_flag("--edge-model", o.edge_model, "refine the ball's track with the edge model (as vbl-preprocess; slower)");
   app.add_option("--mis-brdf", o.render.mis.bsdf, "BSDF samples per pixel (MIS)")->check(CLI::Range(0, 4096))->capture_default_str();
   app.add_option("--mis-light", o.render.mis.light, "map samples per pixel (MIS)")->check(CLI::Range(0, 4096))->capture_default_str();
   app.add_option("--spp", spp, "camera samples per pixel (a square)")->check(CLI::Range(1, 256))->capture_default_str();
@@ -57,6 +64,8 @@ int main(int argc, char** argv) {
   app.add_option("--port", monitor.port, "the monitor's port (0: any free one)")->capture_default_str();
   app.add_option("--token", monitor.token, "required of every request to the monitor (?token=... or Authorization: Bearer ...)");
   app.add_flag("--no-monitor", no_monitor, "no monitor page");
+  bool keep_serving = false;
+  app.add_flag("--keep-serving", keep_serving, "after the take ends, keep the monitor serving its last frame until interrupted");
   return RunTool(app, common, argc, argv, [&] {
     const int n = int(std::lround(std::sqrt(double(spp))));
     if (n * n != spp) Fail("--spp {}: must be a square (1, 4, 9, ...)", spp);
@@ -84,6 +93,11 @@ int main(int argc, char** argv) {
     });
     running = nullptr;
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (keep_serving && server && !interrupted) {
+      fmt::print("vbl-live: the take ended; the monitor keeps serving its last frame (Ctrl-C to stop)\n");
+      std::fflush(stdout);
+      while (!interrupted) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
     const nlohmann::json j = chain.stats().Json();
     int lost = 0;
     for (const auto& sensor : j["sensors"]) lost += sensor["lost"].get<bool>();

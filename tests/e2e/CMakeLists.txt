@@ -141,3 +141,7 @@ set_tests_properties(cli.record_replay PROPERTIES PASS_REGULAR_EXPRESSION "recor
 # GigE Vision on loopback: four fake GV cameras in a private network namespace (skipped without root).
 add_test(NAME cli.record_gige_loopback COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gige_loopback.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/gige)
 set_tests_properties(cli.record_gige_loopback PROPERTIES PASS_REGULAR_EXPRESSION "all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+
+# vbl live's monitor page in headless Chromium (tests/e2e/live_page.sh); skipped without chromium.
+add_test(NAME cli.live_page COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_page.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/live_page)
+set_tests_properties(cli.live_page PROPERTIES PASS_REGULAR_EXPRESSION "live page: all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 240)

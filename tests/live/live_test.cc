@@ -58,6 +58,8 @@ TEST(LiveChain, ReplayComposesEveryFrameAsTheOfflineStagesDo) {
   o.render = Mis44();
   const CameraCalibration camera = LoadCameraCalibration(shot + "/calib/plate_camera.json");
   o.preview_width = camera.width;
+  o.map_height = 0;        // vbl-preprocess's defaults
+  o.edge_model = true;
   std::map<std::int64_t, ImageF> live;
   LiveChain chain(o);
   chain.Run([&](const ImageF& c, std::int64_t frame) { live[frame] = c; });
