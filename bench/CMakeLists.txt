@@ -1,6 +1,6 @@
 # Benchmark programs: each prints time and error side by side and writes out/bench/<name>.json.
 # Run them with bench/run [NAME...].
-vbl_add_library(vbl_bench_common SOURCES common/bench_report.cc common/plot.cc DEPS vbl_core opencv_core opencv_imgproc opencv_imgcodecs)
+vbl_add_library(vbl_bench_common SOURCES common/bench_report.cc common/cycles_script.cc common/plot.cc DEPS vbl_core opencv_core opencv_imgproc opencv_imgcodecs)
 
 vbl_add_tool(bench_exr_io SOURCES exr_io.cc DEPS vbl_bench_common vbl_core OpenImageIO::OpenImageIO)  # the peer it is timed against
 vbl_add_tool(bench_preprocess SOURCES preprocess.cc

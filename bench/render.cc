@@ -21,6 +21,7 @@
 #include <map>
 
 #include "bench/common/bench_report.h"
+#include "bench/common/cycles_script.h"
 #include "bench/common/plot.h"
 #include "bench/render_helmet.h"
 #include "core/exr_read.h"
@@ -376,8 +377,6 @@ std::string CyclesScript(const Scene& s, const std::string& map_path, const std:
                          const std::vector<int>& spp, int threads) {
   const Mesh& m = s.meshes[0];
   (void)m;
-  std::string spp_list;
-  for (int v : spp) spp_list += fmt::format("{},", v);
   return fmt::format(R"PY(
 import bpy, math, time, mathutils
 scene = bpy.context.scene
@@ -402,30 +401,12 @@ cam = bpy.data.objects.new("cam", cam_data); scene.collection.objects.link(cam)
 # ours: camera at (0, {py}, 0) looking along -Z with +Y up; in Blender axes: looking along -X, +Z up.
 cam.matrix_world = mathutils.Matrix(((0, 0, 1, 0), (1, 0, 0, 0), (0, 1, 0, {py}), (0, 0, 0, 1)))
 scene.camera = cam
-world = bpy.data.worlds.new("env"); scene.world = world; world.use_nodes = True
-env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
-env.image = bpy.data.images.load("{map}"); env.image.colorspace_settings.name = "Linear"
-env.interpolation = "Closest"
-world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
-scene.render.engine = "CYCLES"; scene.cycles.device = "CPU"
-scene.cycles.max_bounces = 0; scene.cycles.use_denoising = False; scene.cycles.use_adaptive_sampling = False
-scene.cycles.filter_width = 0.01; scene.cycles.seed = 1
-scene.render.threads_mode = "FIXED"; scene.render.threads = {threads}
-scene.render.resolution_x = {w}; scene.render.resolution_y = {h}; scene.render.resolution_percentage = 100
-scene.view_settings.view_transform = "Standard"; scene.view_settings.look = "None"
-scene.render.image_settings.file_format = "OPEN_EXR"; scene.render.image_settings.color_depth = "32"
-scene.render.film_transparent = False
-for spp in [{spp}]:
-    scene.cycles.samples = spp
-    scene.render.filepath = "{out}%d.exr" % spp
-    t0 = time.time(); bpy.ops.render.render(write_still=True); t1 = time.time()
-    print("VBLTIME %d %.4f" % (spp, t1 - t0), flush=True)
 )PY",
                      fmt::arg("r", kSphereRadius), fmt::arg("cx", kSphereCentre.x), fmt::arg("cy", kSphereCentre.y),
                      fmt::arg("cz", kSphereCentre.z), fmt::arg("kd", 0.7), fmt::arg("fov", s.camera.fov_y_deg),
-                     fmt::arg("py", s.camera.position_m[1]), fmt::arg("map", map_path), fmt::arg("threads", threads),
-                     fmt::arg("w", s.camera.width), fmt::arg("h", s.camera.height), fmt::arg("spp", spp_list),
-                     fmt::arg("out", out_prefix));
+                     fmt::arg("py", s.camera.position_m[1])) +
+         bench::CyclesWorldAndRenders(map_path, threads, s.camera.width, s.camera.height, spp,
+                                      out_prefix, false);
 }
 
 

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <map>
 
+#include "bench/common/cycles_script.h"
 #include "bench/common/plot.h"
 #include "core/exr_read.h"
 #include "core/exr_write.h"
@@ -83,8 +84,6 @@ Timed RenderTimed(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env
 // quarter turn about Z takes the imported asset there.
 std::string CyclesHelmetScript(const std::string& gltf, const std::string& map_path, const std::string& out_prefix,
                                const std::vector<int>& spp, int threads, int w, int h) {
-  std::string spp_list;
-  for (int v : spp) spp_list += fmt::format("{},", v);
   return fmt::format(R"PY(
 import bpy, math, time, mathutils, numpy
 # Debian's Blender 3.4 glTF importer still uses numpy's aliases that numpy 1.24 removed.
@@ -100,28 +99,9 @@ cam_data = bpy.data.cameras.new("cam"); cam_data.sensor_fit = "VERTICAL"; cam_da
 cam = bpy.data.objects.new("cam", cam_data); scene.collection.objects.link(cam)
 cam.matrix_world = mathutils.Matrix(((0, 0, 1, {cz}), (1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 0, 1)))
 scene.camera = cam
-world = bpy.data.worlds.new("env"); scene.world = world; world.use_nodes = True
-env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
-env.image = bpy.data.images.load("{map}"); env.image.colorspace_settings.name = "Linear"
-env.interpolation = "Closest"
-world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
-scene.render.engine = "CYCLES"; scene.cycles.device = "CPU"
-scene.cycles.max_bounces = 0; scene.cycles.use_denoising = False; scene.cycles.use_adaptive_sampling = False
-scene.cycles.filter_width = 0.01; scene.cycles.seed = 1
-scene.render.threads_mode = "FIXED"; scene.render.threads = {threads}
-scene.render.resolution_x = {w}; scene.render.resolution_y = {h}; scene.render.resolution_percentage = 100
-scene.view_settings.view_transform = "Standard"; scene.view_settings.look = "None"
-scene.render.image_settings.file_format = "OPEN_EXR"; scene.render.image_settings.color_depth = "32"
-scene.render.image_settings.color_mode = "RGBA"
-scene.render.film_transparent = True
-for spp in [{spp}]:
-    scene.cycles.samples = spp
-    scene.render.filepath = "{out}%d.exr" % spp
-    t0 = time.time(); bpy.ops.render.render(write_still=True); t1 = time.time()
-    print("VBLTIME %d %.4f" % (spp, t1 - t0), flush=True)
 )PY",
-                     fmt::arg("gltf", gltf), fmt::arg("map", map_path), fmt::arg("cz", kCameraZ), fmt::arg("threads", threads),
-                     fmt::arg("w", w), fmt::arg("h", h), fmt::arg("spp", spp_list), fmt::arg("out", out_prefix));
+                     fmt::arg("gltf", gltf), fmt::arg("cz", kCameraZ)) +
+         CyclesWorldAndRenders(map_path, threads, w, h, spp, out_prefix, true);
 }
 
 // The texture lookups of a frame's camera hits on the helmet, by vbl's mip chains and by

@@ -45,6 +45,16 @@ render::RenderOptions Mis44() {
   return r;
 }
 
+// The chain on a replayed take, every frame through (the tests' mode), MIS 4 + 4.
+LiveOptions ReplayOf(const std::string& shot, int preview_width = 160) {
+  LiveOptions o;
+  o.replay = shot;
+  o.lossless = true;
+  o.render = Mis44();
+  o.preview_width = preview_width;
+  return o;
+}
+
 // Every frame through the live chain (lossless) against merge -> preprocess -> render on disk
 // (float maps): the same merge, track, remap, colour, estimator and seed, so the same composite
 // — to the bit on this take, where the offline track's repair moves no centre. A difference
@@ -52,12 +62,8 @@ render::RenderOptions Mis44() {
 TEST(LiveChain, ReplayComposesEveryFrameAsTheOfflineStagesDo) {
   test::ScratchDir dir;
   const std::string shot = CalibratedTake(dir, 3);
-  LiveOptions o;
-  o.replay = shot;
-  o.lossless = true;
-  o.render = Mis44();
   const CameraCalibration camera = LoadCameraCalibration(shot + "/calib/plate_camera.json");
-  o.preview_width = camera.width;
+  LiveOptions o = ReplayOf(shot, camera.width);
   o.map_height = 0;        // vbl-preprocess's defaults
   o.edge_model = true;
   std::map<std::int64_t, ImageF> live;
@@ -108,11 +114,7 @@ TEST(LiveChain, ReplayComposesEveryFrameAsTheOfflineStagesDo) {
 TEST(LiveChain, RecordsEveryRawFrameWhilePreviewing) {
   test::ScratchDir dir;
   const std::string shot = CalibratedTake(dir, 3);
-  LiveOptions o;
-  o.replay = shot;
-  o.lossless = true;
-  o.render = Mis44();
-  o.preview_width = 160;
+  LiveOptions o = ReplayOf(shot);
   o.record = dir / "recorded";
   LiveChain chain(o);
   int composites = 0;
@@ -133,11 +135,7 @@ TEST(LiveChain, RecordsEveryRawFrameWhilePreviewing) {
 TEST(MonitorServer, ServesStatsAndImagesAndEnforcesItsToken) {
   test::ScratchDir dir;
   const std::string shot = CalibratedTake(dir, 2);
-  LiveOptions o;
-  o.replay = shot;
-  o.lossless = true;
-  o.render = Mis44();
-  o.preview_width = 160;
+  LiveOptions o = ReplayOf(shot);
   LiveChain chain(o);
   chain.Run();
   MonitorOptions mo;
@@ -182,11 +180,7 @@ TEST(LiveChain, ALostSensorIsShownLostAndTheOthersGoOn) {
   test::ScratchDir dir;
   const std::string shot = CalibratedTake(dir, 5);
   std::ofstream(shot + "/raw/sensor1.0003.exr", std::ios::trunc) << "not an EXR any more";
-  LiveOptions o;
-  o.replay = shot;
-  o.lossless = true;
-  o.render = Mis44();
-  o.preview_width = 160;
+  LiveOptions o = ReplayOf(shot);
   LiveChain chain(o);
   std::vector<std::int64_t> frames;
   chain.Run([&](const ImageF&, std::int64_t f) { frames.push_back(f); });
