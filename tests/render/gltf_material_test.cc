@@ -265,6 +265,17 @@ TEST(GltfAsset, UnsupportedExtensionsAreNamed) {
   EXPECT_NE(e.find("meshopt.gltf: the file requires EXT_meshopt_compression"), std::string::npos) << e;
 }
 
+// Three triangles on one edge (a fin): counted, named in one line, rendered as they are.
+TEST(GltfAsset, NonManifoldEdgesAreNamed) {
+  vbl::test::ScratchDir dir;
+  std::ofstream(dir / "fin.obj") << "v 0 0 0\nv 1 0 0\nv 0.5 1 0\nv 0.5 -1 0\nv 0.5 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n";
+  const Mesh m = LoadMesh(dir / "fin.obj", {}, 1, 0);
+  EXPECT_EQ(m.non_manifold_edges, 1);
+  ASSERT_EQ(m.asset_notes.size(), 1u);
+  EXPECT_NE(m.asset_notes[0].find("fin.obj: 1 edge(s) shared by more than two triangles"), std::string::npos) << m.asset_notes[0];
+  EXPECT_EQ(m.indices.size(), 9u);
+}
+
 TEST(GltfAsset, SceneMaterialOverridesTheAssets) {
   vbl::test::ScratchDir dir;
   gltf_test::QuadAsset a;
