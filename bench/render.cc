@@ -679,20 +679,9 @@ int main(int argc, char** argv) {
       WriteExr(map_path, map.view(), {}, fo);
       const std::vector<int> spp = quick ? std::vector<int>{1, 4} : std::vector<int>{1, 16, 64};
       const std::string prefix = fs::absolute(scratch + "/cycles_").string();
-      std::ofstream(scratch + "/cycles.py") << CyclesScript(scene, map_path, prefix, spp, threads);
-      const std::string log = scratch + "/cycles.log";
-      const int rc = std::system(fmt::format("blender -b --factory-startup -noaudio -P {}/cycles.py > {} 2>&1",
-                                             scratch, log).c_str());
-      std::map<int, double> seconds;
-      std::ifstream in(log);
-      for (std::string line; std::getline(in, line);) {
-        int s = 0;
-        double t = 0;
-        if (std::sscanf(line.c_str(), "VBLTIME %d %lf", &s, &t) == 2) seconds[s] = t;
-      }
-      if (rc != 0 || seconds.size() != spp.size()) {
-        fmt::print("cycles: blender failed (exit {}), see {}\n", rc, log);
-      } else {
+      std::map<int, double> seconds =
+          bench::RunCyclesScript(scratch, "cycles", CyclesScript(scene, map_path, prefix, spp, threads), spp);
+      if (!seconds.empty()) {
         // Sky pixels first: they check that the map is oriented as ours before comparing shading.
         const ImageF sky_check = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;
         double sky_err = 0, sky_ref = 0;

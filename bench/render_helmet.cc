@@ -276,20 +276,9 @@ void HelmetRows(Report& report, const HelmetBenchOptions& o) {
   WriteExr(map_path, map.view(), {}, fo);
   const std::vector<int> spp = o.quick ? std::vector<int>{1, 4, 16, 64} : std::vector<int>{1, 4, 16, 64, 256, 1024};
   const std::string prefix = fs::absolute(o.scratch + "/cycles_helmet_").string();
-  std::ofstream(o.scratch + "/cycles_helmet.py") << CyclesHelmetScript(fs::absolute(gltf).string(), map_path, prefix, spp, o.threads, w, h);
-  const std::string log = o.scratch + "/cycles_helmet.log";
-  const int rc = std::system(fmt::format("blender -b --factory-startup -noaudio -P {}/cycles_helmet.py > {} 2>&1", o.scratch, log).c_str());
-  std::map<int, double> seconds;
-  std::ifstream in(log);
-  for (std::string line; std::getline(in, line);) {
-    int s = 0;
-    double t = 0;
-    if (std::sscanf(line.c_str(), "VBLTIME %d %lf", &s, &t) == 2) seconds[s] = t;
-  }
-  if (rc != 0 || seconds.size() != spp.size()) {
-    fmt::print("helmet: blender failed (exit {}), see {}\n", rc, log);
-    return;
-  }
+  std::map<int, double> seconds = RunCyclesScript(
+      o.scratch, "cycles_helmet", CyclesHelmetScript(fs::absolute(gltf).string(), map_path, prefix, spp, o.threads, w, h), spp);
+  if (seconds.empty()) return;
   // Each renderer's noise against its own converged image (Cycles' BSDF is Blender's Principled,
   // not the glTF appendix's: the two converged images differ by the model, reported apart).
   const ImageF cycles_ref = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;

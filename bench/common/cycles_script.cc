@@ -2,6 +2,10 @@
 
 #include <fmt/format.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
 namespace vbl::bench {
 
 std::string CyclesWorldAndRenders(const std::string& map_path, int threads, int width, int height, const std::vector<int>& spp,
@@ -31,6 +35,25 @@ for spp in [{spp}]:
                      fmt::arg("map", map_path), fmt::arg("threads", threads), fmt::arg("w", width), fmt::arg("h", height),
                      fmt::arg("mode", transparent_film ? "RGBA" : "RGB"), fmt::arg("transparent", transparent_film ? "True" : "False"),
                      fmt::arg("spp", spp_list), fmt::arg("out", out_prefix));
+}
+
+std::map<int, double> RunCyclesScript(const std::string& scratch, const std::string& name, const std::string& script,
+                                      const std::vector<int>& spp) {
+  std::ofstream(scratch + "/" + name + ".py") << script;
+  const std::string log = scratch + "/" + name + ".log";
+  const int rc = std::system(fmt::format("blender -b --factory-startup -noaudio -P {}/{}.py > {} 2>&1", scratch, name, log).c_str());
+  std::map<int, double> seconds;
+  std::ifstream in(log);
+  for (std::string line; std::getline(in, line);) {
+    int s = 0;
+    double t = 0;
+    if (std::sscanf(line.c_str(), "VBLTIME %d %lf", &s, &t) == 2) seconds[s] = t;
+  }
+  if (rc != 0 || seconds.size() != spp.size()) {
+    fmt::print("cycles: blender failed (exit {}), see {}\n", rc, log);
+    seconds.clear();
+  }
+  return seconds;
 }
 
 }  // namespace vbl::bench
