@@ -8,6 +8,7 @@
 #include <mutex>
 #include <thread>
 
+#include "capture/fake_camera_buffer.h"
 #include "capture/v4l2_camera.h"
 #include "core/error.h"
 #include "core/exr_read.h"
@@ -87,9 +88,6 @@ std::string Message(GError* e) {
   if (e) g_error_free(e);
   return m;
 }
-
-// Bytes per pixel of the formats we record (all integer, little endian).
-int BytesPerPixel(ArvPixelFormat f) { return ARV_PIXEL_FORMAT_BIT_PER_PIXEL(f) <= 8 ? 1 : 2; }
 
 class AravisSource : public FrameSource {
  public:
@@ -223,24 +221,7 @@ class AravisSource : public FrameSource {
   // The fake camera's fill pattern: the test's image for this frame, as 8 or 16-bit pixels.
   static void Fill(ArvBuffer* buffer, void* self_ptr, guint32, guint32, ArvPixelFormat format) {
     auto* self = static_cast<AravisSource*>(self_ptr);
-    const int w = arv_buffer_get_image_width(buffer), h = arv_buffer_get_image_height(buffer);
-    size_t size = 0;
-    auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
-    if (!data || w <= 0 || h <= 0) return;
-    const ImageU32 img = self->fill_(self->filled_++);
-    const int bpp = BytesPerPixel(format);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const std::uint32_t v = x < img.width() && y < img.height() ? img(x, y, 0) : 0u;
-        const std::size_t i = std::size_t(y) * std::size_t(w) + std::size_t(x);
-        if (size && (i + 1) * std::size_t(bpp) > size) return;
-        if (bpp == 1) {
-          data[i] = std::uint8_t(std::min<std::uint32_t>(v, 255));
-        } else {
-          data[2 * i] = std::uint8_t(v & 0xff);
-          data[2 * i + 1] = std::uint8_t((v >> 8) & 0xff);
-        }
-      }
+    WriteRawToBuffer(buffer, 0, self->fill_(self->filled_++), format);
   }
   void Release() {
     if (camera_) {

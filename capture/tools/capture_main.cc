@@ -1,11 +1,19 @@
 // vbl-capture: record synchronised raw frames from the rig's sensors (Aravis cameras, replay),
 // and merge recorded raw frames to HDR.
+#include "capture/gige_serve.h"
 #include "capture/merge.h"
 #include "capture/recorder.h"
 #include "core/cli.h"
 #include "core/error.h"
 
+#include <atomic>
+#include <csignal>
 #include <filesystem>
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Multi-sensor HDR video: record synchronised raw frames from the rig's sensors, and "
@@ -18,7 +26,8 @@ int main(int argc, char** argv) {
                   "vbl-capture merge --shot out/demo/shot --method lpa1 --output 'hdr_lpa1/probe.####.exr'",
                   "vbl-capture record --rig rig.json --out raw --groups 300       # sources from the rig file",
                   "vbl-capture record --rig replay_rig.json --out raw2 --full-speed",
-                  "vbl-capture record --rig rig.json --out raw --compression none  # fast disk: least CPU a frame"});
+                  "vbl-capture record --rig rig.json --out raw --compression none  # fast disk: least CPU a frame",
+                  "vbl-capture serve-gige --raw 'shot/raw/sensor0.####.exr' --address 127.0.0.2 --serial GV02  # rehearse a rig"});
   app.require_subcommand(1);
   auto* merge = app.add_subcommand("merge", "raw frames of every sensor -> HDR (hdr/probe.####.exr)");
   vbl::capture::MergeOptions o;
@@ -52,7 +61,22 @@ int main(int argc, char** argv) {
   record->add_option("--tolerance-ms", r.tolerance_ms, "the most a group's timestamps may differ (0: unchecked)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   record->add_flag("--full-speed", full_speed, "replay sources as fast as they read (default: at the rig's fps)");
+  auto* serve = app.add_subcommand("serve-gige",
+                                   "serve one sensor's recorded raw frames as a GigE Vision camera (Aravis's simulated "
+                                   "device), in a loop at the rate the client asks, until interrupted: rehearses a rig");
+  vbl::capture::GigeServeOptions g;
+  serve->add_option("--raw", g.raw, "the sensor's raw sequence, e.g. 'shot/raw/sensor0.####.exr'")->required();
+  serve->add_option("--address", g.address, "address (or interface) to serve on, e.g. 127.0.0.2")->required();
+  serve->add_option("--serial", g.serial, "the camera's serial: the rig names it aravis:Aravis-Fake-SERIAL")->required();
   return vbl::RunTool(app, common, argc, argv, [&] {
+    if (*serve) {
+      std::signal(SIGINT, OnSignal);
+      std::signal(SIGTERM, OnSignal);
+      std::fprintf(stderr, "vbl-capture serve-gige: pixel format %s (the rig's acquisition must ask for it)\n",
+                   vbl::capture::ServedPixelFormat(g).c_str());
+      vbl::capture::ServeGige(g, g_stop);
+      return 0;
+    }
     if (*record) {
       r.real_time = !full_speed;
       const vbl::capture::RecordResult res = vbl::capture::RunRecord(r);

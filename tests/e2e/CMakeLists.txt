@@ -145,3 +145,8 @@ set_tests_properties(cli.record_gige_loopback PROPERTIES PASS_REGULAR_EXPRESSION
 # vbl live's monitor page in headless Chromium (tests/e2e/live_page.sh); skipped without chromium.
 add_test(NAME cli.live_page COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_page.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/live_page)
 set_tests_properties(cli.live_page PROPERTIES PASS_REGULAR_EXPRESSION "live page: all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 240)
+
+# vbl live on GigE Vision cameras served on loopback (tests/e2e/live_gige.sh): the composites equal
+# the offline stages' on the recorded frames; a killed camera shown lost. Needs unshare --net.
+add_test(NAME cli.live_gige COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_gige.sh ${VBL_BIN} ${CMAKE_CURRENT_BINARY_DIR}/live_gige)
+set_tests_properties(cli.live_gige PROPERTIES PASS_REGULAR_EXPRESSION "live gige: all checks passed" SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
