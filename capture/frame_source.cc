@@ -42,6 +42,7 @@ class ReplaySource : public FrameSource {
     // One UINT channel, the size of the first frame replayed: checked before decoding.
     const std::string path = pattern_.PathFor(f);
     ExrReadOptions ro;
+    ro.threads = 0;  // one thread a sensor already
     ro.check_header = [&](const ExrPartInfo& p) {
       if (p.channels.size() != 1 || p.channels[0].type != Imf::UINT) Fail("{}: frame {}: not a raw (one UINT channel) frame", path, f);
       if (width_ == 0) width_ = p.width(), height_ = p.height();
@@ -65,6 +66,7 @@ class ReplaySource : public FrameSource {
   // cannot keep up drop (and count) groups as they would on set. At full speed nothing is lost
   // by waiting, so the recorder paces it to the other sensors and to the writers.
   bool paced_by_reader() const override { return !real_time_; }
+  bool held_in_step() const override { return true; }
   std::string description() const override { return "replay:" + pattern_.text(); }
 
  private:
@@ -143,9 +145,9 @@ class AravisSource : public FrameSource {
       err = nullptr;
     }
     if (arv_camera_is_gv_device(camera_)) {
-      // Works on loopback too: no packet socket, small packets.
+      // Works on loopback too: no packet socket; the rig's packet size (1400 unless jumbo).
       arv_camera_gv_set_stream_options(camera_, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
-      arv_camera_gv_set_packet_size(camera_, 1400, &err);
+      arv_camera_gv_set_packet_size(camera_, q.packet_size, &err);
       if (err) spdlog::warn("sensor {}: aravis:{}: packet size: {}", sensor, id, Message(err));
       err = nullptr;
     }

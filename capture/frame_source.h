@@ -29,6 +29,11 @@ class FrameSource {
   // True for sources read as fast as asked (a full-speed replay): the recorder paces them to
   // the other sensors and the writers.
   virtual bool paced_by_reader() const { return false; }
+  // True for sources that decode recorded frames (replays, at any rate): a camera delivers on
+  // its clock, but a replayed sensor whose frames take longest to decode (the brightest) would
+  // fall behind the others and out of its groups, so the reader holds each within the sync
+  // window of the slowest.
+  virtual bool held_in_step() const { return false; }
   virtual bool lost() const { return false; }
   virtual std::string lost_reason() const { return {}; }
   virtual std::string description() const = 0;

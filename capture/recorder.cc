@@ -151,7 +151,7 @@ RecordResult RunRecord(const RecordOptions& o) {
             if (f.format.bits > 0) m.extra["vbl:bits"] = std::to_string(f.format.bits);
             m.params = {{"frame_id", f.frame_id}, {"timestamp_ns", f.timestamp_ns}, {"source", sources[std::size_t(k)]->description()}};
             WriteExrUint(fmt::format("{}/{}.{:04d}.exr", o.out, rig.sensors[std::size_t(k)].id, frame), f.pixels.view(), m,
-                         compression);
+                         compression, {}, 0);  // each writer compresses on its own thread
           }
           if (g.complete) ++written;
         } catch (const std::exception& e) {
@@ -181,16 +181,17 @@ RecordResult RunRecord(const RecordOptions& o) {
         return;
       }
       while (!stop) {
-        // A replay must not run ahead of the other sensors by a window of groups, nor of the
-        // writers (it is not a camera: waiting loses nothing).
-        while (src.paced_by_reader() && !stop) {
+        // A replay must not run ahead of the other sensors by a window of groups (at any rate:
+        // FrameSource::held_in_step), nor, at full speed, of the writers (it is not a camera:
+        // waiting loses nothing).
+        while (src.held_in_step() && !stop) {
           std::int64_t lead;
           {
             const std::lock_guard<std::mutex> lock(sync_mutex);
             lead = sync.Lead(k);
           }
           const std::size_t cap = std::size_t(std::max(1, o.queue_groups));
-          if (lead < sync.window() - 1 && queue.size() < (cap > 2 ? cap - 2 : 1)) break;
+          if (lead < sync.window() - 1 && (!src.paced_by_reader() || queue.size() < (cap > 2 ? cap - 2 : 1))) break;
           std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         SensorFrame f;

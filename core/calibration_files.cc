@@ -201,6 +201,7 @@ RigCalibration LoadRigCalibration(const std::string& path) {
       q.exposure_us = a.Number("exposure_us", 0, 0, 1e9);
       q.gain = a.Number("gain", -1, -1, 1e6);
       q.trigger = a.Choice("trigger", "free", {"free", "software"});
+      q.packet_size = int(a.Number("packet_size", 1400, 576, 65000));
     }
     c.read_noise_e = s.Number("read_noise_e", 0, 0, 1e6);
     s.Allow("read_noise_dn");
@@ -232,7 +233,7 @@ void SaveRigCalibration(const std::string& path, const RigCalibration& rig,
       sensors.back()["acquisition"] = {{"source", q.source},           {"pixel_format", q.pixel_format},
                                        {"roi", {q.roi[0], q.roi[1], q.roi[2], q.roi[3]}},
                                        {"exposure_us", q.exposure_us}, {"gain", q.gain},
-                                       {"trigger", q.trigger}};
+                                       {"trigger", q.trigger},          {"packet_size", q.packet_size}};
     }
   }
   const nlohmann::json j = {{"schema", "vbl.rig/1"},

@@ -53,6 +53,9 @@ struct SensorAcquisition {
   double exposure_us = 0;         // 0: as the camera is
   double gain = -1;               // < 0: as the camera is
   std::string trigger = "free";   // free (free-running at the rig's fps) or software
+  // GigE Vision stream packet size in bytes: 1400 fits any network; jumbo frames (8000-9000)
+  // need every NIC and switch on the path set to that MTU, and cost far fewer packets a frame.
+  int packet_size = 1400;
 };
 
 // calib/rig.json (vbl.rig/1): what the merge needs of each sensor, as calibrate measures it, and

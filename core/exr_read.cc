@@ -164,7 +164,7 @@ ExrImage ReadExr(const std::string& path, const ExrReadOptions& options) {
   ExrImage img;
   CheckExrHeaders(path);  // bounded: before OpenEXR's C++ reader sees the file
   try {
-    Imf::MultiPartInputFile file(path.c_str(), Imf::globalThreadCount());
+    Imf::MultiPartInputFile file(path.c_str(), options.threads < 0 ? Imf::globalThreadCount() : options.threads);
     int index = 0;
     if (options.part_name) {
       index = -1;

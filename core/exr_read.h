@@ -75,6 +75,10 @@ struct ExrReadOptions {
   // Called with the chosen part's header before any pixel is decoded: a stage refuses a frame
   // of the wrong size or channels here (throwing vbl::Error), before it costs an allocation.
   std::function<void(const ExrPartInfo&)> check_header;
+  // OpenEXR's decoding threads; -1: its global pool. A reader that is one of many threads of its
+  // own (the recorder's replayed sensors) passes 0: four sensors queued behind a pool of two
+  // threads fell out of step, the slowest to decode (the brightest) missing from its groups.
+  int threads = -1;
 };
 
 struct ExrImage {

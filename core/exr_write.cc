@@ -208,7 +208,7 @@ ExrWriteReport WriteExr(const std::string& path, ImageView<const float> image,
 
 void WriteExrUint(const std::string& path, ImageView<const std::uint32_t> image,
                   const Metadata& metadata, Imf::Compression compression,
-                  std::vector<std::string> channel_names) {
+                  std::vector<std::string> channel_names, int threads) {
   if (image.empty()) Fail("{}: refusing to write an empty image", path);
   KeepLargeBuffersOnTheHeap();
   if (IsLossyCompression(compression)) {
@@ -234,7 +234,7 @@ void WriteExrUint(const std::string& path, ImageView<const std::uint32_t> image,
   SetChecksum(header, sum);
   WriteAtomically(path, [&](const std::string& tmp) {
     try {
-      Imf::OutputFile file(tmp.c_str(), header);
+      Imf::OutputFile file(tmp.c_str(), header, threads < 0 ? Imf::globalThreadCount() : threads);
       file.setFrameBuffer(fb);
       file.writePixels(image.height());
     } catch (const std::exception& e) {

@@ -41,8 +41,10 @@ ExrWriteReport WriteExr(const std::string& path, ImageView<const float> image,
                         std::vector<std::string> channel_names = {});
 
 // Single- or multi-channel UINT (raw sensor data), lossless: lossy compressions are refused.
+// `threads`: OpenEXR's compression threads; -1: its global pool (a writer that is one of many
+// threads of its own passes 0, and compresses on its own thread).
 void WriteExrUint(const std::string& path, ImageView<const std::uint32_t> image,
                   const Metadata& metadata, Imf::Compression compression = kDefaultRawCompression,
-                  std::vector<std::string> channel_names = {});
+                  std::vector<std::string> channel_names = {}, int threads = -1);
 
 }  // namespace vbl

@@ -18,6 +18,7 @@
 #include "core/rgb_frame.h"
 #include "core/sequence.h"
 #include "live/handoff.h"
+#include "live/preview_arena.h"
 #include "preprocess/hidden_region.h"
 #include "preprocess/latlong_remap.h"
 #include "render/cpu/embree_scene.h"
@@ -172,6 +173,7 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
     // The recorder acquires and writes; the preview gets a copy of each group it queued.
     capture::RecordOptions ro;
     ro.out = o.record;
+    ro.compression = o.record_compression;
     ro.rig_calibration = m.rig;
     ro.real_time = !o.lossless;
     ro.seconds = o.seconds;
@@ -205,8 +207,8 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
       try {
         source.Start();
         while (!stop_ && !out_of_time()) {
-          // A replay read as fast as asked waits for the slowest sensor (as the recorder does).
-          if (source.paced_by_reader()) {
+          // A replay waits for its slowest sensor (as the recorder does).
+          if (source.held_in_step()) {
             std::unique_lock<std::mutex> lock(sync_mutex);
             if (sync.Lead(k) >= sync.window() - 2) {
               lock.unlock();
@@ -252,9 +254,15 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
     });
   }
 
+  // The preview's stages yield to the acquisition and the writers (live/preview_arena.h): the
+  // renderer may use half the cores, the mapper a quarter (the rest are the cameras' and the
+  // writers'; on 2 cores, one thread each).
+  const int cores = std::max(1, tbb::this_task_arena::max_concurrency());
+
   // Merge, track, remap, colour.
   std::thread mapper([&] {
     try {
+      PreviewArena arena(std::max(1, cores / 4), o.preview_nice);
       const capture::HdrMerger merger(m.rig);
       TrackerOptions tracker;
       tracker.demosaiced_cfa = m.rig.cfa;  // the ml merge fills the planes bilinearly
@@ -274,10 +282,10 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
         std::vector<const ImageU32*> raws;
         for (const ImageU32& r : g->raws) raws.push_back(&r);
         capture::MergeStats ms;
-        merger.Merge(raws, &hdr, &ms);
+        arena.Run([&] { merger.Merge(raws, &hdr, &ms); });
         stats_->StageTime("merge", MsSince(t0));
         t0 = Clock::now();
-        const BallFit fit = FindBall(hdr.view(), guess, tracker);
+        const BallFit fit = arena.Run([&] { return FindBall(hdr.view(), guess, tracker); });
         if (fit.found) guess.cx = fit.cx, guess.cy = fit.cy;
         stats_->SetBall(guess.cx, guess.cy, fit.found ? fit.radius : guess.radius, fit.found);
         stats_->StageTime("track", MsSince(t0));
@@ -286,8 +294,10 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
         out.frame = g->frame;
         out.arrived = g->arrived;
         out.map = ImageF(2 * height, height, 3);
-        remap.Apply(hdr.view(), guess.cx, guess.cy, out.map.view());
-        preprocess::BlurHiddenRegion(out.map.view(), m.probe, hidden);
+        arena.Run([&] {
+          remap.Apply(hdr.view(), guess.cx, guess.cy, out.map.view());
+          preprocess::BlurHiddenRegion(out.map.view(), m.probe, hidden);
+        });
         if (!m.color.identity())
           for (std::size_t p = 0; p < out.map.pixel_count(); ++p) m.color.Apply(out.map.data() + 3 * p);
         stats_->StageTime("remap", MsSince(t0));
@@ -308,10 +318,12 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
   // Render and composite.
   std::thread renderer([&] {
     try {
+      PreviewArena arena(std::max(1, cores / 2), o.preview_nice);
       const render::EmbreeScene rt(m.scene);
       render::EnvCdfSampler sampler;
       render::EnvCosineTables cosine;
       render::SmcField smc;
+      render::CameraHitsCache camera_hits;  // the preview camera's, traced once for the take
       const CameraCalibration& preview = m.scene.camera;
       while (!stop_) {
         std::optional<MapFrame> f = maps.Take(std::chrono::milliseconds(100));
@@ -320,8 +332,10 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
           continue;
         }
         auto t0 = Clock::now();
-        sampler.Build(f->map.view());
-        cosine.Build(f->map.view(), &sampler.texel_weights());
+        arena.Run([&] {
+          sampler.Build(f->map.view());
+          cosine.Build(f->map.view(), &sampler.texel_weights());
+        });
         ImageF plate;
         if (m.plate) {
           const std::string path = m.plate->PathFor(int(f->frame));
@@ -337,9 +351,11 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
         }
         stats_->StageTime("plate", MsSince(t0));
         t0 = Clock::now();
-        const render::FrameLayers layers =
-            render::RenderFrame(m.scene, rt, render::EnvFrame{f->map.view(), &sampler, {}, &cosine},
-                                plate.empty() ? ImageView<const float>() : plate.view(), o.render, int(f->frame), &smc);
+        const render::FrameLayers layers = arena.Run([&] {
+          return render::RenderFrame(m.scene, rt, render::EnvFrame{f->map.view(), &sampler, {}, &cosine},
+                                     plate.empty() ? ImageView<const float>() : plate.view(), o.render, int(f->frame), &smc,
+                                     &camera_hits);
+        });
         ImageF composite = layers.composite;
         if (composite.empty()) {  // no plate: the object over black
           composite = ImageF(preview.width, preview.height, 3, 0.0f);
@@ -373,6 +389,7 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
   stats_->SetDrops(groups.dropped() + maps.dropped());
   record_drops_ = recorded.dropped;
   recorded_ = recorded.summary.written;
+  record_incomplete_ = recorded.summary.failed;
   if (error) std::rethrow_exception(error);
 }
 

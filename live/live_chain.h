@@ -46,6 +46,10 @@ struct LiveOptions {
   // capture/recorder.h): the preview takes a copy of each group the recorder queued, and drops
   // frames rather than ever making the recorder drop one.
   std::string record;
+  std::string record_compression = "piz";  // the raw frames' (lossless; none: least CPU, most disk)
+  // The preview's threads' nice value: 10 lets the cameras and the writers run first on a
+  // machine they fill; 0 shares it equally (live/preview_arena.h).
+  int preview_nice = 10;
 };
 
 // The latest images, for the monitor page (display-referred elsewhere).
@@ -69,6 +73,7 @@ class LiveChain {
   // With `record`: groups the recorder's writers could not keep up with (0 on a healthy rig).
   std::int64_t record_drops() const { return record_drops_; }
   std::int64_t recorded() const { return recorded_; }
+  std::int64_t record_incomplete() const { return record_incomplete_; }  // groups missing a sensor's frame
   // A copy of the latest images (thread-safe).
   LiveImages Images() const;
 
@@ -77,7 +82,7 @@ class LiveChain {
   std::unique_ptr<Impl> impl_;
   std::unique_ptr<LiveStats> stats_;
   std::atomic<bool> stop_{false};
-  std::int64_t record_drops_ = 0, recorded_ = 0;
+  std::int64_t record_drops_ = 0, recorded_ = 0, record_incomplete_ = 0;
 };
 
 }  // namespace vbl::live

@@ -163,6 +163,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
   std::string sampler_hash;
   // SMC: the particles and the previous frame's map.
   SmcField smc;
+  CameraHitsCache camera_hits;  // a still scene's camera samples, traced once for the sequence
   ImageF prev_map;
   int prev_frame = SmcField::kNoFrame;
   double table_ms = 0, first_table_ms = 0;  // the first build also allocates the tables (page faults)
@@ -225,7 +226,7 @@ RunSummary RenderSequence(const RenderSequenceOptions& o) {
                        prev_frame == f.frame - 1 ? prev_map.view() : ImageView<const float>(),
                        per_normal ? &cosine : nullptr};
     const FrameLayers layers = RenderFrame(posed, rt, env_frame, plate ? plate_img.view() : ImageView<const float>(),
-                                           o.render, f.frame, &smc);
+                                           o.render, f.frame, &smc, &camera_hits);
     rays += layers.shadow_rays;
     if (layers.shaded_pixels == 0 && !warned_empty) {
       spdlog::warn("{}: frame {}: the camera sees no object and no ground: every pixel is the plate", env_path, f.frame);

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <ImfThreading.h>
 #include <thread>
 #include <filesystem>
 
@@ -60,6 +61,12 @@ int main(int argc, char** argv) {
   app.add_flag("--lossless", o.lossless, "every frame through every stage, none dropped (tests, comparisons; not on set)");
   app.add_option("--out", out, "also write each composite to <out>/comp.####.exr");
   app.add_option("--record", o.record, "also record the raw frames to this folder, as vbl-capture record does (the preview drops frames, the recorder never)");
+  app.add_option("--record-compression", o.record_compression,
+                 "the recorded frames' EXR compression, lossless: piz (smallest), none (least CPU: for a fast disk), rle, zips, zip, pxr24")
+      ->capture_default_str();
+  app.add_option("--preview-nice", o.preview_nice,
+                 "the preview's scheduling priority (nice): 10 lets the cameras and the recorder go first; 0: equal")
+      ->check(CLI::Range(0, 19))->capture_default_str();
   app.add_option("--listen", monitor.listen, "the monitor's address (another than 127.0.0.1 needs --token)")->capture_default_str();
   app.add_option("--port", monitor.port, "the monitor's port (0: any free one)")->capture_default_str();
   app.add_option("--token", monitor.token, "required of every request to the monitor (?token=... or Authorization: Bearer ...)");
@@ -67,6 +74,10 @@ int main(int argc, char** argv) {
   bool keep_serving = false;
   app.add_flag("--keep-serving", keep_serving, "after the take ends, keep the monitor serving its last frame until interrupted");
   return RunTool(app, common, argc, argv, [&] {
+    // Every EXR a stage of the chain reads or writes is decoded on that stage's own thread: a
+    // shared OpenEXR pool would run the preview's plate reads at the recorder's priority and
+    // queue the sensors' replay behind them (42 of 60 groups incomplete; none without it).
+    Imf::setGlobalThreadCount(0);
     const int n = int(std::lround(std::sqrt(double(spp))));
     if (n * n != spp) Fail("--spp {}: must be a square (1, 4, 9, ...)", spp);
     o.render.samples_per_axis = n;
@@ -106,7 +117,8 @@ int main(int argc, char** argv) {
                j["composites"].get<std::int64_t>(), s, double(j["composites"].get<std::int64_t>()) / std::max(s, 1e-9),
                j["latency_p50_ms"].get<double>(), j["latency_p95_ms"].get<double>(), j["preview_drops"].get<std::int64_t>(),
                j["incomplete_groups"].get<std::int64_t>(), lost, written ? fmt::format("; {} written to {}", written, out) : "",
-               o.record.empty() ? "" : fmt::format("; recorded {} groups to {}, {} record drops", chain.recorded(), o.record, chain.record_drops()));
+               o.record.empty() ? "" : fmt::format("; recorded {} groups to {} ({} incomplete), {} record drops", chain.recorded(),
+                                                   o.record, chain.record_incomplete(), chain.record_drops()));
     return lost > 0 || chain.record_drops() > 0 ? 1 : 0;
   });
 }

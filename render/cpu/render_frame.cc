@@ -1,5 +1,6 @@
 #include "render/cpu/render_frame.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/blocked_range2d.h>
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
@@ -82,7 +83,8 @@ void AddStats(SmcStats& a, const SmcStats& b) {
 }  // namespace
 
 FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
-                        ImageView<const float> plate, const RenderOptions& o, int frame, SmcField* smc) {
+                        ImageView<const float> plate, const RenderOptions& o, int frame, SmcField* smc,
+                        CameraHitsCache* camera_hits) {
   const CameraCalibration& cam = scene.camera;
   const int w = cam.width, h = cam.height, n = o.samples_per_axis;
   if (!plate.empty() && (plate.width() != w || plate.height() != h)) {
@@ -263,6 +265,26 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   const std::size_t per_pixel = std::size_t(n * n);
   const int chunk = std::max(1, kCameraBatch / (n * n));
   const int column_blocks = (w + kColumns - 1) / kColumns;
+  // The camera samples of a chunk of row y from x0 to x1 (at most `chunk` pixels).
+  auto trace_camera = [&](int y, int x0, int x1, Vec3* dirs, Hit* hits) {
+    int m = 0;
+    for (int x = x0; x < x1; ++x)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) dirs[m++] = pixel_direction(x + (i + 0.5) / n, y + (j + 0.5) / n);
+    rt.IntersectBatch(origin, dirs, m, hits);
+  };
+  // A still scene's camera samples, traced once where the caller keeps them across frames.
+  const bool cached = camera_hits != nullptr && !scene.animated();
+  if (cached && !camera_hits->Holds(rt, cam, n)) {
+    camera_hits->Reset(rt, cam, n);
+    tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y)
+        for (int x0 = 0; x0 < w; x0 += chunk) {
+          const std::size_t first = (std::size_t(y) * std::size_t(w) + std::size_t(x0)) * per_pixel;
+          trace_camera(y, x0, std::min(x0 + chunk, w), camera_hits->directions() + first, camera_hits->hits() + first);
+        }
+    });
+  }
   const tbb::blocked_range2d<int> tiles(0, h, 16, 0, column_blocks, 1);
   tbb::parallel_for(tiles, [&](const tbb::blocked_range2d<int>& tile) {
     const int tile_x0 = tile.cols().begin() * kColumns, tile_x1 = std::min(w, tile.cols().end() * kColumns);
@@ -305,14 +327,18 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
         const int x1 = std::min(x0 + chunk, tile_x1);
         // Camera rays once per pixel (rounds reuse the hits), a run of pixels at a time: they
         // share the origin and nearly the direction, so Embree's packets trace them for less.
-        int m = 0;
-        for (int x = x0; x < x1; ++x)
-          for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) dirs[m++] = pixel_direction(x + (i + 0.5) / n, y + (j + 0.5) / n);
-        rt.IntersectBatch(origin, dirs, m, hits);
+        const Vec3* chunk_dirs = dirs;
+        const Hit* chunk_hits = hits;
+        if (cached) {
+          const std::size_t first = (std::size_t(y) * std::size_t(w) + std::size_t(x0)) * per_pixel;
+          chunk_dirs = camera_hits->directions() + first;
+          chunk_hits = camera_hits->hits() + first;
+        } else {
+          trace_camera(y, x0, x1, dirs, hits);
+        }
         for (int x = x0; x < x1; ++x) {
-          const Hit* pixel_hits = hits + std::size_t(x - x0) * per_pixel;
-          const Vec3* pixel_dirs = dirs + std::size_t(x - x0) * per_pixel;
+          const Hit* pixel_hits = chunk_hits + std::size_t(x - x0) * per_pixel;
+          const Vec3* pixel_dirs = chunk_dirs + std::size_t(x - x0) * per_pixel;
           Pcg32 rng(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(std::int64_t(frame)),
                     std::uint64_t(y) * std::uint64_t(w) + std::uint64_t(x));
           int any = 0, covered = 0;

@@ -15,6 +15,7 @@
 #include <cstdint>
 
 #include "core/image.h"
+#include "render/cpu/camera_hits_cache.h"
 #include "render/cpu/embree_scene.h"
 #include "render/direct_light.h"
 #include "render/env_cosine_tables.h"
@@ -83,9 +84,11 @@ struct EnvFrame {
 };
 
 // `smc` carries the particles from frame to frame (needed for Estimator::kSmc; it is reset when
-// its size does not match the image or `frame` does not follow its last frame).
+// its size does not match the image or `frame` does not follow its last frame). `camera_hits`,
+// where given, keeps the camera samples' directions and first hits from frame to frame for a
+// scene that does not move (the same image; render/cpu/camera_hits_cache.h).
 FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
                         ImageView<const float> plate, const RenderOptions& options, int frame,
-                        SmcField* smc = nullptr);
+                        SmcField* smc = nullptr, CameraHitsCache* camera_hits = nullptr);
 
 }  // namespace vbl::render

@@ -268,6 +268,12 @@ TEST(Record, BadSourcesAreNamed) {
   std::ofstream(dir / "bad.json") << R"({"schema": "vbl.rig/1", "sensors": [{"id": "s0", "acquisition": {"source": "usb:1"}}]})";
   o.rig = dir / "bad.json";
   EXPECT_NE(test::ErrorOf([&] { RunRecord(o); }).find("/sensors/0/acquisition/source"), std::string::npos);
+  // The GigE packet size: kept through a save, refused below the IP minimum.
+  rig.sensors[0].acquisition.packet_size = 9000;
+  SaveRigCalibration(dir / "rig.json", rig);
+  EXPECT_EQ(LoadRigCalibration(dir / "rig.json").sensors[0].acquisition.packet_size, 9000);
+  std::ofstream(dir / "bad.json") << R"({"schema": "vbl.rig/1", "sensors": [{"id": "s0", "acquisition": {"source": "aravis:x", "packet_size": 100}}]})";
+  EXPECT_NE(test::ErrorOf([&] { LoadRigCalibration(dir / "bad.json"); }).find("packet_size"), std::string::npos);
 }
 
 // The real camera protocol: Aravis's in-process fake camera (the "Fake" interface), fed the
