@@ -8,6 +8,6 @@ vbl_add_tool(bench_preprocess SOURCES preprocess.cc
 vbl_add_tool(bench_calibrate SOURCES calibrate.cc DEPS vbl_bench_common vbl_calibrate vbl_fixtures)
 vbl_add_tool(bench_render SOURCES render.cc render_helmet.cc
   DEPS vbl_bench_common vbl_render vbl_fixtures OpenImageIO::OpenImageIO)  # TextureSystem, the textures' peer
-vbl_add_tool(bench_pipeline SOURCES pipeline.cc DEPS vbl_bench_common vbl_core)
+vbl_add_tool(bench_pipeline SOURCES pipeline.cc DEPS vbl_bench_common vbl_pipeline)
 vbl_add_tool(bench_capture_merge SOURCES capture_merge.cc DEPS vbl_bench_common vbl_capture vbl_fixtures opencv_core opencv_imgproc opencv_photo)
 vbl_add_tool(bench_live SOURCES live.cc live_gige_rig.cc DEPS vbl_bench_common vbl_live vbl_fixtures)

@@ -10,7 +10,7 @@
 
 #include "bench/common/bench_report.h"
 #include "core/config.h"
-#include "core/shot_run.h"
+#include "pipeline/shot_run.h"
 #include "core/tool_paths.h"
 
 namespace fs = std::filesystem;

@@ -515,6 +515,272 @@ void MovingCameraRows(bench::Report& report, const RenderOptions& base, const st
   }
 }
 
+
+// What every part of the comparison runs with (the command line's).
+struct Settings {
+  int threads = 2, repeats = 1, smc_frames = 3, reference_samples = 256, seq_frames = 6;
+  bool quick = false, no_cycles = false;
+  std::string data, scratch, out_name;
+  std::vector<std::string> methods;
+  RenderOptions base;
+};
+
+// A still configuration: scene, material, map and resolution.
+struct Config {
+  std::string scene, material, map;
+  int w, h;
+};
+
+// Cycles on the Lambert sphere under the sun map, at equal time and equal error beside vbl's
+// series (skipped where Blender is not installed).
+void CyclesRows(bench::Report& report, const Settings& opt, const Config& c, const Scene& scene, const ImageF& map,
+                const std::vector<std::uint8_t>& mask, const Measured& ref, const nlohmann::json& params,
+                std::map<std::string, bench::Series>& object_series, double mis_paper_s) {
+if (c.scene == "sphere" && c.material == "lambert" && c.map == "sun" && !opt.no_cycles &&
+    std::system("command -v blender >/dev/null 2>&1") == 0) {
+  const std::string map_path = fs::absolute(opt.scratch + "/map.exr").string();
+  ExrWriteOptions fo;
+  fo.pixel_type = ExrPixelType::kFloat;
+  WriteExr(map_path, map.view(), {}, fo);
+  const std::vector<int> spp = opt.quick ? std::vector<int>{1, 4} : std::vector<int>{1, 16, 64};
+  const std::string prefix = fs::absolute(opt.scratch + "/cycles_").string();
+  std::map<int, double> seconds =
+      bench::RunCyclesScript(opt.scratch, "cycles", CyclesScript(scene, map_path, prefix, spp, opt.threads), spp);
+  if (!seconds.empty()) {
+    // Sky pixels first: they check that the map is oriented as ours before comparing shading.
+    const ImageF sky_check = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;
+    double sky_err = 0, sky_ref = 0;
+    for (int y = 0; y < c.h; y += 3)
+      for (int x = 0; x < c.w; x += 3) {
+        if (mask[std::size_t(y) * c.w + x]) continue;
+        const double ours = Luminance(EnvRadiance(map.view(), scene.camera.PixelDirection(x + 0.5, y + 0.5)));
+        const float* cy = sky_check.view().Pixel(x, y);
+        sky_err += std::fabs(Luminance({cy[0], cy[1], cy[2]}) - ours);
+        sky_ref += ours;
+      }
+    const double sky_rel = sky_ref > 0 ? sky_err / sky_ref : 1;
+    fmt::print("cycles: sky pixels differ from our map lookup by {:.2f}% (orientation check)\n", 100 * sky_rel);
+    if (sky_rel > 0.02) fmt::print("cycles: WARNING the map is not oriented as ours; its errors below mean nothing\n");
+    // The sphere's pixels: fully covered in our reference, compared as luminance.
+    bench::Series cs{"cycles", {}, {}};
+    for (int s : spp) {
+      const ImageF img = ReadExr(prefix + std::to_string(s) + ".exr").pixels;
+      double sq = 0, rel = 0;
+      int n = 0;
+      for (int y = 0; y < c.h; ++y)
+        for (int x = 0; x < c.w; ++x) {
+          if (ref.layers.object(x, y, 3) < 1) continue;
+          const float* r = ref.layers.object.view().Pixel(x, y);
+          const float* q = img.view().Pixel(x, y);
+          const double a = Luminance({q[0], q[1], q[2]}), b = Luminance({r[0], r[1], r[2]});
+          sq += (a - b) * (a - b);
+          rel += RelSquaredError(a, b);
+          ++n;
+        }
+      const double sampling = seconds[s] - seconds[spp.front()] * (s == spp.front() ? 0 : 1);
+      nlohmann::json cp = params;
+      cp["budget"] = fmt::format("{} spp", s);
+      // vbl's MIS at the same error on the same pixels (the sphere's), interpolated between
+      // its budgets: the equal-error speed-up.
+      const double cycles_rel = rel / std::max(n, 1);
+      const std::optional<double> vbl_s = TimeAtError(object_series["mis"], cycles_rel);
+      nlohmann::json metrics = {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling},
+                                {"rmse", std::sqrt(sq / std::max(n, 1))}, {"relmse", cycles_rel},
+                                {"sky_orientation_rel_err", sky_rel}, {"object_pixels", n}};
+      if (vbl_s) {
+        metrics["vbl_mis_seconds_at_equal_error"] = *vbl_s;
+        metrics["speedup_equal_error"] = seconds[s] / *vbl_s;
+        metrics["speedup_equal_error_sampling"] = sampling / *vbl_s;
+        fmt::print("cycles {} spp: relMSE {:.3g} in {:.2f} s ({:.2f} s sampling); vbl MIS at that error {:.3f} s: "
+                   "{:.1f}x ({:.1f}x sampling only)\n",
+                   s, cycles_rel, seconds[s], sampling, *vbl_s, seconds[s] / *vbl_s, sampling / *vbl_s);
+      }
+      // Every vbl series at that error: the fastest one's frames a second (the goal of 10 at
+      // Cycles' 16 spp error, here on the CPU).
+      std::string fastest;
+      double fastest_s = 0;
+      for (const auto& [name, os] : object_series)
+        if (const auto t = TimeAtError(os, cycles_rel); t && (fastest.empty() || *t < fastest_s)) {
+          fastest = name;
+          fastest_s = *t;
+        }
+      if (!fastest.empty()) {
+        metrics["vbl_fastest_series_at_equal_error"] = fastest;
+        metrics["vbl_fastest_frames_per_s_at_equal_error"] = 1 / fastest_s;
+        fmt::print("cycles {} spp: the fastest vbl estimator at that error: {}, {:.3f} s a frame ({:.1f} frames/s)\n", s,
+                   fastest, fastest_s, 1 / fastest_s);
+      }
+      report.Add("cycles", true, cp, seconds[s], metrics);
+      cs.x.push_back(seconds[s]);
+      cs.y.push_back(rel / std::max(n, 1));
+    }
+    fmt::print("cycles relMSE at MIS 15+15's time: {}\n",
+               ErrorAt(cs, mis_paper_s) ? fmt::format("{:.3g}", *ErrorAt(cs, mis_paper_s)) : "- (outside its range)");
+  }
+}
+}
+
+// One still configuration: the reference, every budget of every estimator against it, raw
+// Embree, the plot, and Cycles.
+void StillRows(bench::Report& report, const Settings& opt, const Config& c, const ImageF& map) {
+  const std::string tag = fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h);
+  const Scene scene = MakeScene(c.scene, c.material, c.w, c.h, opt.data);
+  const EmbreeScene rt(scene);
+  const std::vector<std::uint8_t> mask = HitMask(scene, rt);
+  EnvCdfSampler sampler;
+  const double table_s = bench::BestSeconds(5, [&] { sampler.Build(map.view()); });
+  EnvAliasSampler alias;
+  const double alias_s = bench::BestSeconds(5, [&] { alias.Build(map.view()); });
+  EnvCosineTables cosine;  // the first build also computes the bounds (once per map size)
+  const double cosine_s = bench::BestSeconds(5, [&] { cosine.Build(map.view(), &sampler.texel_weights()); });
+  fmt::print("tables: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", 1e3 * table_s, 1e3 * alias_s,
+             1e3 * cosine_s);
+  const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
+                                 {"resolution", fmt::format("{}x{}", c.w, c.h)}};
+  RenderOptions ref_o = opt.base;
+  ref_o.estimator = Estimator::kReference;
+  ref_o.reference_samples = opt.reference_samples;
+  ref_o.seed = 99;
+  const Measured ref = Run(scene, rt, map, &sampler, nullptr, ref_o, 1, 1);
+  nlohmann::json p = params;
+  p["budget"] = fmt::format("N_rho=N_L={}", opt.reference_samples);
+  report.Add("reference", false, p, ref.seconds,
+             {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
+              {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s},
+              {"cosine_table_build_ms", 1e3 * cosine_s}});
+  std::map<std::string, bench::Series> series, object_series;
+  double mis_paper_s = 0, every_ray_mrays = 0;
+  for (const Budget& b : Budgets(opt.base, opt.methods)) {
+    const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
+    const bool per_normal = UsesCosineTables(b);
+    const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), &cosine,
+                           b.options, opt.repeats, opt.smc_frames);
+    const Error e = Compare(m.layers, ref.layers, mask);
+    const double mrays = (m.layers.shadow_rays + m.layers.camera_rays) / m.seconds * 1e-6;
+    nlohmann::json bp = params;
+    bp["budget"] = b.label;
+    bp["env_sampler"] = EnvSamplerName(b.sampler);
+    nlohmann::json metrics = {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
+                              {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
+                              {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
+                              {"table_build_ms", 1e3 * ((alias_tables ? alias_s : table_s) + (per_normal ? cosine_s : 0))}};
+    // The estimator loop's rays against raw Embree's (issue 7's goal): the paper's MIS once more
+    // with every shadow ray traced, none answered by the objects' bounds (the same image).
+    if (IsPaperMis(b) && !alias_tables) {
+      RenderOptions every = b.options;
+      every.skip_unblockable_rays = false;
+      const Measured t = Run(scene, rt, map, EnvSampling(&sampler), &cosine, every, opt.repeats, opt.smc_frames);
+      metrics["seconds_per_frame_every_ray_traced"] = t.seconds;
+      metrics["mrays_per_s_every_ray_traced"] = (t.layers.shadow_rays + t.layers.camera_rays) / t.seconds * 1e-6;
+      metrics["shadow_rays_skipped_per_pixel"] =
+          double(t.layers.shadow_rays - m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels);
+      every_ray_mrays = metrics["mrays_per_s_every_ray_traced"].get<double>();
+    }
+    report.Add(MethodName(b), false, bp, m.seconds, metrics);
+    const std::string key = SeriesName(b);
+    bench::Series& s = series[key];
+    s.name = key;
+    s.x.push_back(m.seconds);
+    s.y.push_back(e.relmse);
+    bench::Series& so = object_series[key];
+    so.name = key;
+    so.x.push_back(m.seconds);
+    so.y.push_back(e.object_relmse);
+    if (IsPaperMis(b)) mis_paper_s = m.seconds;
+  }
+  const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
+  report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
+  if (every_ray_mrays > 0)
+    fmt::print("rays: MIS 15+15 with every shadow ray traced {:.1f} Mrays/s, {:.0f}% of raw Embree's single rays ({:.1f})\n",
+               every_ray_mrays, 100 * every_ray_mrays / raw1, raw1);
+  PrintEqualTime(series, mis_paper_s);
+  std::vector<bench::Series> plot;
+  for (auto& [name, s] : series) plot.push_back(s);
+  bench::WriteLogLogPlot(fmt::format("out/bench/{}-{}.png", opt.out_name, tag), tag + ": relMSE against time per frame",
+                         "seconds per frame", "relMSE", plot);
+  CyclesRows(report, opt, c, scene, map, mask, ref, params, object_series, mis_paper_s);
+}
+
+// The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its
+// particles through light changes — errors on the last frame against its reference.
+void MovingLightsRows(bench::Report& report, const Settings& opt, int w, int h) {
+  nlohmann::json j = fixtures::PresetJson("demo");
+  j["env"]["width"] = opt.quick ? 256 : 1024;
+  j["env"]["height"] = opt.quick ? 128 : 512;
+  j["frames"] = opt.seq_frames;
+  const fixtures::Fixture fx(fixtures::FromJson(j, "bench"));
+  const Scene scene = MakeScene("sphere", "lambert", w, h, opt.data);
+  const EmbreeScene rt(scene);
+  const std::vector<std::uint8_t> mask = HitMask(scene, rt);
+  std::vector<ImageF> frames;
+  for (int t = 0; t < opt.seq_frames; ++t) frames.push_back(fx.TruthEnv(t));
+  // Table builds timed as vbl-render does them: one set of tables, rebuilt for each new frame
+  // (its memory reused; the first frame's allocation is not timed).
+  std::vector<EnvCdfSampler> samplers(frames.size());
+  std::vector<EnvAliasSampler> aliases(frames.size());
+  std::vector<EnvCosineTables> cosines(frames.size());
+  double build = 0, alias_build = 0, cosine_build = 0;
+  {
+    EnvCdfSampler cdf_tables(frames.back().view());
+    EnvAliasSampler alias_tables(frames.back().view());
+    EnvCosineTables cosine_tables(frames.back().view());
+    for (std::size_t t = 0; t < frames.size(); ++t) {
+      build += bench::BestSeconds(1, [&] { cdf_tables.Build(frames[t].view()); });
+      alias_build += bench::BestSeconds(1, [&] { alias_tables.Build(frames[t].view()); });
+      cosine_build += bench::BestSeconds(1, [&] { cosine_tables.Build(frames[t].view(), &cdf_tables.texel_weights()); });
+      samplers[t].Build(frames[t].view());
+      aliases[t].Build(frames[t].view());
+      cosines[t].Build(frames[t].view());
+    }
+  }
+  const double table_ms = 1e3 * build / opt.seq_frames, alias_ms = 1e3 * alias_build / opt.seq_frames,
+               cosine_ms = 1e3 * cosine_build / opt.seq_frames;
+  fmt::print("tables of a new frame: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", table_ms, alias_ms,
+             cosine_ms);
+  RenderOptions ref_o = opt.base;
+  ref_o.estimator = Estimator::kReference;
+  ref_o.reference_samples = opt.reference_samples;
+  ref_o.seed = 99;
+  const FrameLayers ref = RenderFrame(scene, rt, EnvFrame{frames.back().view(), &samplers.back(), {}}, {}, ref_o, 0);
+  const nlohmann::json params = {{"scene", "sphere"}, {"material", "lambert"}, {"map", "fixture-moving-lights"},
+                                 {"resolution", fmt::format("{}x{}", w, h)}, {"frames", opt.seq_frames}};
+  std::map<std::string, bench::Series> series;
+  double mis_paper_s = 0;
+  for (const Budget& b : Budgets(opt.base, opt.methods)) {
+    if (b.estimator != Estimator::kMis && b.estimator != Estimator::kBis && b.estimator != Estimator::kSmc) continue;
+    SmcField smc;
+    FrameLayers last;
+    double seconds = 0;
+    for (int t = 0; t < opt.seq_frames; ++t) {
+      const EnvSampling tables = b.sampler == EnvSamplerKind::kAlias ? EnvSampling(&aliases[std::size_t(t)])
+                                                                       : EnvSampling(&samplers[std::size_t(t)]);
+      const EnvFrame env{frames[t].view(), tables, t ? frames[t - 1].view() : ImageView<const float>(),
+                         &cosines[std::size_t(t)]};
+      const auto t0 = std::chrono::steady_clock::now();
+      last = RenderFrame(scene, rt, env, {}, b.options, t, &smc);
+      if (t > 0) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    seconds /= opt.seq_frames - 1;
+    const Error e = Compare(last, ref, mask);
+    nlohmann::json bp = params;
+    bp["budget"] = b.label;
+    bp["env_sampler"] = EnvSamplerName(b.sampler);
+    report.Add(MethodName(b), false, bp, seconds,
+               {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
+                {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
+                {"table_build_ms", (b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms) +
+                                       (UsesCosineTables(b) ? cosine_ms : 0)},
+                {"smc_initialised_last_frame", last.smc.initialised}});
+    const std::string key = SeriesName(b);
+    series[key].name = key;
+    series[key].x.push_back(seconds);
+    series[key].y.push_back(e.relmse);
+    if (IsPaperMis(b)) mis_paper_s = seconds;
+  }
+  fmt::print("=== sphere-lambert-moving-lights-{}x{} (last frame)\n", w, h);
+  PrintEqualTime(series, mis_paper_s);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -547,10 +813,6 @@ int main(int argc, char** argv) {
   const std::string out_name = partial ? "render-partial" : "render";
   bench::Report report(out_name);
 
-  struct Config {
-    std::string scene, material, map;
-    int w, h;
-  };
   std::vector<Config> configs;
   const int w = quick ? 160 : 640, h = quick ? 90 : 360;
   configs.push_back({"sphere", "lambert", "sun", w, h});
@@ -589,170 +851,14 @@ int main(int argc, char** argv) {
     }
   }
 
+  const Settings opt{threads, repeats, smc_frames, reference_samples, seq_frames, quick, no_cycles,
+                     data,    scratch, out_name,   methods,           base};
   for (const Config& c : configs) {
     const std::string tag = fmt::format("{}-{}-{}-{}x{}", c.scene, c.material, c.map, c.w, c.h);
     if (tag.find(only) == std::string::npos) continue;
     fmt::print("=== {}\n", tag);
-    if (!maps.count(c.map)) maps[c.map] = LoadMap(c.map, data);
-    const ImageF& map = maps[c.map];
-    const Scene scene = MakeScene(c.scene, c.material, c.w, c.h, data);
-    const EmbreeScene rt(scene);
-    const std::vector<std::uint8_t> mask = HitMask(scene, rt);
-    EnvCdfSampler sampler;
-    const double table_s = bench::BestSeconds(5, [&] { sampler.Build(map.view()); });
-    EnvAliasSampler alias;
-    const double alias_s = bench::BestSeconds(5, [&] { alias.Build(map.view()); });
-    EnvCosineTables cosine;  // the first build also computes the bounds (once per map size)
-    const double cosine_s = bench::BestSeconds(5, [&] { cosine.Build(map.view(), &sampler.texel_weights()); });
-    fmt::print("tables: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", 1e3 * table_s, 1e3 * alias_s,
-               1e3 * cosine_s);
-    const nlohmann::json params = {{"scene", c.scene}, {"material", c.material}, {"map", c.map},
-                                   {"resolution", fmt::format("{}x{}", c.w, c.h)}};
-    RenderOptions ref_o = base;
-    ref_o.estimator = Estimator::kReference;
-    ref_o.reference_samples = reference_samples;
-    ref_o.seed = 99;
-    const Measured ref = Run(scene, rt, map, &sampler, nullptr, ref_o, 1, 1);
-    nlohmann::json p = params;
-    p["budget"] = fmt::format("N_rho=N_L={}", reference_samples);
-    report.Add("reference", false, p, ref.seconds,
-               {{"seconds_per_frame", ref.seconds}, {"mrays_per_s", (ref.layers.shadow_rays + ref.layers.camera_rays) / ref.seconds * 1e-6},
-                {"table_build_ms", 1e3 * table_s}, {"alias_build_ms", 1e3 * alias_s},
-                {"cosine_table_build_ms", 1e3 * cosine_s}});
-    std::map<std::string, bench::Series> series, object_series;
-    double mis_paper_s = 0, every_ray_mrays = 0;
-    for (const Budget& b : Budgets(base, methods)) {
-      const bool alias_tables = b.sampler == EnvSamplerKind::kAlias;
-      const bool per_normal = UsesCosineTables(b);
-      const Measured m = Run(scene, rt, map, alias_tables ? EnvSampling(&alias) : EnvSampling(&sampler), &cosine,
-                             b.options, repeats, smc_frames);
-      const Error e = Compare(m.layers, ref.layers, mask);
-      const double mrays = (m.layers.shadow_rays + m.layers.camera_rays) / m.seconds * 1e-6;
-      nlohmann::json bp = params;
-      bp["budget"] = b.label;
-      bp["env_sampler"] = EnvSamplerName(b.sampler);
-      nlohmann::json metrics = {{"seconds_per_frame", m.seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
-                                {"relmse_object", e.object_relmse}, {"mrays_per_s", mrays},
-                                {"shadow_rays_per_pixel", double(m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels)},
-                                {"table_build_ms", 1e3 * ((alias_tables ? alias_s : table_s) + (per_normal ? cosine_s : 0))}};
-      // The estimator loop's rays against raw Embree's (issue 7's goal): the paper's MIS once more
-      // with every shadow ray traced, none answered by the objects' bounds (the same image).
-      if (IsPaperMis(b) && !alias_tables) {
-        RenderOptions every = b.options;
-        every.skip_unblockable_rays = false;
-        const Measured t = Run(scene, rt, map, EnvSampling(&sampler), &cosine, every, repeats, smc_frames);
-        metrics["seconds_per_frame_every_ray_traced"] = t.seconds;
-        metrics["mrays_per_s_every_ray_traced"] = (t.layers.shadow_rays + t.layers.camera_rays) / t.seconds * 1e-6;
-        metrics["shadow_rays_skipped_per_pixel"] =
-            double(t.layers.shadow_rays - m.layers.shadow_rays) / std::max<std::int64_t>(1, m.layers.shaded_pixels);
-        every_ray_mrays = metrics["mrays_per_s_every_ray_traced"].get<double>();
-      }
-      report.Add(MethodName(b), false, bp, m.seconds, metrics);
-      const std::string key = SeriesName(b);
-      bench::Series& s = series[key];
-      s.name = key;
-      s.x.push_back(m.seconds);
-      s.y.push_back(e.relmse);
-      bench::Series& so = object_series[key];
-      so.name = key;
-      so.x.push_back(m.seconds);
-      so.y.push_back(e.object_relmse);
-      if (IsPaperMis(b)) mis_paper_s = m.seconds;
-    }
-    const auto [raw1, raw16] = RawEmbreeMrays(scene, rt, 32);
-    report.Add("embree-raw", true, params, 0, {{"mrays_per_s", raw1}, {"mrays_per_s_packets16", raw16}});
-    if (every_ray_mrays > 0)
-      fmt::print("rays: MIS 15+15 with every shadow ray traced {:.1f} Mrays/s, {:.0f}% of raw Embree's single rays ({:.1f})\n",
-                 every_ray_mrays, 100 * every_ray_mrays / raw1, raw1);
-    PrintEqualTime(series, mis_paper_s);
-    std::vector<bench::Series> plot;
-    for (auto& [name, s] : series) plot.push_back(s);
-    bench::WriteLogLogPlot(fmt::format("out/bench/{}-{}.png", out_name, tag), tag + ": relMSE against time per frame",
-                           "seconds per frame", "relMSE", plot);
-
-    // Cycles on the Lambert sphere under the sun map, at equal time.
-    if (c.scene == "sphere" && c.material == "lambert" && c.map == "sun" && !no_cycles &&
-        std::system("command -v blender >/dev/null 2>&1") == 0) {
-      const std::string map_path = fs::absolute(scratch + "/map.exr").string();
-      ExrWriteOptions fo;
-      fo.pixel_type = ExrPixelType::kFloat;
-      WriteExr(map_path, map.view(), {}, fo);
-      const std::vector<int> spp = quick ? std::vector<int>{1, 4} : std::vector<int>{1, 16, 64};
-      const std::string prefix = fs::absolute(scratch + "/cycles_").string();
-      std::map<int, double> seconds =
-          bench::RunCyclesScript(scratch, "cycles", CyclesScript(scene, map_path, prefix, spp, threads), spp);
-      if (!seconds.empty()) {
-        // Sky pixels first: they check that the map is oriented as ours before comparing shading.
-        const ImageF sky_check = ReadExr(prefix + std::to_string(spp.back()) + ".exr").pixels;
-        double sky_err = 0, sky_ref = 0;
-        for (int y = 0; y < c.h; y += 3)
-          for (int x = 0; x < c.w; x += 3) {
-            if (mask[std::size_t(y) * c.w + x]) continue;
-            const double ours = Luminance(EnvRadiance(map.view(), scene.camera.PixelDirection(x + 0.5, y + 0.5)));
-            const float* cy = sky_check.view().Pixel(x, y);
-            sky_err += std::fabs(Luminance({cy[0], cy[1], cy[2]}) - ours);
-            sky_ref += ours;
-          }
-        const double sky_rel = sky_ref > 0 ? sky_err / sky_ref : 1;
-        fmt::print("cycles: sky pixels differ from our map lookup by {:.2f}% (orientation check)\n", 100 * sky_rel);
-        if (sky_rel > 0.02) fmt::print("cycles: WARNING the map is not oriented as ours; its errors below mean nothing\n");
-        // The sphere's pixels: fully covered in our reference, compared as luminance.
-        bench::Series cs{"cycles", {}, {}};
-        for (int s : spp) {
-          const ImageF img = ReadExr(prefix + std::to_string(s) + ".exr").pixels;
-          double sq = 0, rel = 0;
-          int n = 0;
-          for (int y = 0; y < c.h; ++y)
-            for (int x = 0; x < c.w; ++x) {
-              if (ref.layers.object(x, y, 3) < 1) continue;
-              const float* r = ref.layers.object.view().Pixel(x, y);
-              const float* q = img.view().Pixel(x, y);
-              const double a = Luminance({q[0], q[1], q[2]}), b = Luminance({r[0], r[1], r[2]});
-              sq += (a - b) * (a - b);
-              rel += RelSquaredError(a, b);
-              ++n;
-            }
-          const double sampling = seconds[s] - seconds[spp.front()] * (s == spp.front() ? 0 : 1);
-          nlohmann::json cp = params;
-          cp["budget"] = fmt::format("{} spp", s);
-          // vbl's MIS at the same error on the same pixels (the sphere's), interpolated between
-          // its budgets: the equal-error speed-up.
-          const double cycles_rel = rel / std::max(n, 1);
-          const std::optional<double> vbl_s = TimeAtError(object_series["mis"], cycles_rel);
-          nlohmann::json metrics = {{"seconds_per_frame", seconds[s]}, {"sampling_seconds_over_1spp", sampling},
-                                    {"rmse", std::sqrt(sq / std::max(n, 1))}, {"relmse", cycles_rel},
-                                    {"sky_orientation_rel_err", sky_rel}, {"object_pixels", n}};
-          if (vbl_s) {
-            metrics["vbl_mis_seconds_at_equal_error"] = *vbl_s;
-            metrics["speedup_equal_error"] = seconds[s] / *vbl_s;
-            metrics["speedup_equal_error_sampling"] = sampling / *vbl_s;
-            fmt::print("cycles {} spp: relMSE {:.3g} in {:.2f} s ({:.2f} s sampling); vbl MIS at that error {:.3f} s: "
-                       "{:.1f}x ({:.1f}x sampling only)\n",
-                       s, cycles_rel, seconds[s], sampling, *vbl_s, seconds[s] / *vbl_s, sampling / *vbl_s);
-          }
-          // Every vbl series at that error: the fastest one's frames a second (the goal of 10 at
-          // Cycles' 16 spp error, here on the CPU).
-          std::string fastest;
-          double fastest_s = 0;
-          for (const auto& [name, os] : object_series)
-            if (const auto t = TimeAtError(os, cycles_rel); t && (fastest.empty() || *t < fastest_s)) {
-              fastest = name;
-              fastest_s = *t;
-            }
-          if (!fastest.empty()) {
-            metrics["vbl_fastest_series_at_equal_error"] = fastest;
-            metrics["vbl_fastest_frames_per_s_at_equal_error"] = 1 / fastest_s;
-            fmt::print("cycles {} spp: the fastest vbl estimator at that error: {}, {:.3f} s a frame ({:.1f} frames/s)\n", s,
-                       fastest, fastest_s, 1 / fastest_s);
-          }
-          report.Add("cycles", true, cp, seconds[s], metrics);
-          cs.x.push_back(seconds[s]);
-          cs.y.push_back(rel / std::max(n, 1));
-        }
-        fmt::print("cycles relMSE at MIS 15+15's time: {}\n",
-                   ErrorAt(cs, mis_paper_s) ? fmt::format("{:.3g}", *ErrorAt(cs, mis_paper_s)) : "- (outside its range)");
-      }
-    }
+    if (!maps.count(c.map)) maps[c.map] = LoadMap(c.map, opt.data);
+    StillRows(report, opt, c, maps[c.map]);
   }
 
   // The production asset: the DamagedHelmet glTF, textured, beside the untextured sphere and Cycles.
@@ -776,85 +882,7 @@ int main(int argc, char** argv) {
     MovingCameraRows(report, base, methods, w, h, maps["sun"], reference_samples, quick ? 4 : seq_frames, scratch);
   }
 
-  // The moving-light sequence (fixtures): a new map every frame — table builds, SMC carrying its
-  // particles through light changes — errors on the last frame against its reference.
-  if (sequence_tag.find(only) != std::string::npos) {
-    nlohmann::json j = fixtures::PresetJson("demo");
-    j["env"]["width"] = quick ? 256 : 1024;
-    j["env"]["height"] = quick ? 128 : 512;
-    j["frames"] = seq_frames;
-    const fixtures::Fixture fx(fixtures::FromJson(j, "bench"));
-    const Scene scene = MakeScene("sphere", "lambert", w, h, data);
-    const EmbreeScene rt(scene);
-    const std::vector<std::uint8_t> mask = HitMask(scene, rt);
-    std::vector<ImageF> frames;
-    for (int t = 0; t < seq_frames; ++t) frames.push_back(fx.TruthEnv(t));
-    // Table builds timed as vbl-render does them: one set of tables, rebuilt for each new frame
-    // (its memory reused; the first frame's allocation is not timed).
-    std::vector<EnvCdfSampler> samplers(frames.size());
-    std::vector<EnvAliasSampler> aliases(frames.size());
-    std::vector<EnvCosineTables> cosines(frames.size());
-    double build = 0, alias_build = 0, cosine_build = 0;
-    {
-      EnvCdfSampler cdf_tables(frames.back().view());
-      EnvAliasSampler alias_tables(frames.back().view());
-      EnvCosineTables cosine_tables(frames.back().view());
-      for (std::size_t t = 0; t < frames.size(); ++t) {
-        build += bench::BestSeconds(1, [&] { cdf_tables.Build(frames[t].view()); });
-        alias_build += bench::BestSeconds(1, [&] { alias_tables.Build(frames[t].view()); });
-        cosine_build += bench::BestSeconds(1, [&] { cosine_tables.Build(frames[t].view(), &cdf_tables.texel_weights()); });
-        samplers[t].Build(frames[t].view());
-        aliases[t].Build(frames[t].view());
-        cosines[t].Build(frames[t].view());
-      }
-    }
-    const double table_ms = 1e3 * build / seq_frames, alias_ms = 1e3 * alias_build / seq_frames,
-                 cosine_ms = 1e3 * cosine_build / seq_frames;
-    fmt::print("tables of a new frame: CDFs {:.2f} ms, alias {:.2f} ms, per normal bin {:.2f} ms\n", table_ms, alias_ms,
-               cosine_ms);
-    RenderOptions ref_o = base;
-    ref_o.estimator = Estimator::kReference;
-    ref_o.reference_samples = reference_samples;
-    ref_o.seed = 99;
-    const FrameLayers ref = RenderFrame(scene, rt, EnvFrame{frames.back().view(), &samplers.back(), {}}, {}, ref_o, 0);
-    const nlohmann::json params = {{"scene", "sphere"}, {"material", "lambert"}, {"map", "fixture-moving-lights"},
-                                   {"resolution", fmt::format("{}x{}", w, h)}, {"frames", seq_frames}};
-    std::map<std::string, bench::Series> series;
-    double mis_paper_s = 0;
-    for (const Budget& b : Budgets(base, methods)) {
-      if (b.estimator != Estimator::kMis && b.estimator != Estimator::kBis && b.estimator != Estimator::kSmc) continue;
-      SmcField smc;
-      FrameLayers last;
-      double seconds = 0;
-      for (int t = 0; t < seq_frames; ++t) {
-        const EnvSampling tables = b.sampler == EnvSamplerKind::kAlias ? EnvSampling(&aliases[std::size_t(t)])
-                                                                         : EnvSampling(&samplers[std::size_t(t)]);
-        const EnvFrame env{frames[t].view(), tables, t ? frames[t - 1].view() : ImageView<const float>(),
-                           &cosines[std::size_t(t)]};
-        const auto t0 = std::chrono::steady_clock::now();
-        last = RenderFrame(scene, rt, env, {}, b.options, t, &smc);
-        if (t > 0) seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      }
-      seconds /= seq_frames - 1;
-      const Error e = Compare(last, ref, mask);
-      nlohmann::json bp = params;
-      bp["budget"] = b.label;
-      bp["env_sampler"] = EnvSamplerName(b.sampler);
-      report.Add(MethodName(b), false, bp, seconds,
-                 {{"seconds_per_frame", seconds}, {"rmse", e.rmse}, {"relmse", e.relmse},
-                  {"mrays_per_s", (last.shadow_rays + last.camera_rays) / seconds * 1e-6},
-                  {"table_build_ms", (b.sampler == EnvSamplerKind::kAlias ? alias_ms : table_ms) +
-                                         (UsesCosineTables(b) ? cosine_ms : 0)},
-                  {"smc_initialised_last_frame", last.smc.initialised}});
-      const std::string key = SeriesName(b);
-      series[key].name = key;
-      series[key].x.push_back(seconds);
-      series[key].y.push_back(e.relmse);
-      if (IsPaperMis(b)) mis_paper_s = seconds;
-    }
-    fmt::print("=== sphere-lambert-moving-lights-{}x{} (last frame)\n", w, h);
-    PrintEqualTime(series, mis_paper_s);
-  }
+  if (sequence_tag.find(only) != std::string::npos) MovingLightsRows(report, opt, w, h);
   report.Finish();
   return 0;
 }

@@ -2,9 +2,9 @@ configure_file(version.h.in ${CMAKE_BINARY_DIR}/generated/core/version.h @ONLY)
 
 vbl_add_library(vbl_core
   SOURCES
-    color_space.cc atomic_file.cc ball_edge_fit.cc ball_finder.cc calibration_files.cc camera_track.cc camera_track_assimp.cc isolated_child.cc track_options.cc config.cc content_hash.cc cli.cc demo.cc exr_compression.cc exr_metadata.cc
+    color_space.cc atomic_file.cc ball_edge_fit.cc ball_finder.cc calibration_files.cc camera_track.cc camera_track_assimp.cc isolated_child.cc track_options.cc config.cc content_hash.cc cli.cc exr_compression.cc exr_metadata.cc
     exr_checksum.cc exr_chunks.cc exr_read.cc exr_write.cc image_io.cc info.cc log.cc progress.cc raw_format.cc rgb_frame.cc sanitize.cc sequence.cc
-    demo_report.cc demo_report_track.cc shot_run.cc simd.cc tool_paths.cc up_to_date.cc
+    simd.cc tool_paths.cc up_to_date.cc
   DEPS
     OpenEXR::OpenEXR OpenEXR::OpenEXRCore Imath::Imath TBB::tbb nlohmann_json::nlohmann_json
     fmt::fmt spdlog::spdlog CLI11::CLI11 PkgConfig::XXHASH PkgConfig::ASSIMP PkgConfig::OCIO Eigen3::Eigen ${CMAKE_DL_LIBS})
@@ -31,4 +31,3 @@ if(VBL_ARCH_LEVEL MATCHES "-v[234]$")
   target_compile_definitions(vbl_cpu_check PRIVATE VBL_CPU_LEVEL="${VBL_ARCH_LEVEL}")
 endif()
 
-vbl_add_tool(vbl SOURCES tools/vbl_main.cc DEPS vbl_core)

@@ -6,7 +6,7 @@
 #include "core/calibration_files.h"
 #include "core/camera_track.h"
 #include "core/error.h"
-#include "core/shot_run.h"
+#include "pipeline/shot_run.h"
 #include "fuzz/fuzz_input_file.h"
 #include "render/scene.h"
 

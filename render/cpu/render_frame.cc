@@ -80,13 +80,12 @@ void AddStats(SmcStats& a, const SmcStats& b) {
   a.min_ess_fraction = std::min(a.min_ess_fraction, b.min_ess_fraction);
 }
 
-}  // namespace
-
-FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
-                        ImageView<const float> plate, const RenderOptions& o, int frame, SmcField* smc,
-                        CameraHitsCache* camera_hits) {
-  const CameraCalibration& cam = scene.camera;
-  const int w = cam.width, h = cam.height, n = o.samples_per_axis;
+// Refuses what RenderFrame cannot render, naming it: a plate or tables of the wrong size, a
+// sample count or an estimator's parameters out of range.
+void CheckFrameInputs(const Scene& scene, const EnvFrame& env, ImageView<const float> plate, const RenderOptions& o,
+                      const SmcField* smc) {
+  const int w = scene.camera.width, h = scene.camera.height, n = o.samples_per_axis;
+  const bool use_smc = o.estimator == Estimator::kSmc;
   if (!plate.empty() && (plate.width() != w || plate.height() != h)) {
     Fail("the plate is {}x{} but the camera is {}x{}", plate.width(), plate.height(), w, h);
   }
@@ -96,7 +95,6 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
          env.map.width(), env.map.height());
   }
   if (n < 1 || n > 16) Fail("camera samples per pixel {}: must be 1 .. 256 (n x n, n <= 16)", n * n);
-  const bool use_smc = o.estimator == Estimator::kSmc;
   if (use_smc && smc == nullptr) Fail("RenderFrame: the smc estimator needs particle state");
   if (use_smc && (o.smc.particles < 1 || o.smc.particles > kMaxSmcParticles)) {
     Fail("smc particles {}: must be 1 .. {}", o.smc.particles, kMaxSmcParticles);
@@ -105,6 +103,33 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
       o.smc.init_candidates > kMaxCandidates) {
     Fail("BIS candidates M must be 1 .. {}", kMaxCandidates);
   }
+  if (env.cosine && (env.cosine->width() != env.map.width() || env.cosine->height() != env.map.height())) {
+    Fail("RenderFrame: the per-normal tables are {}x{} but the map is {}x{}", env.cosine->width(),
+         env.cosine->height(), env.map.width(), env.map.height());
+  }
+}
+
+// The differential composite: the object over the plate where it covers it, plus the shadow.
+void CompositeIntoPlate(ImageView<const float> plate, FrameLayers& out) {
+  for (int y = 0; y < plate.height(); ++y)
+    for (int x = 0; x < plate.width(); ++x) {
+      const float* po = out.object.view().Pixel(x, y);
+      const float* ps = out.shadow.view().Pixel(x, y);
+      const float* b = plate.Pixel(x, y);
+      float* c = out.composite.view().Pixel(x, y);
+      for (int k = 0; k < 3; ++k) c[k] = std::max(0.0f, po[k] + (1 - po[3]) * b[k] + ps[k]);
+    }
+}
+
+}  // namespace
+
+FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFrame& env,
+                        ImageView<const float> plate, const RenderOptions& o, int frame, SmcField* smc,
+                        CameraHitsCache* camera_hits) {
+  const CameraCalibration& cam = scene.camera;
+  const int w = cam.width, h = cam.height, n = o.samples_per_axis;
+  CheckFrameInputs(scene, env, plate, o, smc);
+  const bool use_smc = o.estimator == Estimator::kSmc;
   const Vec3 origin{float(cam.position_m[0]), float(cam.position_m[1]), float(cam.position_m[2])};
   // The angle a camera sample spans (its cone's spread, for the textures' level of detail).
   const float cone_spread = float(1.0 / (std::max(1e-9, cam.Resolved().fy) * n));
@@ -135,10 +160,6 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   if (o.estimator == Estimator::kBsdf) mis.light = 0;
   if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
   if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
-  if (env.cosine && (env.cosine->width() != env.map.width() || env.cosine->height() != env.map.height())) {
-    Fail("RenderFrame: the per-normal tables are {}x{} but the map is {}x{}", env.cosine->width(),
-         env.cosine->height(), env.map.width(), env.map.height());
-  }
   // The map's draws for each point's normal, where the frame has them; else the frame's shared
   // map draws, a new scramble each frame.
   const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
@@ -398,16 +419,7 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
     shadow_rays.local() += tile_rays;
     rounds_done.local() += tile_rounds;
   });
-  if (!plate.empty()) {
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const float* po = out.object.view().Pixel(x, y);
-        const float* ps = out.shadow.view().Pixel(x, y);
-        const float* b = plate.Pixel(x, y);
-        float* c = out.composite.view().Pixel(x, y);
-        for (int k = 0; k < 3; ++k) c[k] = std::max(0.0f, po[k] + (1 - po[3]) * b[k] + ps[k]);
-      }
-  }
+  if (!plate.empty()) CompositeIntoPlate(plate, out);
   out.shaded_pixels = shaded.combine(std::plus<>());
   out.shadow_rays = shadow_rays.combine(std::plus<>());
   out.rounds = rounds_done.combine(std::plus<>());

@@ -1,4 +1,4 @@
-#include "core/demo.h"
+#include "pipeline/demo.h"
 
 #include <fmt/format.h>
 
@@ -12,9 +12,9 @@
 #include "core/config.h"
 #include "core/info.h"
 #include "core/atomic_file.h"
-#include "core/demo_report.h"
+#include "pipeline/demo_report.h"
 #include "core/error.h"
-#include "core/shot_run.h"
+#include "pipeline/shot_run.h"
 #include "core/tool_paths.h"
 
 #include <nlohmann/json.hpp>

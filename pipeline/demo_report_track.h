@@ -1,4 +1,4 @@
-// Pieces of the demo report (core/demo_report.h) shared by its still and moving parts: a row of
+// Pieces of the demo report (pipeline/demo_report.h) shared by its still and moving parts: a row of
 // the accuracy table, the render arguments with the true calibration, and the rows of a moving
 // take (the matchmove's track, the maps' rotation, the object held fixed in the world).
 #pragma once

@@ -11,10 +11,10 @@
 #include <fmt/format.h>
 
 #include "core/cli.h"
-#include "core/demo.h"
+#include "pipeline/demo.h"
 #include "core/error.h"
 #include "core/info.h"
-#include "core/shot_run.h"
+#include "pipeline/shot_run.h"
 #include "core/tool_paths.h"
 #include "core/version.h"
 

@@ -1,4 +1,4 @@
-#include "core/demo_report_track.h"
+#include "pipeline/demo_report_track.h"
 
 #include <fmt/format.h>
 

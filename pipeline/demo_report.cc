@@ -1,6 +1,6 @@
-#include "core/demo_report.h"
+#include "pipeline/demo_report.h"
 
-#include "core/demo_report_track.h"
+#include "pipeline/demo_report_track.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

@@ -1,23 +1,22 @@
-#include "core/shot_run.h"
-
-#include "core/camera_track.h"
+// `vbl run`'s planning: the shot file read and checked, its steps and their arguments, inputs
+// and outputs (pipeline/shot_run.h).
+#include "pipeline/shot_run.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "core/atomic_file.h"
-#include "core/cli.h"
+#include "core/camera_track.h"
 #include "core/config.h"
-#include "core/content_hash.h"
 #include "core/error.h"
 #include "core/sequence.h"
 #include "core/tool_paths.h"
@@ -104,17 +103,6 @@ std::string ReplayRigText(const fs::path& folder) {
   return nlohmann::json{{"schema", "vbl.rig/1"}, {"sensors", sensors}}.dump(2) + "\n";
 }
 
-// Writes a generated file unless it already holds `text` (its hash, and so the step's record,
-// stays the same).
-void WriteGenerated(const fs::path& path, const std::string& text) {
-  if (fs::exists(path)) {
-    std::ifstream in(path, std::ios::binary);
-    const std::string old((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (old == text) return;
-  }
-  fs::create_directories(path.parent_path());
-  WriteTextAtomically(path, text);
-}
 
 void RequireSequence(const std::string& pattern, const std::string& why) {
   if (SequenceFiles(pattern).empty()) Fail("{}: no frames on disk ({})", pattern, why);
@@ -390,237 +378,6 @@ ShotPlan PlanShot(const ShotRunOptions& o) {
   for (const ShotStep& s : plan.steps)
     if (!StageExecutable(s.stage)) Fail("vbl-{}: not built (needed by the {} step); run scripts/build", s.stage, s.name);
   return plan;
-}
-
-namespace {
-
-// The record of a finished calibration step: the hashes of its inputs, its arguments and the
-// hashes of what it wrote.
-nlohmann::json StepRecord(const ShotStep& s) {
-  nlohmann::json in = nlohmann::json::object(), out = nlohmann::json::object();
-  for (const auto& f : s.inputs) in[f] = HashFile(f);
-  for (const auto& text : s.input_sequences) {
-    const SequencePattern seq = SequencePattern::Parse(text);
-    for (int frame : seq.FramesOnDisk()) in[seq.PathFor(frame)] = HashFile(seq.PathFor(frame));
-  }
-  for (const auto& f : s.outputs) out[f] = fs::exists(f) ? HashFile(f) : "";
-  return {{"args", s.args}, {"inputs", in}, {"outputs", out}};
-}
-
-fs::path RecordPath(const ShotPlan& plan, const ShotStep& s) { return fs::path(plan.folder) / ".vbl-run" / (s.name + ".json"); }
-
-bool StepUpToDate(const ShotPlan& plan, const ShotStep& s) {
-  if (s.outputs.empty()) return false;
-  const fs::path rec = RecordPath(plan, s);
-  if (!fs::exists(rec)) return false;
-  try {
-    return ParseJsonFile(rec.string()) == StepRecord(s);
-  } catch (const Error&) {
-    return false;  // an unreadable record: redo the step
-  }
-}
-
-}  // namespace
-
-int RunShot(const ShotPlan& plan, const ShotRunOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
-  int ran = 0, skipped = 0;
-  std::vector<std::pair<std::string, double>> times;
-  for (const ShotStep& s : plan.steps) {
-    const auto exe = StageExecutable(s.stage);
-    if (o.dry_run) {
-      fmt::print("vbl-{} {}\n", s.stage, fmt::join(s.args, " "));
-      continue;
-    }
-    for (const auto& [path, text] : s.generated) WriteGenerated(path, text);
-    if (!o.force && StepUpToDate(plan, s)) {
-      fmt::print("run: {:<16} up to date (inputs, arguments and outputs unchanged)\n", s.name);
-      ++skipped;
-      continue;
-    }
-    fmt::print("run: {:<16} {}\n", s.name, s.what);
-    std::fflush(stdout);
-    const auto t0 = std::chrono::steady_clock::now();
-    const int rc = RunProcess(*exe, s.args);
-    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    times.emplace_back(s.name, sec);
-    if (rc != 0) {
-      fmt::print(stderr, "run: step {} (vbl-{}) failed with exit code {}; later steps not run\n", s.name, s.stage, rc);
-      return rc;
-    }
-    if (!s.outputs.empty()) {
-      const fs::path rec = RecordPath(plan, s);
-      fs::create_directories(rec.parent_path());
-      WriteTextAtomically(rec, StepRecord(s).dump(2) + "\n");
-    }
-    ++ran;
-  }
-  if (o.dry_run) return 0;
-  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::string per_step;
-  for (const auto& [name, sec] : times) per_step += fmt::format(" {} {:.1f} s;", name, sec);
-  fmt::print("run: {} step(s) ran, {} up to date, {:.1f} s;{}\n", ran, skipped, total, per_step);
-  return 0;
-}
-
-
-namespace {
-
-struct Phase {
-  std::string first, last;           // steps
-  bool per_frame = false;            // a job array over frame chunks
-};
-
-std::vector<Phase> SlurmPhases(const ShotPlan& plan) {
-  std::vector<Phase> phases;
-  for (const ShotStep& s : plan.steps) {
-    const bool global = s.name == "record" || s.name == "calibrate" || s.name == "color";
-    if (global || phases.empty() || !phases.back().per_frame) {
-      phases.push_back({s.name, s.name, !global});
-    } else {
-      phases.back().last = s.name;
-    }
-  }
-  return phases;
-}
-
-// The frames a farm run splits: the shot's or --frames, else what is on disk for the first
-// frame stage's input.
-std::vector<int> FarmFrames(const ShotPlan& plan) {
-  if (!plan.frames.empty()) return ParseFrameRange(plan.frames);
-  for (const char* pattern : {"/raw/sensor0.####.exr", "/hdr/probe.####.exr", "/env/env.####.exr"}) {
-    const auto f = SequencePattern::Parse(plan.folder + pattern).FramesOnDisk();
-    if (!f.empty()) return f;
-  }
-  Fail("{}: no frames on disk to split into farm tasks", plan.folder);
-}
-
-std::string ShellQuote(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return o + "'";
-}
-
-}  // namespace
-
-int RunShotOnSlurm(const ShotPlan& plan, const ShotRunOptions& o, const SlurmOptions& so) {
-  const auto sbatch = FindOnPath("sbatch");
-  if (!sbatch && !o.dry_run) Fail("--slurm: sbatch not found on PATH (Debian package slurm-client)");
-  if (so.chunk < 1) Fail("--chunk {}: must be at least 1", so.chunk);
-  const fs::path dir = fs::path(plan.folder) / ".vbl-run" / "slurm";
-  if (!o.dry_run) fs::create_directories(dir);
-  const std::string vbl = (ToolFolder() / "vbl").string();
-  const std::string shot = fs::absolute(o.shot_file).string();
-  const std::vector<int> frames = FarmFrames(plan);
-  std::vector<std::string> chunks;
-  for (std::size_t i = 0; i < frames.size(); i += std::size_t(so.chunk)) {
-    chunks.push_back(FormatFrameRange(std::vector<int>(frames.begin() + long(i),
-                                                       frames.begin() + long(std::min(frames.size(), i + std::size_t(so.chunk))))));
-  }
-  const auto start = std::chrono::steady_clock::now();
-  int failed_phases = 0;
-  for (const Phase& ph : SlurmPhases(plan)) {
-    const std::string name = ph.first == ph.last ? ph.first : ph.first + ".." + ph.last;
-    const int tasks = ph.per_frame ? int(chunks.size()) : 1;
-    // The task script: its chunk by array index, the same shot file, its exit code recorded.
-    std::string script = "#!/bin/sh\n# written by vbl run --slurm\ncase \"${SLURM_ARRAY_TASK_ID:-0}\" in\n";
-    for (int t = 0; t < tasks; ++t) script += fmt::format("  {}) frames={} ;;\n", t, ph.per_frame ? chunks[std::size_t(t)] : "");
-    script += "esac\n";
-    script += fmt::format("{} run {} --from {} --to {}{}{}\n", ShellQuote(vbl), ShellQuote(shot), ph.first, ph.last,
-                          ph.per_frame ? " --frames \"$frames\"" : "", o.force ? " --force" : "");
-    script += fmt::format("rc=$?\necho $rc > {}/{}.\"${{SLURM_ARRAY_TASK_ID:-0}}\".rc\nexit $rc\n", ShellQuote(dir.string()), name);
-    const fs::path script_path = dir / (name + ".sh");
-    if (o.dry_run) {
-      fmt::print("# {}\n{}", script_path.string(), script);
-    } else {
-      WriteTextAtomically(script_path, script);
-      fs::permissions(script_path, fs::perms::owner_all | fs::perms::group_read | fs::perms::others_read);
-    }
-    std::vector<int> pending(static_cast<std::size_t>(tasks));
-    for (int t = 0; t < tasks; ++t) pending[std::size_t(t)] = t;
-    std::map<int, int> rc_of;
-    std::map<int, int> attempts;
-    for (int attempt = 0; attempt <= so.retries && !pending.empty(); ++attempt) {
-      std::vector<std::string> args = {"--parsable", "--wait", "--job-name=vbl-" + name,
-                                       "--output=" + (dir / (name + "-%a.log")).string(),
-                                       "--chdir=" + fs::current_path().string(), "--array=" + fmt::format("{}", fmt::join(pending, ","))};
-      if (!so.partition.empty()) args.push_back("--partition=" + so.partition);
-      args.insert(args.end(), so.sbatch_args.begin(), so.sbatch_args.end());
-      args.push_back(script_path.string());
-      if (o.dry_run) {
-        fmt::print("sbatch {}\n", fmt::join(args, " "));
-        pending.clear();
-        break;
-      }
-      for (int t : pending) fs::remove(dir / fmt::format("{}.{}.rc", name, t));
-      fmt::print("slurm: {:<24} {} task(s){}\n", name, pending.size(), attempt ? fmt::format(" (retry {})", attempt) : "");
-      std::fflush(stdout);
-      RunProcess(*sbatch, args, true);  // its exit code says "some task failed": each task's own file says which
-      std::vector<int> still;
-      for (int t : pending) {
-        ++attempts[t];
-        int rc = -1;
-        if (std::FILE* f = std::fopen((dir / fmt::format("{}.{}.rc", name, t)).c_str(), "r")) {
-          if (std::fscanf(f, "%d", &rc) != 1) rc = -1;
-          std::fclose(f);
-        }
-        rc_of[t] = rc;
-        if (rc != 0) still.push_back(t);
-      }
-      pending = still;
-    }
-    if (o.dry_run) continue;
-    for (int t = 0; t < tasks; ++t) {
-      const int rc = rc_of[t];
-      const std::string what = ph.per_frame ? "frames " + chunks[std::size_t(t)] : "whole shot";
-      const std::string log = (dir / fmt::format("{}-{}.log", name, t)).string();
-      if (rc == 0) {
-        fmt::print("slurm: {:<24} task {:>3} ({}): ok{}\n", name, t, what, attempts[t] > 1 ? fmt::format(" after {} attempts", attempts[t]) : "");
-      } else {
-        fmt::print("slurm: {:<24} task {:>3} ({}): FAILED ({}), {} attempt(s); log {}\n", name, t, what,
-                   rc < 0 ? std::string("no exit code: killed or never ran") : fmt::format("exit {}", rc), attempts[t], log);
-      }
-    }
-    if (!pending.empty()) {
-      ++failed_phases;
-      fmt::print(stderr, "run: --slurm: {} task(s) of {} failed after {} retr{}; later steps not run\n", pending.size(), name,
-                 so.retries, so.retries == 1 ? "y" : "ies");
-      return 1;
-    }
-  }
-  if (!o.dry_run) {
-    fmt::print("run: --slurm: every task done in {:.1f} s ({} frame chunk(s) of up to {})\n",
-               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), chunks.size(), so.chunk);
-  }
-  return failed_phases ? 1 : 0;
-}
-
-int RunShotCommand(int argc, char** argv) {
-  CLI::App app{"Run a take end to end from a shot file (vbl.shot/1): every stage in order, each "
-               "skipping what is up to date.",
-               "vbl run"};
-  CommonOptions common;
-  ShotRunOptions o;
-  SetupTool(app, common,
-            {"vbl run shot.json", "vbl run shot.json --from preprocess --to render --frames 1-24",
-             "vbl run shot.json --slurm --chunk 20 --partition gpu --retries 2",
-             "vbl run shot.json --dry-run          # print the stage commands", "vbl run shot.json --force"});
-  app.add_option("shot", o.shot_file, "the shot file (vbl.shot/1)")->required();
-  app.add_option("--from", o.from, fmt::format("first step ({})", fmt::join(ShotStepNames(), ", ")));
-  app.add_option("--to", o.to, "last step");
-  app.add_option("--frames", o.frames, "frames for the frame stages (overrides the shot file)");
-  app.add_flag("--force", o.force, "redo every step and frame");
-  app.add_flag("--dry-run", o.dry_run, "print the commands, run nothing");
-  SlurmOptions slurm;
-  app.add_flag("--slurm", slurm.enabled, "run on a Slurm farm: job arrays of frame chunks (sbatch --wait)");
-  app.add_option("--chunk", slurm.chunk, "frames per farm task")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--retries", slurm.retries, "resubmissions of a failed farm task")->check(CLI::Range(0, 10))->capture_default_str();
-  app.add_option("--partition", slurm.partition, "Slurm partition");
-  app.add_option("--sbatch-arg", slurm.sbatch_args, "an extra sbatch argument (repeatable), e.g. --sbatch-arg=--mem=8G");
-  return RunTool(app, common, argc, argv, [&] {
-    const ShotPlan plan = PlanShot(o);
-    return slurm.enabled ? RunShotOnSlurm(plan, o, slurm) : RunShot(plan, o);
-  });
 }
 
 }  // namespace vbl
