@@ -109,6 +109,58 @@ void CheckFrameInputs(const Scene& scene, const EnvFrame& env, ImageView<const f
   }
 }
 
+// SMC's state follows the frames: sized for this frame, the meshes' transforms at it, and true
+// where every point starts over (a gap, a new size, light that moved or appeared).
+bool BeginSmcFrame(const Scene& scene, const EnvFrame& env, const RenderOptions& o, int frame, SmcField& smc,
+                   std::vector<ObjectTransform>* transforms) {
+  const CameraCalibration& cam = scene.camera;
+  const int n = o.samples_per_axis;
+  const std::size_t points = std::size_t(cam.width) * cam.height * n * n;
+  if (smc.size() != points || smc.particles() != o.smc.particles) smc.Reset(points, o.smc.particles);
+  bool reinit_all = env.prev.empty() || smc.last_frame != frame - 1 ||
+                    ChangedLightFraction(env.prev, env.map, o.smc.light_change_ratio) > o.smc.new_light_fraction;
+  for (const Mesh& m : scene.meshes) transforms->push_back(m.TransformAt(frame));
+  smc.BeginFrame(cam, *transforms);
+  reinit_all = reinit_all || smc.previous_transforms.size() != scene.meshes.size();
+  smc.last_frame = frame;
+  return reinit_all;
+}
+
+// The estimator's sample counts: MIS's, one technique's alone, or the reference's; and the map's
+// draws per normal bin where the frame has them.
+MisCounts EstimatorCounts(const RenderOptions& o, const EnvFrame& env) {
+  MisCounts mis = o.mis;
+  if (o.estimator == Estimator::kBsdf) mis.light = 0;
+  if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
+  if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
+  const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
+  if (o.cosine_map_draws && env.cosine && draws_map && mis.light > 0) mis.cosine = env.cosine;
+  return mis;
+}
+
+// The frame's shared map draws, a new scramble each frame: a pool per normal bin, shared by all
+// the bin's points (2^11 draws for one camera sample a pixel, more for more, up to 2^14, so that
+// a pixel's samples rarely pick the same block), and the map's own pool for the points that do
+// not draw per normal. Rounds (--target-error) draw their own: up to 64 rounds of a pixel would
+// pick the same blocks again, and their spread would no longer be the error.
+void ShareMapDraws(const Scene& scene, const EnvFrame& env, const RenderOptions& o, int frame, int max_rounds,
+                   MisCounts* mis, std::optional<EnvBinPools>* bin_draws, EnvSamplePool* map_draws) {
+  const std::uint64_t draws_seed = o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame));
+  const int n = o.samples_per_axis;
+  if (mis->cosine && o.share_map_draws && max_rounds == 1 && EnvBinPools::Serves(mis->points, mis->light)) {
+    bin_draws->emplace(*env.cosine, env.sampler, draws_seed, EnvBinPools::ForSamplesPerPixel(n * n));
+    mis->bin_pools = &**bin_draws;
+  }
+  const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
+  const bool all_per_normal = mis->cosine && std::all_of(scene.meshes.begin(), scene.meshes.end(), [](const Mesh& m) {
+                                return !m.textured() && DrawsPerNormal(m.material);  // an asset's are glTF's
+                              });  // the ground is Lambert
+  if (!all_per_normal && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis->points, mis->light)) {
+    map_draws->Build(env.sampler, draws_seed);
+    mis->pool = map_draws;
+  }
+}
+
 // The differential composite: the object over the plate where it covers it, plus the shadow.
 void CompositeIntoPlate(ImageView<const float> plate, FrameLayers& out) {
   for (int y = 0; y < plate.height(); ++y)
@@ -138,52 +190,18 @@ FrameLayers RenderFrame(const Scene& scene, const EmbreeScene& rt, const EnvFram
   out.shadow = ImageF(w, h, 3, 0.0f);
   if (!plate.empty()) out.composite = ImageF(w, h, 3, 0.0f);
 
-  // SMC's state follows the frames; a gap, a new size or light that moved or appeared starts over.
-  bool smc_reinit_all = false;
-  std::vector<ObjectTransform> transforms;  // the meshes' at this frame
-  if (use_smc) {
-    const std::size_t points = std::size_t(w) * h * n * n;
-    if (smc->size() != points || smc->particles() != o.smc.particles) smc->Reset(points, o.smc.particles);
-    smc_reinit_all = env.prev.empty() || smc->last_frame != frame - 1 ||
-                     ChangedLightFraction(env.prev, env.map, o.smc.light_change_ratio) > o.smc.new_light_fraction;
-    for (const Mesh& m : scene.meshes) transforms.push_back(m.TransformAt(frame));
-    smc->BeginFrame(cam, transforms);
-    smc_reinit_all = smc_reinit_all || smc->previous_transforms.size() != scene.meshes.size();
-    smc->last_frame = frame;
-  }
+  std::vector<ObjectTransform> transforms;  // the meshes' at this frame (SMC)
+  const bool smc_reinit_all = use_smc && BeginSmcFrame(scene, env, o, frame, *smc, &transforms);
   // Where a camera sample's surface point was in the previous frame: moved back by its mesh's
   // motion, projected with the previous camera onto the sample grid; the sample there if it saw
   // the same surface (the same mesh, within 1.5 sample footprints, a normal within 25 degrees).
   const SmcReprojection reproject =
       use_smc && !smc_reinit_all ? SmcReprojection(scene, *smc, transforms, w, h, n, o.smc_follow_points) : SmcReprojection();
-  MisCounts mis = o.mis;
-  if (o.estimator == Estimator::kBsdf) mis.light = 0;
-  if (o.estimator == Estimator::kEnv) mis.bsdf = 0;
-  if (o.estimator == Estimator::kReference) mis.bsdf = mis.light = o.reference_samples;
-  // The map's draws for each point's normal, where the frame has them; else the frame's shared
-  // map draws, a new scramble each frame.
-  const bool draws_map = o.estimator == Estimator::kMis || o.estimator == Estimator::kEnv;
-  if (o.cosine_map_draws && env.cosine && draws_map && mis.light > 0) mis.cosine = env.cosine;
   const int max_rounds = o.target_error > 0 && !use_smc ? std::max(kMinRounds, o.max_rounds) : 1;
-  const std::uint64_t draws_seed = o.seed * 0xD1B54A32D192ED03ull + std::uint64_t(std::int64_t(frame));
-  // A bin's pool is shared by all the bin's points: 2^11 draws for one camera sample a pixel,
-  // more for more (up to 2^14), so that a pixel's samples rarely pick the same block. Rounds
-  // (--target-error) draw their own: up to 64 rounds of a pixel would pick the same blocks
-  // again, and their spread would no longer be the error.
+  MisCounts mis = EstimatorCounts(o, env);
   std::optional<EnvBinPools> bin_draws;
-  if (mis.cosine && o.share_map_draws && max_rounds == 1 && EnvBinPools::Serves(mis.points, mis.light)) {
-    bin_draws.emplace(*env.cosine, env.sampler, draws_seed, EnvBinPools::ForSamplesPerPixel(n * n));
-    mis.bin_pools = &*bin_draws;
-  }
-  // The map's own shared draws, for the points that do not draw per normal.
-  const bool all_per_normal = mis.cosine && std::all_of(scene.meshes.begin(), scene.meshes.end(), [](const Mesh& m) {
-                                return !m.textured() && DrawsPerNormal(m.material);  // an asset's are glTF's
-                              });  // the ground is Lambert
   EnvSamplePool map_draws;
-  if (!all_per_normal && o.share_map_draws && draws_map && EnvSamplePool::Serves(mis.points, mis.light)) {
-    map_draws.Build(env.sampler, draws_seed);
-    mis.pool = &map_draws;
-  }
+  ShareMapDraws(scene, env, o, frame, max_rounds, &mis, &bin_draws, &map_draws);
 
   tbb::combinable<std::int64_t> shaded, shadow_rays, rounds_done;
   tbb::combinable<SmcStats> smc_stats;
