@@ -155,8 +155,10 @@ void Recording::Release(std::vector<FrameGroup> groups) {
       if (!complete) {
         result_.incomplete.push_back({index, queued ? why : why + "; its frames dropped: the queue was full"});
         ++result_.summary.failed;
+        if (o_.on_incomplete) o_.on_incomplete(index, result_.incomplete.back().second);
       } else {
         ++result_.dropped;
+        if (o_.on_dropped) o_.on_dropped(index);
       }
     }
     if (o_.groups > 0 && released_ >= o_.groups) stop_ = true;

@@ -42,6 +42,9 @@ struct RecordOptions {
   // is queued for writing (a copy is the tap's to make; it must not block), and each sensor lost.
   std::function<void(const FrameGroup&)> on_group;
   std::function<void(int sensor, const std::string& why)> on_lost;
+  // ... and each group counted incomplete or dropped (called under the grouping's lock: quick).
+  std::function<void(std::int64_t group, const std::string& why)> on_incomplete;
+  std::function<void(std::int64_t group)> on_dropped;
   // Stops the recording when it turns true (checked as the status line is).
   const std::atomic<bool>* cancel = nullptr;
 };

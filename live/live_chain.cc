@@ -191,6 +191,8 @@ void LiveChain::Run(const std::function<void(const ImageF&, std::int64_t)>& on_c
       groups.Put(std::move(out));
     };
     ro.on_lost = [&](int k, const std::string& why) { stats_->SensorLost(k, why); };
+    ro.on_incomplete = [&](std::int64_t, const std::string&) { stats_->GroupIncomplete(); };
+    ro.on_dropped = [&](std::int64_t) { stats_->RecordDrop(); };
     acquisition.emplace_back([&, ro] {
       try {
         recorded = capture::RunRecord(ro);

@@ -76,6 +76,11 @@ void LiveStats::GroupIncomplete() {
   ++incomplete_;
 }
 
+void LiveStats::RecordDrop() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++record_drops_;
+}
+
 void LiveStats::StageTime(const std::string& stage, double ms) {
   std::lock_guard<std::mutex> lock(mutex_);
   for (auto& [name, value] : stage_ms_)
@@ -132,6 +137,7 @@ nlohmann::json LiveStats::Json() const {
           {"latency_p50_ms", p50},
           {"latency_p95_ms", p95},
           {"preview_drops", preview_drops_},
+          {"record_drops", record_drops_},
           {"incomplete_groups", incomplete_},
           {"ball", {{"found", ball_found_}, {"cx", ball_cx_}, {"cy", ball_cy_}, {"radius", ball_radius_}}},
           {"stages", stages},

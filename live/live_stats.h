@@ -35,6 +35,7 @@ class LiveStats {
   void SensorFrame(int sensor, const ExposureStats& exposure);
   void SensorLost(int sensor, const std::string& why);
   void GroupIncomplete();
+  void RecordDrop();  // a complete group the recorder's full queue refused (with --record)
   void StageTime(const std::string& stage, double ms);
   void Composite(double latency_ms, std::int64_t frame);
   void SetDrops(std::int64_t preview_drops) {
@@ -59,7 +60,7 @@ class LiveStats {
   mutable std::mutex mutex_;
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   std::vector<Sensor> sensors_;
-  std::int64_t incomplete_ = 0, composites_ = 0, last_frame_ = 0, preview_drops_ = 0;
+  std::int64_t incomplete_ = 0, composites_ = 0, last_frame_ = 0, preview_drops_ = 0, record_drops_ = 0;
   std::deque<double> latencies_;  // the last kLatencyWindow, ms
   std::deque<std::chrono::steady_clock::time_point> composite_times_;
   std::vector<std::pair<std::string, double>> stage_ms_;  // smoothed

@@ -43,7 +43,7 @@ async function stats() {
     const s = await (await fetch("/api/stats?" + q + "t=" + Date.now())).json();
     document.getElementById("fps").textContent = s.fps.toFixed(1) + " composites/s";
     document.getElementById("latency").textContent = "latency " + s.latency_p50_ms.toFixed(0) + " ms (p95 " + s.latency_p95_ms.toFixed(0) + ")";
-    document.getElementById("drops").textContent = s.preview_drops + " preview drops";
+    document.getElementById("drops").textContent = s.preview_drops + " preview drops, " + s.record_drops + " record drops, " + s.incomplete_groups + " incomplete groups";
     document.getElementById("frame").textContent = "frame " + s.frame;
     document.getElementById("ball").textContent = s.ball.found ? "ball at " + s.ball.cx.toFixed(1) + ", " + s.ball.cy.toFixed(1) : "ball lost";
     const body = document.querySelector("#sensors tbody");

@@ -59,7 +59,8 @@ def check(what, shown, want):
         print(f"{what}: the page shows {shown!r}, the JSON has {want!r}"); sys.exit(1)
 check("frame", re.search(r'<span id="frame">frame (\d+)', dom).group(1), str(stats["frame"]))
 check("composites", re.search(r'data-composites="(\d+)"', dom).group(1), str(stats["composites"]))
-check("drops", re.search(r'<span id="drops">(\d+) preview drops', dom).group(1), str(stats["preview_drops"]))
+drops = re.search(r'<span id="drops">(\d+) preview drops, (\d+) record drops, (\d+) incomplete groups', dom)
+check("drops", drops.groups(), (str(stats["preview_drops"]), str(stats["record_drops"]), str(stats["incomplete_groups"])))
 rows = re.findall(r'<tr data-sensor="([^"]+)"[^>]*><td>[^<]*</td><td>([^<]*)</td><td>(\d+)</td><td>([^<]*)</td><td>([^<]*)</td>', dom)
 check("sensors", [r[0] for r in rows], [s["id"] for s in stats["sensors"]])
 for (sid, fps, frames, clipped, dark), s in zip(rows, stats["sensors"]):
