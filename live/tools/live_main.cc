@@ -27,7 +27,7 @@ void OnSignal(int) {
 
 int main(int argc, char** argv) {
   using namespace vbl;
-  CLI::App app{"The on-set preview: the rig's cameras to the composite in memory, with a monitor page."};
+  CLI::App app{"The on-set preview: the rig's cameras to the composite in memory, with a monitor page.", "vbl-live"};
   CommonOptions common;
   SetupTool(app, common,
             {"vbl-live --replay out/demo/shot                   # a recorded take at its frame rate; open http://127.0.0.1:8080/",
